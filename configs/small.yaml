@@ -1,0 +1,11 @@
+# A small, fast library for tests: three trajectories, few samples.
+model: plane2d
+uncertainty: {wind_set: disc, disc_polygon_vertices: 6}
+trajectories:
+  samples: 11
+  library:
+    - {name: straight, end: [0.0,     10.0000, 1.570796, 0.0]}
+    - {name: left20,   end: [-1.7365,  9.8481, 1.221730, 0.0]}
+    - {name: right20,  end: [1.7365,   9.8481, 1.919862, 0.0]}
+funnel:
+  x0_des: [0.05, 0.05, 0.05, 0.3]

@@ -1,0 +1,3 @@
+from funnelkit.cli import main
+
+main()

@@ -1,0 +1,321 @@
+"""Reading the YAML build config into plain, validated dataclasses.
+
+Configs are read with ``yaml.safe_load``: nothing in them is executed.  Every
+problem is a ConfigError naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from funnelkit.errors import ConfigError
+from funnelkit.models.base import UncertaintyBounds
+
+MODELS = ("plane2d",)
+WIND_SETS = ("x-interval", "disc")
+PLACEMENTS = ("shift-xy-heading", "shift-xy")
+UNCERTAINTY_METHODS = ("vertices", "s-procedure")
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    name: str
+    end: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    start: tuple[float, ...]
+    samples: int
+    R: float
+    input_bound: float
+    psidot_bound: float
+    duration_bounds: tuple[float, float]
+    defect_tol: float
+    library: tuple[TrajectorySpec, ...]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    Q: np.ndarray
+    R: np.ndarray
+    gamma: float
+    S_T: np.ndarray
+
+
+@dataclass(frozen=True)
+class FunnelConfig:
+    x0_des: np.ndarray  # shape matrix P of X0_des = {xbar' P xbar <= 1}
+    rho0: float | None
+    taylor_order: int
+    remainder: bool
+    multiplier_degree: int
+    uncertainty_method: str
+    gram_margin: float
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    model: str
+    bounds: UncertaintyBounds
+    trajectories: TrajectoryConfig
+    controller: ControllerConfig
+    funnel: FunnelConfig
+    placement: str
+    text: str
+    extra_sections: dict
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+
+# -- small typed getters -------------------------------------------------------
+
+
+class _Section:
+    def __init__(self, data, path: str):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ConfigError(path or "<root>", f"expected a mapping, found {type(data).__name__}")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def get(self, name, default=...):
+        self.used.add(name)
+        if name not in self.data:
+            if default is ...:
+                raise ConfigError(self.key(name), "is required")
+            return default
+        return self.data[name]
+
+    def number(self, name, default=..., *, positive=False, nonnegative=False) -> float:
+        value = self.get(name, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(self.key(name), f"expected a number, found {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(self.key(name), f"expected a finite number, found {value}")
+        if positive and value <= 0:
+            raise ConfigError(self.key(name), f"expected a positive number, found {value}")
+        if nonnegative and value < 0:
+            raise ConfigError(self.key(name), f"expected a non-negative number, found {value}")
+        return value
+
+    def integer(self, name, default=..., *, minimum=None) -> int:
+        value = self.get(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(self.key(name), f"expected an integer, found {value!r}")
+        if minimum is not None and value < minimum:
+            raise ConfigError(self.key(name), f"expected an integer >= {minimum}, found {value}")
+        return value
+
+    def boolean(self, name, default=...) -> bool:
+        value = self.get(name, default)
+        if not isinstance(value, bool):
+            raise ConfigError(self.key(name), f"expected true or false, found {value!r}")
+        return value
+
+    def choice(self, name, options, default=...) -> str:
+        value = self.get(name, default)
+        if value not in options:
+            raise ConfigError(self.key(name), f"expected one of {', '.join(options)}, found {value!r}")
+        return value
+
+    def vector(self, name, length, default=...) -> tuple[float, ...]:
+        value = self.get(name, default)
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            raise ConfigError(self.key(name), f"expected a list of {length} numbers, found {value!r}")
+        out = []
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(self.key(name), f"expected finite numbers, found {v!r}")
+            out.append(float(v))
+        return tuple(out)
+
+    def matrix(self, name, size, default=..., *, positive_definite=True) -> np.ndarray:
+        """A square matrix, given as its diagonal (list) or in full (list of lists)."""
+        value = self.get(name, default)
+        key = self.key(name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and size == 1:
+            value = [value]
+        try:
+            array = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(key, f"expected a list of numbers or a {size}x{size} matrix") from None
+        if array.shape == (size,):
+            array = np.diag(array)
+        if array.shape != (size, size):
+            raise ConfigError(key, f"expected {size} diagonal entries or a {size}x{size} matrix, found shape {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ConfigError(key, "expected finite entries")
+        if np.max(np.abs(array - array.T)) > 1e-12 * max(1.0, np.max(np.abs(array))):
+            raise ConfigError(key, "expected a symmetric matrix")
+        if positive_definite and np.linalg.eigvalsh(array).min() <= 0:
+            raise ConfigError(key, "expected a positive definite matrix")
+        return array
+
+    def sub(self, name, default=...) -> _Section:
+        return _Section(self.get(name, default), self.key(name))
+
+    def finish(self):
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise ConfigError(self.key(unknown[0]), "unknown key")
+
+
+# -- the loader -----------------------------------------------------------------
+
+# Sections owned by other stages (the online flight); passed through verbatim.
+PASSTHROUGH_SECTIONS = ("forest", "flight")
+
+
+def parse_config(text: str) -> BuildConfig:
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError("<yaml>", f"malformed YAML{where}") from None
+    root = _Section(data, "")
+    model = root.choice("model", MODELS, "plane2d")
+    n = 4
+
+    unc = root.sub("uncertainty", {})
+    bounds = UncertaintyBounds(
+        v_nominal=unc.number("v_nominal", 10.0, positive=True),
+        v_min=unc.number("v_min", 9.5, positive=True),
+        v_max=unc.number("v_max", 10.5, positive=True),
+        wind_min=unc.number("wind_min", -0.3),
+        wind_max=unc.number("wind_max", 0.3),
+        wind_set=unc.choice("wind_set", WIND_SETS, "disc"),
+        disc_polygon_vertices=unc.integer("disc_polygon_vertices", 8, minimum=3),
+    )
+    unc.finish()
+    if not bounds.v_min <= bounds.v_nominal <= bounds.v_max:
+        raise ConfigError("uncertainty.v_nominal", "expected v_min <= v_nominal <= v_max")
+    if not bounds.wind_min <= 0.0 <= bounds.wind_max:
+        raise ConfigError("uncertainty.wind_min", "expected wind_min <= 0 <= wind_max")
+
+    tr = root.sub("trajectories")
+    specs = []
+    library = tr.get("library")
+    if not isinstance(library, list) or not library:
+        raise ConfigError("trajectories.library", "expected a non-empty list of trajectories")
+    names = set()
+    for k, item in enumerate(library):
+        s = _Section(item, f"trajectories.library[{k}]")
+        name = s.get("name")
+        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(s.key("name"), f"expected a simple name (letters, digits, - and _), found {name!r}")
+        if name in names:
+            raise ConfigError(s.key("name"), f"duplicate trajectory name {name!r}")
+        names.add(name)
+        specs.append(TrajectorySpec(name=name, end=s.vector("end", n)))
+        s.finish()
+    duration_bounds = tr.vector("duration_bounds", 2, [0.2, 5.0])
+    if not 0 < duration_bounds[0] < duration_bounds[1]:
+        raise ConfigError("trajectories.duration_bounds", "expected 0 < min < max")
+    trajectories = TrajectoryConfig(
+        start=tr.vector("start", n, [0.0, 0.0, math.pi / 2, 0.0]),
+        samples=tr.integer("samples", 41, minimum=3),
+        R=tr.number("R", 0.1, positive=True),
+        input_bound=tr.number("input_bound", 20.0, positive=True),
+        psidot_bound=tr.number("psidot_bound", 3.0, positive=True),
+        duration_bounds=duration_bounds,
+        defect_tol=tr.number("defect_tol", 1e-6, positive=True),
+        library=tuple(specs),
+    )
+    tr.finish()
+
+    co = root.sub("controller", {})
+    controller = ControllerConfig(
+        Q=co.matrix("Q", n, [10.0, 0.5, 10.0, 1.0]),
+        R=co.matrix("R", 1, [0.1]),
+        gamma=co.number("gamma", 5.0, positive=True),
+        S_T=co.matrix("S_T", n, [100.0, 5.0, 100.0, 10.0]),
+    )
+    co.finish()
+
+    fu = root.sub("funnel", {})
+    rho0 = fu.get("rho0", None)
+    if rho0 is not None:
+        rho0 = fu.number("rho0", positive=True)
+    x0_des = fu.get("x0_des", [0.05, 0.05, 0.05, 0.3])
+    if isinstance(x0_des, list) and len(x0_des) == n and all(not isinstance(v, list) for v in x0_des):
+        halfw = fu.vector("x0_des", n)
+        if min(halfw) <= 0:
+            raise ConfigError("funnel.x0_des", "expected positive half-widths")
+        P = np.diag(1.0 / np.square(halfw))
+    else:
+        P = fu.matrix("x0_des", n)
+    funnel = FunnelConfig(
+        x0_des=P,
+        rho0=rho0,
+        taylor_order=fu.integer("taylor_order", 3, minimum=1),
+        remainder=fu.boolean("remainder", True),
+        multiplier_degree=fu.integer("multiplier_degree", 2, minimum=0),
+        uncertainty_method=fu.choice("uncertainty_method", UNCERTAINTY_METHODS, "vertices"),
+        gram_margin=fu.number("gram_margin", 1e-7, nonnegative=True),
+    )
+    fu.finish()
+    if funnel.multiplier_degree % 2:
+        raise ConfigError("funnel.multiplier_degree", "expected an even degree")
+
+    comp = root.sub("composability", {})
+    placement = comp.choice("placement", PLACEMENTS, "shift-xy-heading")
+    comp.finish()
+    if placement == "shift-xy-heading" and bounds.wind_set != "disc":
+        raise ConfigError(
+            "composability.placement",
+            "shift-xy-heading rotates funnels, so it needs uncertainty.wind_set: disc "
+            "(an x-interval wind is not invariant under rotation)",
+        )
+
+    extra = {}
+    for name in PASSTHROUGH_SECTIONS:
+        if name in root.data:
+            value = root.get(name)
+            if not isinstance(value, dict):
+                raise ConfigError(name, "expected a mapping")
+            extra[name] = value
+    root.finish()
+    return BuildConfig(
+        model=model,
+        bounds=bounds,
+        trajectories=trajectories,
+        controller=controller,
+        funnel=funnel,
+        placement=placement,
+        text=text,
+        extra_sections=extra,
+    )
+
+
+def load_config(path) -> BuildConfig:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(str(path), "no such config file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), f"cannot read ({exc})") from None
+    return parse_config(text)
+
+
+def make_model(config: BuildConfig):
+    from funnelkit.models.plane2d import Plane2D
+
+    return {"plane2d": Plane2D}[config.model](config.bounds)

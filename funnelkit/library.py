@@ -1,0 +1,173 @@
+"""Plain data objects shared by both halves: trajectories, controllers,
+funnels and the funnel library.  Numpy only; validated once on creation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from funnelkit.arrays import checked_array, wrap_angle
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A nominal trajectory: ``x (N, n)``, ``u (N, m)`` at times ``t (N,)`` in seconds."""
+
+    name: str
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    cost: float = float("nan")
+    max_defect: float = float("nan")
+
+    def __post_init__(self):
+        t = checked_array(f"{self.name}.t", self.t, (None,), increasing=True)
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "x", checked_array(f"{self.name}.x", self.x, (len(t), None)))
+        object.__setattr__(self, "u", checked_array(f"{self.name}.u", self.u, (len(t), None)))
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Time-varying linear feedback ``u = u0 - K (x - x0)`` and its Riccati ``S``."""
+
+    t: np.ndarray
+    S: np.ndarray
+    Sdot: np.ndarray
+    K: np.ndarray
+    gamma: float = float("inf")
+
+    def __post_init__(self):
+        t = checked_array("controller.t", self.t, (None,), increasing=True)
+        n = np.shape(self.S)[-1]
+        object.__setattr__(self, "t", t)
+        object.__setattr__(
+            self, "S", checked_array("controller.S", self.S, (len(t), n, n), positive_definite=True)
+        )
+        object.__setattr__(
+            self, "Sdot", checked_array("controller.Sdot", self.Sdot, (len(t), n, n), symmetric=True)
+        )
+        object.__setattr__(self, "K", checked_array("controller.K", self.K, (len(t), None, n)))
+
+
+@dataclass(frozen=True)
+class Funnel:
+    """``{x : (x - x0(t))' S(t) (x - x0(t)) <= rho(t)}`` in the funnel's own frame.
+
+    Everything is linearly interpolated between the samples ``t``; angular
+    state differences are wrapped to (-pi, pi].
+    """
+
+    name: str
+    t: np.ndarray
+    x0: np.ndarray
+    u0: np.ndarray
+    K: np.ndarray
+    S: np.ndarray
+    Sdot: np.ndarray
+    rho: np.ndarray
+    verified: bool = False
+    min_gram_eig: float = float("nan")
+    max_residual: float = float("nan")
+    angular: tuple[bool, ...] = (False, False, True, False)
+    diagnostics: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        t = checked_array(f"{self.name}.t", self.t, (None,), increasing=True)
+        N = len(t)
+        n = np.shape(self.x0)[-1]
+        m = np.shape(self.u0)[-1]
+        set_ = object.__setattr__
+        set_(self, "t", t)
+        set_(self, "x0", checked_array(f"{self.name}.x0", self.x0, (N, n)))
+        set_(self, "u0", checked_array(f"{self.name}.u0", self.u0, (N, m)))
+        set_(self, "K", checked_array(f"{self.name}.K", self.K, (N, m, n)))
+        set_(self, "S", checked_array(f"{self.name}.S", self.S, (N, n, n), positive_definite=True))
+        set_(self, "Sdot", checked_array(f"{self.name}.Sdot", self.Sdot, (N, n, n), symmetric=True))
+        set_(self, "rho", checked_array(f"{self.name}.rho", self.rho, (N,), positive=True))
+        set_(self, "verified", bool(self.verified))
+        set_(self, "angular", tuple(bool(a) for a in self.angular))
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def _weights(self, t: float):
+        t = float(np.clip(t, self.t[0], self.t[-1]))
+        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
+        a = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        return i, a
+
+    def interpolate(self, name: str, t: float) -> np.ndarray:
+        """Linear interpolation of field ``name`` (``x0``, ``u0``, ``K``, ``S``, ``rho``)."""
+        i, a = self._weights(t)
+        data = getattr(self, name)
+        return (1.0 - a) * data[i] + a * data[i + 1]
+
+    def deviation(self, x: np.ndarray, t: float) -> np.ndarray:
+        xbar = np.asarray(x, dtype=float) - self.interpolate("x0", t)
+        return np.where(self.angular, wrap_angle(xbar), xbar)
+
+    def value(self, x: np.ndarray, t: float) -> float:
+        """``V(x, t) = xbar' S(t) xbar``."""
+        xbar = self.deviation(x, t)
+        return float(xbar @ self.interpolate("S", t) @ xbar)
+
+    def control(self, x: np.ndarray, t: float) -> np.ndarray:
+        return self.interpolate("u0", t) - self.interpolate("K", t) @ self.deviation(x, t)
+
+    def half_widths(self, index: int) -> np.ndarray:
+        """Half-widths of the ellipsoid at sample ``index`` along each coordinate."""
+        return np.sqrt(self.rho[index] * np.diag(np.linalg.inv(self.S[index])))
+
+
+@dataclass(frozen=True)
+class FunnelLibrary:
+    """Funnels in library order, the composability relation and their provenance."""
+
+    model: str
+    state_names: tuple[str, ...]
+    v_nominal: float
+    v_min: float
+    v_max: float
+    wind_min: float
+    wind_max: float
+    wind_set: str
+    funnels: tuple[Funnel, ...]
+    composable: np.ndarray
+    placement: str
+    config_yaml: str = ""
+    config_sha256: str = ""
+    funnelkit_version: str = ""
+    extras: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        F = len(self.funnels)
+        comp = np.asarray(self.composable)
+        if comp.shape != (F, F):
+            from funnelkit.arrays import ArrayValidationError
+
+            raise ArrayValidationError(f"composable: expected shape ({F}, {F}), found {comp.shape}")
+        comp = comp.astype(bool)
+        comp.setflags(write=False)
+        object.__setattr__(self, "composable", comp)
+        object.__setattr__(self, "funnels", tuple(self.funnels))
+        object.__setattr__(self, "state_names", tuple(self.state_names))
+
+    @property
+    def names(self) -> list[str]:
+        return [f.name for f in self.funnels]
+
+    def funnel(self, name: str) -> Funnel:
+        for f in self.funnels:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+    def successors(self, index: int) -> list[int]:
+        return [int(j) for j in np.flatnonzero(self.composable[index])]

@@ -1,0 +1,102 @@
+"""The small interface a dynamical model offers the pipeline.
+
+A model is written once and used three ways: symbolically by CasADi
+(trajectory optimisation), numerically by numpy (Riccati, simulation), and as
+polynomials in the deviation (SOS funnels).  The pipeline only talks to this
+interface, so a second model can be added without touching it.
+
+Uncertainty enters as ``xdot = F(x, u) + G(x) theta`` with ``theta`` in a
+polytope whose vertices the model enumerates; this is what makes the vertex
+treatment of the uncertainty exact.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class UncertaintyBounds:
+    """Bounds of the uncertain speed (m/s) and cross-wind (m/s)."""
+
+    v_nominal: float
+    v_min: float
+    v_max: float
+    wind_min: float
+    wind_max: float
+    wind_set: str = "x-interval"  # or "disc": a wind vector of norm <= max(|wind_min|, |wind_max|)
+    disc_polygon_vertices: int = 8
+
+    @property
+    def wind_radius(self) -> float:
+        return max(abs(self.wind_min), abs(self.wind_max))
+
+
+class Model(ABC):
+    """A control-affine model with additive polytopic uncertainty."""
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    #: True for the coordinates along which the dynamics are invariant.
+    cyclic: tuple[bool, ...]
+    #: True for angle coordinates whose differences are wrapped to (-pi, pi].
+    angular: tuple[bool, ...]
+
+    def __init__(self, bounds: UncertaintyBounds):
+        self.bounds = bounds
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.input_names)
+
+    @abstractmethod
+    def dynamics(self, x, u, theta, ops=np):
+        """State derivative for state ``x``, input ``u`` and uncertainty ``theta``.
+
+        ``ops`` is ``numpy`` or ``casadi``: anything with ``cos``, ``sin`` and
+        ``vertcat``-free indexing works, so one definition serves both.
+        """
+
+    @abstractmethod
+    def nominal_theta(self) -> np.ndarray:
+        """The uncertainty value of the nominal model."""
+
+    @abstractmethod
+    def theta_vertices(self, extra_disturbance: float = 0.0) -> np.ndarray:
+        """Vertices (k, n_theta) of a polytope containing every uncertainty value.
+
+        ``extra_disturbance`` enlarges the additive part by a bound on the
+        Taylor remainder (see :meth:`remainder_bound`).
+        """
+
+    @abstractmethod
+    def linearize(self, x0: np.ndarray, u0: np.ndarray):
+        """``A, B, D`` of the linearisation about ``(x0, u0)`` at the nominal
+        uncertainty; ``D`` maps the disturbance directions used by the
+        H-infinity design."""
+
+    @abstractmethod
+    def taylor_parts(self, x0: np.ndarray, order: int):
+        """Polynomials in the state deviation for the SOS stage.
+
+        Returns ``(F, G)``: ``F[k]`` is the Taylor expansion of component k of
+        ``F(x0 + xbar, 0)`` (the input enters linearly through :meth:`input_matrix`),
+        ``G[k][m]`` that of ``G(x0 + xbar)[k, m]``.
+        """
+
+    @abstractmethod
+    def input_matrix(self) -> np.ndarray:
+        """The constant matrix through which the input enters (n_states, n_inputs)."""
+
+    @abstractmethod
+    def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
+        """Bound on the additive disturbance that the Taylor remainder of
+        ``G(x) theta`` causes on the sublevel set ``xbar' S xbar <= rho``."""
