@@ -1,0 +1,1 @@
+"""Offline commands: build, inspect, plot, verify."""

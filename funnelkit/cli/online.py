@@ -1,0 +1,1 @@
+"""Online commands (forest, fly): see issue 3."""
