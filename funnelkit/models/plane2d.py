@@ -81,7 +81,7 @@ class Plane2D(Model):
         if self.bounds.wind_set == "disc":
             D = np.array([[1.0, 0.0, speed[0]], [0.0, 1.0, speed[1]], [0, 0, 0], [0, 0, 0]])
         else:
-            D = np.array([[1.0, speed[0]], [0.0, speed[1]], [0, 0, 0], [0, 0, 0]])
+            D = np.array([[1.0, speed[0]], [0.0, speed[1]], [0.0, 0.0], [0.0, 0.0]])
         return A, B, D
 
     def input_matrix(self) -> np.ndarray:
