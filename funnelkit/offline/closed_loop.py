@@ -1,0 +1,76 @@
+"""The Taylor-expanded closed loop and ``Vdot`` as polynomials, at one sample.
+
+With ``u = u0 - K xbar`` and ``xdot = F(x) + B u + G(x) theta`` the deviation obeys
+
+    xbar' = F(x0 + xbar) - F(x0) - B K xbar + G(x0 + xbar) theta - G(x0) theta0,
+
+and ``Vdot = xbar' Sdot xbar + 2 xbar' S xbar'`` is affine in ``theta``:
+``Vdot = V_0 + sum_m theta_m V_m``.  Everything is written in the scaled
+variable ``zeta`` with ``xbar = T zeta``, ``T = sqrt(rho) S^(-1/2)``, so that the
+level set ``V = rho`` is the unit sphere and the polynomials are divided by
+``rho``: Clarabel then sees numbers of order one whatever ``S`` and ``rho`` are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from funnelkit.polynomial import Polynomial
+
+
+@dataclass(frozen=True)
+class ScaledVdot:
+    """``Vdot(T zeta; theta) / rho = parts[0] + sum_m theta_m parts[m + 1]``."""
+
+    parts: tuple[Polynomial, ...]
+    T: np.ndarray  # xbar = T zeta
+    rho: float
+
+    def at(self, theta: np.ndarray) -> Polynomial:
+        poly = self.parts[0]
+        for value, part in zip(theta, self.parts[1:]):
+            poly = poly + part * float(value)
+        return poly
+
+
+def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:
+    """``T = sqrt(rho) S^(-1/2)``, so that ``V(T zeta) = rho |zeta|^2``."""
+    eigvals, eigvecs = np.linalg.eigh(S)
+    return np.sqrt(rho) * (eigvecs / np.sqrt(eigvals)) @ eigvecs.T
+
+
+def scaled_vdot(model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray,
+                rho: float, order: int) -> ScaledVdot:
+    """The parts of ``Vdot / rho`` in scaled coordinates at one time sample."""
+    n = model.n_states
+    T = scaling_matrix(S, rho)
+    F, G = model.taylor_parts(x0, order)
+    theta0 = model.nominal_theta()
+    B = model.input_matrix()
+    # Linear part of xbar' from the feedback, in zeta.
+    feedback = -(B @ K) @ T
+    # The deviation dynamics, component by component, in zeta.
+    drift = []
+    for k in range(n):
+        poly = F[k].substitute_linear(T) - F[k].coefficient((0,) * n)
+        poly = poly + Polynomial.linear(feedback[k], n)
+        poly = poly - sum(G[k][m].coefficient((0,) * n) * theta0[m] for m in range(len(theta0)))
+        drift.append(poly)
+    gains = [[G[k][m].substitute_linear(T) for m in range(len(theta0))] for k in range(n)]
+    # 2 xbar' S = 2 zeta' T' S; divided by rho.
+    weights = 2.0 * (T.T @ S) / rho  # column k: coefficient vector of (2 S xbar)_k / rho
+    V0 = Polynomial.quadratic_form(T.T @ Sdot @ T / rho)
+    parts = []
+    for k in range(n):
+        lin = Polynomial.linear(weights[:, k], n)
+        V0 = V0 + lin * drift[k]
+    parts.append(V0)
+    for m in range(len(theta0)):
+        Vm = Polynomial.constant(0.0, n)
+        for k in range(n):
+            if gains[k][m].terms:
+                Vm = Vm + Polynomial.linear(weights[:, k], n) * gains[k][m]
+        parts.append(Vm)
+    return ScaledVdot(parts=tuple(parts), T=T, rho=rho)

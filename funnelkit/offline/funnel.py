@@ -1,0 +1,109 @@
+"""Robust funnels by the forward sweep over program (3).
+
+``rho(t_0)`` comes from program (10) (or the config).  Then, sample by sample,
+``rho(t_{i+1})`` is the smallest value for which ``Vdot <= rhodot`` holds on
+``V = rho(t_i)`` for every vertex of the uncertainty polytope, with
+``rhodot(t_i) = (rho(t_{i+1}) - rho(t_i)) / h`` (forward differences): with
+``rho(t_i)`` known this is a convex SDP (:mod:`sos`).  With ``remainder`` on,
+the polytope is enlarged by the model's bound on the Taylor remainder over the
+sublevel set ``V <= rho(t_i)``, so the certificate holds for the true
+dynamics, not only for the Taylor model.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from funnelkit.errors import NumericalError
+from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.offline.closed_loop import scaled_vdot
+from funnelkit.offline.inlet import solve_inlet
+from funnelkit.offline.sos import build_step, check_step, solve_step, step_structure
+
+
+def sos_degrees(order: int, multiplier_degree: int) -> int:
+    """Half-degree of the Gram basis: Vdot has degree order + 1."""
+    degree = max(order + 1, multiplier_degree + 2, 2)
+    return math.ceil(degree / 2)
+
+
+def fit_funnel(model, trajectory: Trajectory, controller: Controller, config,
+               name: str | None = None, progress=None) -> Funnel:
+    """Compute ``rho(t_i)`` for one trajectory and its controller.
+
+    ``config`` is a :class:`funnelkit.config.FunnelConfig`.  ``progress`` is
+    called with the sample index after each step.  Raises NumericalError if a
+    step's SDP has no solution; a solution whose re-checked certificate fails
+    gives a funnel with ``verified=False``.
+    """
+    name = name or trajectory.name
+    where = f"funnel '{name}'"
+    t = trajectory.t
+    N = len(t)
+    S, Sdot, K = controller.S, controller.Sdot, controller.K
+    start = time.perf_counter()
+    if config.rho0 is not None:
+        rho0, inlet_eig = float(config.rho0), float("nan")
+    else:
+        inlet = solve_inlet(S[0], config.x0_des, where)
+        rho0, inlet_eig = inlet.rho0, inlet.min_gram_eig
+    if config.uncertainty_method == "s-procedure":
+        from funnelkit.offline.sprocedure import solve_step_sprocedure as solve
+    else:
+        solve = None
+    structure = step_structure(model.n_states, sos_degrees(config.taylor_order, config.multiplier_degree),
+                               config.multiplier_degree)
+    rho = np.empty(N)
+    rho[0] = rho0
+    diag = {k: np.zeros(N - 1) for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
+    statuses = []
+    verified = True
+    for i in range(N - 1):
+        h = t[i + 1] - t[i]
+        eps = model.remainder_bound(S[i], rho[i], config.taylor_order) if config.remainder else 0.0
+        vdot = scaled_vdot(model, trajectory.x[i], K[i], S[i], Sdot[i], rho[i], config.taylor_order)
+        if solve is not None:
+            s, check, status, seconds = solve(model, vdot, eps, h, config)
+        else:
+            program = build_step(structure, [vdot.at(th) for th in model.theta_vertices(eps)], h,
+                                 config.gram_margin)
+            solution = solve_step(program)
+            status, seconds = solution.status, solution.solve_time_s
+            if not solution.found:
+                raise NumericalError(
+                    where, f"SOS program at sample {i} (t = {t[i]:.3f} s) is {status}",
+                    hint="the funnel may be growing without bound: try a tighter x0_des, a larger Q or more samples",
+                )
+            s = solution.s
+            check = check_step(program, solution)
+        rho[i + 1] = rho[i] * (1.0 + h * s)
+        if not np.isfinite(rho[i + 1]) or rho[i + 1] > 1e8 * rho0:
+            raise NumericalError(where, f"rho escapes at sample {i + 1} (t = {t[i + 1]:.3f} s)",
+                                 hint="the funnel blows up: tighten x0_des or tune Q, S_T")
+        verified &= check.verified
+        statuses.append(status)
+        for key, value in (("solve_time_s", seconds), ("gram_min_eig", check.min_gram_eig),
+                           ("residual", check.max_residual), ("remainder", eps), ("slack", check.slack)):
+            diag[key][i] = value
+        if progress is not None:
+            progress(i + 1)
+    diagnostics = dict(diag)
+    diagnostics.update(
+        solve_status=statuses,
+        inlet_gram_eig=inlet_eig,
+        seconds=time.perf_counter() - start,
+        remainder_bound=bool(config.remainder),
+        uncertainty_method=config.uncertainty_method,
+        taylor_order=int(config.taylor_order),
+    )
+    return Funnel(
+        name=name, t=t, x0=trajectory.x, u0=trajectory.u, K=K, S=S, Sdot=Sdot, rho=rho,
+        verified=verified and bool(np.all(diag["slack"] >= 0)),
+        min_gram_eig=float(np.min(diag["gram_min_eig"])),
+        max_residual=float(np.max(diag["residual"])),
+        angular=model.angular,
+        diagnostics=diagnostics,
+    )
