@@ -190,7 +190,8 @@ def verify_funnel(
     rng = np.random.default_rng(seed)
     bounds = model.bounds
     samples = int(samples)
-    steps = max(1, math.ceil(funnel.duration / dt - 1e-9))  # 1e-9: 1.0 / 1e-3 is not 1000
+    # The 1e-9 keeps rounding in duration / dt from adding a step when dt divides it.
+    steps = max(1, math.ceil(funnel.duration / dt - 1e-9))
     h = funnel.duration / steps
     plan = _schedule(funnel, steps)
     angular = np.flatnonzero(funnel.angular)
