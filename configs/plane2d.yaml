@@ -41,14 +41,14 @@ trajectories:
     - {name: right60,  end: [5.0000,    8.6603, 2.617994, 0.0]}   # turn +60 deg
 
 controller:              # H-infinity: generalized Riccati equation of section 5
-  Q: [10.0, 0.5, 10.0, 1.0]      # diagonal
+  Q: [10.0, 0.1, 10.0, 1.0]      # diagonal
   R: [0.1]
   gamma: 5.0
-  S_T: [100.0, 5.0, 100.0, 10.0]  # = 10 Q
+  S_T: [100.0, 0.5, 100.0, 30.0]
 
 funnel:
   # Desired initial set X0_des = {sum (xbar_k / h_k)^2 <= 1}, half-widths h.
-  x0_des: [0.05, 0.05, 0.05, 0.3]
+  x0_des: [0.02, 0.02, 0.02, 0.4]
   taylor_order: 3
   remainder: true        # bound the Taylor remainder (certificate for the true dynamics)
   multiplier_degree: 2

@@ -12,11 +12,17 @@ class FunnelkitError(Exception):
 
     exit_code = EXIT_INPUT
 
+    def __reduce__(self):
+        # Errors cross process boundaries (parallel builds): rebuild them from
+        # the arguments they were made with, not from the formatted message.
+        return (type(self), getattr(self, "_init_args", self.args))
+
 
 class ConfigError(FunnelkitError):
     """A config file or option is malformed; the message names the key."""
 
     def __init__(self, key: str, problem: str):
+        self._init_args = (key, problem)
         self.key = key
         self.problem = problem
         super().__init__(f"config key '{key}': {problem}")
@@ -26,6 +32,7 @@ class LibraryFormatError(FunnelkitError):
     """A file is not a readable funnelkit library (or forest) of this version."""
 
     def __init__(self, path: str, problem: str):
+        self._init_args = (path, problem)
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{path}: {problem}")
@@ -41,6 +48,7 @@ class NumericalError(FunnelkitError):
     exit_code = EXIT_NUMERICAL
 
     def __init__(self, where: str, problem: str, hint: str = ""):
+        self._init_args = (where, problem, hint)
         self.where = where
         self.problem = problem
         self.hint = hint

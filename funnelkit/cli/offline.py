@@ -1,1 +1,141 @@
 """Offline commands: build, inspect, plot, verify."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from funnelkit.cli.common import app, fail, guarded
+from funnelkit.errors import EXIT_NUMERICAL
+
+EXIT_ESCAPES = 1
+
+
+class RichReporter:
+    """Progress bars per pipeline stage, through rich (shipped with typer)."""
+
+    def __init__(self, progress):
+        self.progress = progress
+
+    def stage(self, name: str, total: int):
+        task = self.progress.add_task(name, total=total)
+        return lambda advance=1: self.progress.advance(task, advance)
+
+    def log(self, message: str) -> None:
+        self.progress.console.print(message)
+
+
+def _progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description:<40}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), transient=False)
+
+
+def print_summary(library, title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from funnelkit.summary import HEADERS, format_row, summary_rows
+
+    table = Table(title=title)
+    for header in HEADERS:
+        table.add_column(header, justify="left" if header == "funnel" else "right")
+    for row in summary_rows(library):
+        table.add_row(*format_row(row), style=None if row.verified else "red")
+    console = Console()
+    console.print(table)
+    n = len(library.funnels)
+    console.print(f"placement {library.placement}, wind set {library.wind_set}; "
+                  f"{int(library.composable.sum())} of {n * n} ordered pairs composable")
+
+
+@app.command()
+def build(
+    config: Path = typer.Argument(..., help="YAML build config, e.g. configs/plane2d.yaml"),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="build funnels in N parallel processes"),
+    resume: bool = typer.Option(False, "--resume", help="reuse funnels an interrupted build finished"),
+    allow_unverified: bool = typer.Option(False, "--allow-unverified", help="write and exit 0 even if a certificate check fails"),
+):
+    """Build a verified funnel library from a YAML config."""
+    with guarded():
+        from funnelkit.config import load_config
+        from funnelkit.libio import write_library
+        from funnelkit.offline.build import build_library, checkpoint_dir, remove_checkpoint
+
+        cfg = load_config(config)
+        output = output or Path("libraries") / f"{config.stem}.h5"
+        if not output.parent.is_dir():
+            fail(f"{output}: cannot write, folder {output.parent} does not exist", 2)
+        with _progress() as progress:
+            library, timings = build_library(cfg, jobs=jobs, output=output, resume=resume,
+                                             reporter=RichReporter(progress))
+        print_summary(library, f"{output}")
+        unverified = [f.name for f in library.funnels if not f.verified]
+        if unverified and not allow_unverified:
+            fail(f"funnel(s) {', '.join(unverified)} failed the certificate check; "
+                 f"nothing written (use --allow-unverified to write anyway; checkpoint kept in "
+                 f"{checkpoint_dir(output)})", EXIT_NUMERICAL)
+        write_library(library, output)
+        remove_checkpoint(output)
+        typer.echo(f"wrote {output}  (funnels {timings['funnels_wall']:.1f} s wall, "
+                   f"composability {timings['composability']:.2f} s)")
+        if unverified:
+            typer.echo(f"warning: unverified funnel(s): {', '.join(unverified)}", err=True)
+
+
+@app.command()
+def inspect(library: Path = typer.Argument(..., help="funnel library .h5")):
+    """Print the summary table of a library file."""
+    with guarded():
+        from funnelkit.libio import read_library
+
+        print_summary(read_library(library), str(library))
+
+
+@app.command()
+def plot(
+    library: Path = typer.Argument(..., help="funnel library .h5"),
+    output: Path = typer.Option(..., "-o", "--output", help="output .png"),
+):
+    """Draw the paper's Figure 3: trajectories and funnels projected onto x-y."""
+    with guarded():
+        from funnelkit.libio import read_library
+        from funnelkit.plots.library import plot_library
+
+        plot_library(read_library(library), output)
+        typer.echo(f"wrote {output}")
+
+
+@app.command()
+def verify(
+    library: Path = typer.Argument(..., help="funnel library .h5"),
+    samples: int = typer.Option(1000, "--samples", min=1, help="simulations per funnel"),
+    seed: int = typer.Option(0, "--seed", help="random seed"),
+):
+    """Monte Carlo check of every funnel against the true nonlinear dynamics."""
+    with guarded():
+        from rich.console import Console
+        from rich.table import Table
+
+        from funnelkit.libio import read_library
+        from funnelkit.montecarlo import verify_library
+
+        lib = read_library(library)
+        with _progress() as progress:
+            advance = RichReporter(progress).stage(f"simulating {samples} per funnel", len(lib.funnels))
+            checks = verify_library(lib, samples=samples, seed=seed, progress=lambda *a: advance())
+        table = Table(title=f"Monte Carlo check of {library} ({samples} samples per funnel, seed {seed})")
+        for header in ("funnel", "escapes", "max V/rho", "worst strategy"):
+            table.add_column(header)
+        for c in checks:
+            table.add_row(c.name, str(c.escapes), f"{c.max_ratio:.4f}", str(c.worst_strategy),
+                          style="red" if c.escapes else None)
+        Console().print(table)
+        escapes = sum(c.escapes for c in checks)
+        if escapes:
+            fail(f"{escapes} simulated trajectories left their funnel", EXIT_ESCAPES)
+        typer.echo("no escapes")

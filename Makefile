@@ -1,0 +1,48 @@
+# The two commands a newcomer needs: `make demo` and `make test`.
+# Each sets up its own virtual environment in .venv on first use.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+LIBRARY := libraries/plane2d.h5
+FUNNELKIT := $(BIN)/python -m funnelkit
+
+.PHONY: demo test library bench verify plot lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+# The main job on the built-in defaults: the default library (built if it is
+# not there yet), its summary, its picture, then a flight through seed42.
+demo: $(STAMP)
+	test -f $(LIBRARY) || $(FUNNELKIT) build configs/plane2d.yaml -o $(LIBRARY) --jobs 2
+	$(FUNNELKIT) inspect $(LIBRARY)
+	mkdir -p runs
+	$(FUNNELKIT) plot $(LIBRARY) -o runs/plane2d_library.png
+	@if $(FUNNELKIT) fly --help >/dev/null 2>&1; then \
+		$(FUNNELKIT) fly --library $(LIBRARY) --forest seed42 --out runs/demo; \
+	fi
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+# Rebuild the shipped library from its config.
+library: $(STAMP)
+	$(FUNNELKIT) build configs/plane2d.yaml -o $(LIBRARY) --jobs 2
+
+verify: $(STAMP)
+	$(FUNNELKIT) verify $(LIBRARY) --samples 1000
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_build.py
+	@if [ -f benchmarks/bench_online.py ]; then $(BIN)/python benchmarks/bench_online.py; fi
+
+lint: $(STAMP)
+	$(BIN)/ruff check funnelkit tests benchmarks
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

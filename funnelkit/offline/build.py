@@ -1,0 +1,178 @@
+"""The offline pipeline: config -> trajectories -> controllers -> funnels ->
+composability -> FunnelLibrary.
+
+Each funnel (trajectory, controller, SOS sweep) is independent of the others,
+so that chain runs per trajectory, in parallel with ``jobs > 1``.  Finished
+funnels are kept in a checkpoint folder beside the output so that an
+interrupted build can ``resume``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from funnelkit import __version__
+from funnelkit.config import BuildConfig, make_model, parse_config
+from funnelkit.executor import run_jobs
+from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.offline.composability import composability_matrix, composable_fixed
+from funnelkit.offline.funnel import fit_funnel
+from funnelkit.offline.riccati import solve_riccati
+from funnelkit.offline.trajectory import optimize_trajectory
+
+
+class NullReporter:
+    """Progress reporting interface; the CLI supplies one with progress bars."""
+
+    def stage(self, name: str, total: int):
+        return lambda advance=1: None
+
+    def log(self, message: str) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class FunnelJob:
+    config_text: str
+    index: int
+
+
+@dataclass(frozen=True)
+class FunnelResult:
+    funnel: Funnel
+    seconds: dict  # per stage
+
+
+def build_one(job: FunnelJob) -> FunnelResult:
+    """Trajectory, controller and funnel for one library entry (a worker's job)."""
+    config = parse_config(job.config_text)
+    model = make_model(config)
+    spec = config.trajectories.library[job.index]
+    seconds = {}
+    start = time.perf_counter()
+    trajectory = optimize_trajectory(model, spec, config.trajectories)
+    seconds["trajectory"] = time.perf_counter() - start
+    start = time.perf_counter()
+    controller = solve_riccati(model, trajectory, config.controller)
+    seconds["controller"] = time.perf_counter() - start
+    start = time.perf_counter()
+    funnel = fit_funnel(model, trajectory, controller, config.funnel, name=spec.name)
+    seconds["funnel"] = time.perf_counter() - start
+    funnel.diagnostics.update(
+        trajectory_cost=trajectory.cost,
+        trajectory_max_defect=trajectory.max_defect,
+        seconds_trajectory=seconds["trajectory"],
+        seconds_controller=seconds["controller"],
+        seconds_funnel=seconds["funnel"],
+    )
+    return FunnelResult(funnel=funnel, seconds=seconds)
+
+
+def checkpoint_dir(output) -> Path:
+    output = Path(output)
+    return output.with_name(output.name + ".ckpt")
+
+
+def _load_checkpoint(folder: Path, config: BuildConfig) -> dict[str, Funnel]:
+    import h5py
+
+    from funnelkit.libio import read_funnel
+
+    done = {}
+    if not folder.is_dir():
+        return done
+    for path in folder.glob("*.h5"):
+        try:
+            with h5py.File(path, "r") as h5:
+                if h5.attrs.get("config_sha256") != config.sha256:
+                    continue
+                name = path.stem
+                done[name] = read_funnel(h5["funnel"], name)
+        except (OSError, KeyError, ValueError):
+            continue  # a partial checkpoint file is simply rebuilt
+    return done
+
+
+def _save_checkpoint(folder: Path, config: BuildConfig, funnel: Funnel) -> None:
+    import h5py
+
+    from funnelkit.libio import atomic_writer, write_funnel
+
+    folder.mkdir(exist_ok=True)
+
+    def write(tmp):
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["config_sha256"] = config.sha256
+            write_funnel(h5.create_group("funnel"), funnel)
+
+    atomic_writer(folder / f"{funnel.name}.h5", write)
+
+
+def build_library(
+    config: BuildConfig, *, jobs: int = 1, output=None, resume: bool = False, reporter=None
+) -> tuple[FunnelLibrary, dict]:
+    """Run the whole offline pipeline.  Returns the library and stage timings (s)."""
+    reporter = reporter or NullReporter()
+    specs = config.trajectories.library
+    folder = checkpoint_dir(output) if output is not None else None
+    done = _load_checkpoint(folder, config) if (resume and folder) else {}
+    if done:
+        reporter.log(f"resuming: {len(done)} funnel(s) taken from {folder}")
+    todo = [k for k, spec in enumerate(specs) if spec.name not in done]
+    timings = {"trajectory": 0.0, "controller": 0.0, "funnel": 0.0}
+    wall = time.perf_counter()
+    advance = reporter.stage("funnels (trajectory, controller, SOS)", len(specs))
+    if done:
+        advance(len(done))
+    funnels = dict(done)
+    jobs_list = [FunnelJob(config.text, k) for k in todo]
+    for _, result in run_jobs(build_one, jobs_list, jobs):
+        funnels[result.funnel.name] = result.funnel
+        for key, value in result.seconds.items():
+            timings[key] += value
+        if folder is not None:
+            _save_checkpoint(folder, config, result.funnel)
+        advance()
+    timings["funnels_wall"] = time.perf_counter() - wall
+    ordered = [funnels[spec.name] for spec in specs]
+
+    start = time.perf_counter()
+    advance = reporter.stage("composability", len(ordered))
+    composable, margins = composability_matrix(
+        ordered, config.placement, progress=lambda i: advance()
+    )
+    fixed, _ = composability_matrix(ordered, config.placement, rule=composable_fixed)
+    timings["composability"] = time.perf_counter() - start
+    b = config.bounds
+    library = FunnelLibrary(
+        model=config.model,
+        state_names=make_model(config).state_names,
+        v_nominal=b.v_nominal,
+        v_min=b.v_min,
+        v_max=b.v_max,
+        wind_min=b.wind_min,
+        wind_max=b.wind_max,
+        wind_set=b.wind_set,
+        funnels=tuple(ordered),
+        composable=composable,
+        placement=config.placement,
+        config_yaml=config.text,
+        config_sha256=config.sha256,
+        funnelkit_version=__version__,
+        extras={
+            "composable_margin": margins,
+            "composable_without_shift": fixed.astype(np.uint8),
+        },
+    )
+    return library, timings
+
+
+def remove_checkpoint(output) -> None:
+    folder = checkpoint_dir(output)
+    if folder.is_dir():
+        shutil.rmtree(folder, ignore_errors=True)

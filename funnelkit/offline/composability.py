@@ -1,0 +1,129 @@
+"""Sequential composability (section 4.2): which funnels may follow which.
+
+Condition (5): every state of funnel i's outlet must lie in funnel j's inlet
+once j is placed at that state's pose, i.e. shifted along the cyclic
+coordinates.  After the shift the state's cyclic deviation is zero, so (5)
+says: the projection of the outlet onto the non-cyclic coordinates lies in the
+slice of the inlet at zero cyclic deviation.  Both are ellipsoids, and the
+containment is decided exactly by the S-lemma (:func:`ellipsoid_contains`).
+
+For comparison, :func:`composable_fixed` asks for the whole outlet inside the
+inlet placed at i's nominal end pose (no shift to the actual state).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from funnelkit.arrays import wrap_angle
+from funnelkit.library import Funnel
+
+#: Containment is accepted when the S-lemma matrix has eigenvalue >= -tol.
+CONTAINMENT_TOL = 1e-10
+
+#: Which state coordinates each placement rule shifts (plane2d: x, y, psi, psidot).
+PLACEMENT_CYCLIC = {
+    "shift-xy-heading": (True, True, True, False),
+    "shift-xy": (True, True, False, False),
+}
+
+
+def ellipsoid_contains(A_outer, c_outer, A_inner, c_inner) -> tuple[bool, float]:
+    """Is ``{(z-c_in)' A_in (z-c_in) <= 1}`` inside ``{(z-c_out)' A_out (z-c_out) <= 1}``?
+
+    S-lemma (lossless for one quadratic constraint): containment iff some
+    ``tau >= 0`` makes ``M(tau) = tau M_in - M_out >= 0`` with ``M`` the
+    homogenised quadratics ``1 - q(z)``... written in coordinates centred at
+    ``c_in``.  ``lambda_min(M(tau))`` is concave in tau and tau lies in [0, 1],
+    so a bounded scalar search finds its maximum.  Returns (contained, margin).
+    """
+    A_outer = np.atleast_2d(A_outer)
+    A_inner = np.atleast_2d(A_inner)
+    d = np.atleast_1d(np.asarray(c_inner, float) - np.asarray(c_outer, float))
+    n = len(d)
+    # In coordinates y = z - c_in: inner 1 - y'A_in y >= 0, outer 1 - (y+d)'A_out(y+d) >= 0.
+    M_in = np.zeros((n + 1, n + 1))
+    M_in[:n, :n] = A_inner
+    M_in[n, n] = -1.0
+    M_out = np.zeros((n + 1, n + 1))
+    M_out[:n, :n] = A_outer
+    M_out[:n, n] = M_out[n, :n] = A_outer @ d
+    M_out[n, n] = d @ A_outer @ d - 1.0
+    # Outer contains inner iff (1 - q_out) - tau (1 - q_in) >= 0 for all y, i.e.
+    # tau M_in - M_out >= 0 in the homogenised form [y; 1].
+
+    def neg_eig(tau):
+        return -np.linalg.eigvalsh(tau * M_in - M_out)[0]
+
+    result = minimize_scalar(
+        neg_eig, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-12, "maxiter": 500}
+    )
+    margin = float(-result.fun)
+    # Guard the ends of the interval, which the bounded search never evaluates.
+    margin = max(margin, -neg_eig(0.0), -neg_eig(1.0))
+    return margin >= -CONTAINMENT_TOL, margin
+
+
+def outlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
+    """Shape ``A`` and centre of the outlet projected onto coordinates ``keep``."""
+    keep = np.asarray(keep, bool)
+    S_inv = np.linalg.inv(funnel.S[-1])
+    A = np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[-1]
+    return A, funnel.x0[-1][keep]
+
+
+def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
+    """Shape and centre of the inlet sliced at zero deviation outside ``keep``."""
+    keep = np.asarray(keep, bool)
+    A = funnel.S[0][np.ix_(keep, keep)] / funnel.rho[0]
+    return A, funnel.x0[0][keep]
+
+
+def composable_pair(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, float]:
+    """Condition (5) for funnel j after funnel i under a placement rule."""
+    keep = ~np.asarray(PLACEMENT_CYCLIC[placement])
+    A_out, c_out = outlet_projection(f_i, keep)
+    A_in, c_in = inlet_slice(f_j, keep)
+    angular = np.asarray(f_i.angular)[keep]
+    d = np.where(angular, wrap_angle(c_out - c_in), c_out - c_in)
+    return ellipsoid_contains(A_in, np.zeros_like(d), A_out, d)
+
+
+def heading_rotation(delta: float, n: int = 4) -> np.ndarray:
+    """Deviation map of a placement that turns the heading by ``delta``.
+
+    Increasing psi by delta turns the velocity (-cos psi, sin psi) clockwise
+    by delta, so positions rotate by -delta in the usual sense.
+    """
+    c, s = np.cos(delta), np.sin(delta)
+    R = np.eye(n)
+    R[:2, :2] = [[c, s], [-s, c]]
+    return R
+
+
+def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, float]:
+    """The whole outlet of i inside j's inlet placed at i's nominal end pose."""
+    cyclic = np.asarray(PLACEMENT_CYCLIC[placement])
+    delta = float(f_i.x0[-1][2] - f_j.x0[0][2]) if cyclic[2] else 0.0
+    R = heading_rotation(delta, len(cyclic))
+    S_in = R @ f_j.S[0] @ R.T / f_j.rho[0]
+    centre_in = f_j.x0[0].copy()
+    centre_in[cyclic] = f_i.x0[-1][cyclic]
+    d = f_i.x0[-1] - centre_in
+    d = np.where(f_i.angular, wrap_angle(d), d)
+    A_out = f_i.S[-1] / f_i.rho[-1]
+    return ellipsoid_contains(S_in, np.zeros_like(d), A_out, d)
+
+
+def composability_matrix(funnels, placement: str, rule=composable_pair, progress=None):
+    """Boolean matrix ``C[i, j]`` (j may follow i) and the containment margins."""
+    F = len(funnels)
+    C = np.zeros((F, F), dtype=bool)
+    margins = np.zeros((F, F))
+    for i, f_i in enumerate(funnels):
+        for j, f_j in enumerate(funnels):
+            C[i, j], margins[i, j] = rule(f_i, f_j, placement)
+        if progress is not None:
+            progress(i + 1)
+    return C, margins
