@@ -44,7 +44,7 @@ controller:              # H-infinity: generalized Riccati equation of section 5
   Q: [10.0, 0.1, 10.0, 1.0]      # diagonal
   R: [0.1]
   gamma: 5.0
-  S_T: [100.0, 0.5, 100.0, 30.0]
+  S_T: [100.0, 0.5, 100.0, 300.0]
 
 funnel:
   # Desired initial set X0_des = {sum (xbar_k / h_k)^2 <= 1}, half-widths h.

@@ -205,3 +205,26 @@ def multiplier_operator(q: Polynomial, multiplier_degree: int, target: MonomialB
         for eq, c in q.terms.items():
             M[target.index[tuple(a + b for a, b in zip(e, eq))], k] += c
     return M
+
+
+def sos_multiplier_operator(q: Polynomial, half_degree: int, target: MonomialBasis) -> np.ndarray:
+    """Matrix M with ``coeffs((m' G m) q) = M @ G.ravel()`` for ``m`` of degree <= half_degree."""
+    half = MonomialBasis(q.n_vars, half_degree)
+    m = len(half)
+    M = np.zeros((len(target), m * m))
+    for a, ea in enumerate(half.exponents):
+        for b, eb in enumerate(half.exponents):
+            for eq, c in q.terms.items():
+                key = tuple(x + y + z for x, y, z in zip(ea, eb, eq))
+                M[target.index[key], a * m + b] += c
+    return M
+
+
+def lift(p: Polynomial, n_vars: int, offset: int = 0) -> Polynomial:
+    """The same polynomial in ``n_vars`` variables, its own placed from ``offset``."""
+    terms = {}
+    for e, c in p.terms.items():
+        full = [0] * n_vars
+        full[offset:offset + len(e)] = e
+        terms[tuple(full)] = c
+    return Polynomial(terms, n_vars)

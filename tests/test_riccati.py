@@ -164,14 +164,17 @@ def test_end_value_gain_and_rate_identities(model, left20, controller):
     assert controller.K.shape == (len(left20.t), 1, 4)
     np.testing.assert_array_equal(controller.t, left20.t)
     assert controller.gamma == WEIGHTS.gamma
-    np.testing.assert_allclose(controller.S[-1], WEIGHTS.S_T, rtol=IDENTITY_RTOL)
+    # Weights are given in the path frame (cross-track, along-track, ...).
+    E_T = model.path_frame(left20.x[-1])
+    np.testing.assert_allclose(controller.S[-1], E_T @ WEIGHTS.S_T @ E_T.T, rtol=IDENTITY_RTOL)
     for i in range(len(left20.t)):
         A, B, D = model.linearize(left20.x[i], left20.u[i])
         S = controller.S[i]
         np.testing.assert_allclose(S, S.T, rtol=0, atol=IDENTITY_RTOL * relmax(S))
         K = np.linalg.inv(WEIGHTS.R) @ B.T @ S
         np.testing.assert_allclose(controller.K[i], K, rtol=0, atol=IDENTITY_RTOL * relmax(K))
-        rate = explicit_rhs(S, A, B, D, WEIGHTS.Q, WEIGHTS.R, WEIGHTS.gamma)
+        E = model.path_frame(left20.x[i])
+        rate = explicit_rhs(S, A, B, D, E @ WEIGHTS.Q @ E.T, WEIGHTS.R, WEIGHTS.gamma)
         np.testing.assert_allclose(
             controller.Sdot[i], rate, rtol=0, atol=IDENTITY_RTOL * relmax(rate) * 10
         )
@@ -188,7 +191,8 @@ def test_finite_differences_of_S_satisfy_the_riccati_equation(model, left20):
     rates = []
     for i in range(2, len(t) - 2):
         A, B, D = model.linearize(x[i], u[i])
-        rates.append(explicit_rhs(S[i], A, B, D, WEIGHTS.Q, WEIGHTS.R, WEIGHTS.gamma))
+        E = model.path_frame(x[i])
+        rates.append(explicit_rhs(S[i], A, B, D, E @ WEIGHTS.Q @ E.T, WEIGHTS.R, WEIGHTS.gamma))
     assert relative_error(derivative, np.array(rates)) < FD_RTOL
     # Sdot is dS/dt itself (S rises steeply to S_T here, so the sign matters).
     assert relative_error(derivative, ctrl.Sdot[2:-2]) < FD_RTOL

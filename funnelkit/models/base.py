@@ -96,6 +96,15 @@ class Model(ABC):
     def input_matrix(self) -> np.ndarray:
         """The constant matrix through which the input enters (n_states, n_inputs)."""
 
+    def path_frame(self, x0: np.ndarray) -> np.ndarray:
+        """Orthogonal ``E`` with world deviation ``= E @`` path-frame deviation.
+
+        Controller weights are given in the path frame, so that (for the plane)
+        the cross-track and along-track errors are weighted the same way on
+        every trajectory whatever its heading.  Default: the identity.
+        """
+        return np.eye(self.n_states)
+
     @abstractmethod
     def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
         """Bound on the additive disturbance that the Taylor remainder of

@@ -110,6 +110,16 @@ class Plane2D(Model):
         ]
         return F, G
 
+    def path_frame(self, x0: np.ndarray) -> np.ndarray:
+        # Path frame = (cross-track, along-track, heading, yaw rate); at psi = pi/2
+        # it is the world frame.  Turning the heading by delta turns the
+        # velocity (-cos psi, sin psi) clockwise by delta.
+        delta = float(x0[2]) - math.pi / 2
+        c, s = math.cos(delta), math.sin(delta)
+        E = np.eye(4)
+        E[:2, :2] = [[c, s], [-s, c]]
+        return E
+
     def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
         # (cos, sin)(psi0 + p) = e^{i psi0} e^{i p}; the Lagrange remainder of the
         # order-k expansion of e^{ip} has modulus <= |p|^(k+1) / (k+1)!, and
@@ -117,3 +127,34 @@ class Plane2D(Model):
         # velocity scaled by v <= v_max.
         psi_max = math.sqrt(rho * np.linalg.inv(S)[2, 2])
         return self.bounds.v_max * psi_max ** (order + 1) / math.factorial(order + 1)
+
+
+def plane_uncertainty_description(model: Plane2D, extra: float = 0.0):
+    """The uncertainty set as ``theta = centre + radius * u`` with semialgebraic
+    constraints ``W_j(u) >= 0`` on the active components ``u`` (the paper's
+    general route, section 4.1).  Returns (active, centre, radius, constraints)."""
+    b = model.bounds
+    centre = np.array([0.5 * (b.v_min + b.v_max), 0.0, 0.0])
+    radius = np.array([0.5 * (b.v_max - b.v_min), 0.0, 0.0])
+    if b.wind_set == "x-interval":
+        centre[1] = 0.5 * (b.wind_min + b.wind_max)
+        radius[1] = 0.5 * (b.wind_max - b.wind_min) + extra
+        radius[2] = extra
+        shapes = [(0,), (1,), (2,)]  # each component in [-1, 1]
+    else:
+        radius[1] = radius[2] = b.wind_radius + extra
+        shapes = [(0,), (1, 2)]  # the speed interval and the wind disc
+    active = [k for k in range(3) if radius[k] > 0.0]
+    index = {k: a for a, k in enumerate(active)}
+    p = len(active)
+    constraints = []
+    for shape in shapes:
+        members = [k for k in shape if k in index]
+        if not members:
+            continue
+        W = Polynomial.constant(1.0, p)
+        for k in members:
+            u = Polynomial.variable(index[k], p)
+            W = W - u * u
+        constraints.append(W)
+    return active, centre, radius, constraints

@@ -41,8 +41,9 @@ def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:
     return np.sqrt(rho) * (eigvecs / np.sqrt(eigvals)) @ eigvecs.T
 
 
-def scaled_vdot(model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray,
-                rho: float, order: int) -> ScaledVdot:
+def scaled_vdot(
+    model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray, rho: float, order: int
+) -> ScaledVdot:
     """The parts of ``Vdot / rho`` in scaled coordinates at one time sample."""
     n = model.n_states
     T = scaling_matrix(S, rho)

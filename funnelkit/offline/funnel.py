@@ -30,8 +30,14 @@ def sos_degrees(order: int, multiplier_degree: int) -> int:
     return math.ceil(degree / 2)
 
 
-def fit_funnel(model, trajectory: Trajectory, controller: Controller, config,
-               name: str | None = None, progress=None) -> Funnel:
+def fit_funnel(
+    model,
+    trajectory: Trajectory,
+    controller: Controller,
+    config,
+    name: str | None = None,
+    progress=None,
+) -> Funnel:
     """Compute ``rho(t_i)`` for one trajectory and its controller.
 
     ``config`` is a :class:`funnelkit.config.FunnelConfig`.  ``progress`` is
@@ -54,11 +60,17 @@ def fit_funnel(model, trajectory: Trajectory, controller: Controller, config,
         from funnelkit.offline.sprocedure import solve_step_sprocedure as solve
     else:
         solve = None
-    structure = step_structure(model.n_states, sos_degrees(config.taylor_order, config.multiplier_degree),
-                               config.multiplier_degree)
+    structure = step_structure(
+        model.n_states,
+        sos_degrees(config.taylor_order, config.multiplier_degree),
+        config.multiplier_degree,
+    )
     rho = np.empty(N)
     rho[0] = rho0
-    diag = {k: np.zeros(N - 1) for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
+    diag = {
+        k: np.zeros(N - 1)
+        for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")
+    }
     statuses = []
     verified = True
     for i in range(N - 1):
@@ -68,25 +80,35 @@ def fit_funnel(model, trajectory: Trajectory, controller: Controller, config,
         if solve is not None:
             s, check, status, seconds = solve(model, vdot, eps, h, config)
         else:
-            program = build_step(structure, [vdot.at(th) for th in model.theta_vertices(eps)], h,
-                                 config.gram_margin)
+            program = build_step(
+                structure, [vdot.at(th) for th in model.theta_vertices(eps)], h, config.gram_margin
+            )
             solution = solve_step(program)
             status, seconds = solution.status, solution.solve_time_s
             if not solution.found:
                 raise NumericalError(
-                    where, f"SOS program at sample {i} (t = {t[i]:.3f} s) is {status}",
+                    where,
+                    f"SOS program at sample {i} (t = {t[i]:.3f} s) is {status}",
                     hint="the funnel may be growing without bound: try a tighter x0_des, a larger Q or more samples",
                 )
             s = solution.s
             check = check_step(program, solution)
         rho[i + 1] = rho[i] * (1.0 + h * s)
         if not np.isfinite(rho[i + 1]) or rho[i + 1] > 1e8 * rho0:
-            raise NumericalError(where, f"rho escapes at sample {i + 1} (t = {t[i + 1]:.3f} s)",
-                                 hint="the funnel blows up: tighten x0_des or tune Q, S_T")
+            raise NumericalError(
+                where,
+                f"rho escapes at sample {i + 1} (t = {t[i + 1]:.3f} s)",
+                hint="the funnel blows up: tighten x0_des or tune Q, S_T",
+            )
         verified &= check.verified
         statuses.append(status)
-        for key, value in (("solve_time_s", seconds), ("gram_min_eig", check.min_gram_eig),
-                           ("residual", check.max_residual), ("remainder", eps), ("slack", check.slack)):
+        for key, value in (
+            ("solve_time_s", seconds),
+            ("gram_min_eig", check.min_gram_eig),
+            ("residual", check.max_residual),
+            ("remainder", eps),
+            ("slack", check.slack),
+        ):
             diag[key][i] = value
         if progress is not None:
             progress(i + 1)
@@ -100,7 +122,14 @@ def fit_funnel(model, trajectory: Trajectory, controller: Controller, config,
         taylor_order=int(config.taylor_order),
     )
     return Funnel(
-        name=name, t=t, x0=trajectory.x, u0=trajectory.u, K=K, S=S, Sdot=Sdot, rho=rho,
+        name=name,
+        t=t,
+        x0=trajectory.x,
+        u0=trajectory.u,
+        K=K,
+        S=S,
+        Sdot=Sdot,
+        rho=rho,
         verified=verified and bool(np.all(diag["slack"] >= 0)),
         min_gram_eig=float(np.min(diag["gram_min_eig"])),
         max_residual=float(np.max(diag["residual"])),

@@ -133,11 +133,16 @@ def solve_riccati(model: Model, trajectory: Trajectory, config: ControllerConfig
     def linearization(time: float):
         return model.linearize(spline(time), trajectory_input(trajectory, time))
 
+    def weights(x: np.ndarray, M: np.ndarray) -> np.ndarray:
+        # Q and S_T are given in the model's path frame (see Model.path_frame).
+        E = model.path_frame(x)
+        return E @ M @ E.T
+
     def rhs(time: float, S: np.ndarray) -> np.ndarray:
         A, B, D = linearization(time)
-        return riccati_rhs(S, A, B, D, Q, R, gamma)
+        return riccati_rhs(S, A, B, D, weights(spline(time), Q), R, gamma)
 
-    S_T = np.asarray(config.S_T, dtype=float)
+    S_T = weights(trajectory.x[-1], np.asarray(config.S_T, dtype=float))
     limit = ESCAPE_FACTOR * _scale(config, trajectory.duration)
     S, failure = _integrate_backward(rhs, S_T, t, limit)
     if failure is not None:
@@ -146,7 +151,7 @@ def solve_riccati(model: Model, trajectory: Trajectory, config: ControllerConfig
     K = np.empty((len(t), R.shape[0], S.shape[1]))
     for i, time in enumerate(t):
         A, B, D = model.linearize(trajectory.x[i], trajectory.u[i])
-        rate = riccati_rhs(S[i], A, B, D, Q, R, gamma)
+        rate = riccati_rhs(S[i], A, B, D, weights(trajectory.x[i], Q), R, gamma)
         Sdot[i] = 0.5 * (rate + rate.T)
         K[i] = np.linalg.solve(R, B.T @ S[i])
     return Controller(t=t, S=S, Sdot=Sdot, K=K, gamma=gamma)

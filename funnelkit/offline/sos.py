@@ -141,7 +141,9 @@ def check_step(program: StepProgram, solution: StepSolution) -> CertificateCheck
         max_res = max(max_res, float(np.max(np.abs(residual))))
         slack = min(slack, eig - bound)
     verified = bool(solution.found and np.isfinite(slack) and slack >= CERTIFICATE_TOL)
-    return CertificateCheck(min_gram_eig=min_eig, max_residual=max_res, slack=slack, verified=verified)
+    return CertificateCheck(
+        min_gram_eig=min_eig, max_residual=max_res, slack=slack, verified=verified
+    )
 
 
 class StepSolver:
@@ -166,7 +168,9 @@ class StepSolver:
         e0[structure.constant_index] = 1.0
         constraints = [self.s >= self.s_min]
         for H, L, rhs in zip(self.H, self.L, self.rhs):
-            constraints.append(structure.P @ cp.vec(H, order="C") + structure.ML @ L - e0 * self.s == rhs)
+            constraints.append(
+                structure.P @ cp.vec(H, order="C") + structure.ML @ L - e0 * self.s == rhs
+            )
         self.problem = cp.Problem(cp.Minimize(self.s), constraints)
         self._identity = structure.P @ np.eye(m).ravel()
 
@@ -199,7 +203,9 @@ class StepSolver:
             status = "solver_error"
         elapsed = time.perf_counter() - start
         if status not in ("optimal", "optimal_inaccurate") or self.s.value is None:
-            return StepSolution(status, float("nan"), np.zeros((0, 0, 0)), np.zeros((0, 0)), elapsed)
+            return StepSolution(
+                status, float("nan"), np.zeros((0, 0, 0)), np.zeros((0, 0)), elapsed
+            )
         m = self.structure.n_monomials
         grams = np.array([H.value + program.margin * np.eye(m) for H in self.H])
         mults = np.array([L.value for L in self.L])
