@@ -57,6 +57,7 @@ class FunnelConfig:
     multiplier_degree: int
     uncertainty_method: str
     gram_margin: float
+    derivatives: str = "interpolant"  # or "riccati" (the paper's and the reference's choice)
 
 
 @dataclass(frozen=True)
@@ -269,6 +270,7 @@ def parse_config(text: str) -> BuildConfig:
         multiplier_degree=fu.integer("multiplier_degree", 2, minimum=0),
         uncertainty_method=fu.choice("uncertainty_method", UNCERTAINTY_METHODS, "vertices"),
         gram_margin=fu.number("gram_margin", 1e-7, nonnegative=True),
+        derivatives=fu.choice("derivatives", ("interpolant", "riccati"), "interpolant"),
     )
     fu.finish()
     if funnel.multiplier_degree % 2:

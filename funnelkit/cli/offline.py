@@ -45,7 +45,7 @@ def print_summary(library, title: str) -> None:
         table.add_column(header, justify="left" if header == "funnel" else "right")
     for row in summary_rows(library):
         table.add_row(*format_row(row), style=None if row.verified else "red")
-    console = Console()
+    console = Console(width=None if Console().is_terminal else 140)
     console.print(table)
     n = len(library.funnels)
     console.print(f"placement {library.placement}, wind set {library.wind_set}; "

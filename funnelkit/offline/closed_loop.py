@@ -42,9 +42,15 @@ def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:
 
 
 def scaled_vdot(
-    model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray, rho: float, order: int
+    model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray, rho: float, order: int,
+    offset: np.ndarray | None = None,
 ) -> ScaledVdot:
-    """The parts of ``Vdot / rho`` in scaled coordinates at one time sample."""
+    """The parts of ``Vdot / rho`` in scaled coordinates at one time sample.
+
+    ``offset`` is ``f(x0, u0, theta0) - x0dot`` when the centre moves with a
+    velocity ``x0dot`` other than the nominal dynamics (the slope of the
+    linearly interpolated trajectory); it enters as a constant drift.
+    """
     n = model.n_states
     T = scaling_matrix(S, rho)
     F, G = model.taylor_parts(x0, order)
@@ -58,6 +64,8 @@ def scaled_vdot(
         poly = F[k].substitute_linear(T) - F[k].coefficient((0,) * n)
         poly = poly + Polynomial.linear(feedback[k], n)
         poly = poly - sum(G[k][m].coefficient((0,) * n) * theta0[m] for m in range(len(theta0)))
+        if offset is not None:
+            poly = poly + float(offset[k])
         drift.append(poly)
     gains = [[G[k][m].substitute_linear(T) for m in range(len(theta0))] for k in range(n)]
     # 2 xbar' S = 2 zeta' T' S; divided by rho.

@@ -76,7 +76,17 @@ def fit_funnel(
     for i in range(N - 1):
         h = t[i + 1] - t[i]
         eps = model.remainder_bound(S[i], rho[i], config.taylor_order) if config.remainder else 0.0
-        vdot = scaled_vdot(model, trajectory.x[i], K[i], S[i], Sdot[i], rho[i], config.taylor_order)
+        if config.derivatives == "interpolant":
+            # Certify V and rho exactly as stored: linear between samples, so
+            # on [t_i, t_i+1) the centre moves with the chord's velocity and S
+            # with the slope of its interpolant.
+            x0dot = (trajectory.x[i + 1] - trajectory.x[i]) / h
+            nominal = np.asarray(model.dynamics(trajectory.x[i], trajectory.u[i], model.nominal_theta()))
+            offset, S_rate = nominal - x0dot, (S[i + 1] - S[i]) / h
+        else:
+            offset, S_rate = None, Sdot[i]
+        vdot = scaled_vdot(model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order,
+                           offset=offset)
         if solve is not None:
             s, check, status, seconds = solve(model, vdot, eps, h, config)
         else:
