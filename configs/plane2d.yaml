@@ -53,7 +53,13 @@ funnel:
   remainder: true        # bound the Taylor remainder (certificate for the true dynamics)
   multiplier_degree: 2
   uncertainty_method: vertices   # exact for this affine uncertainty; or s-procedure
-  gram_margin: 1.0e-7
+  gram_margin: 1.0e-6    # every Gram matrix >= this (scaled problem); certificates re-checked
+  # Certify V and rho as stored (linear between samples): see README.
+  derivatives: interpolant
+  # S rises like R / (T - t) to the stiff S_T at the end; 20 extra samples,
+  # geometrically spaced in the last 10% of T, follow it.
+  tail_samples: 20
+  tail_fraction: 0.1
 
 composability:
   placement: shift-xy-heading

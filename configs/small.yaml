@@ -8,4 +8,4 @@ trajectories:
     - {name: left20,   end: [-1.7365,  9.8481, 1.221730, 0.0]}
     - {name: right20,  end: [1.7365,   9.8481, 1.919862, 0.0]}
 funnel:
-  x0_des: [0.05, 0.05, 0.05, 0.3]
+  tail_samples: 8

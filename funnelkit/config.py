@@ -58,6 +58,8 @@ class FunnelConfig:
     uncertainty_method: str
     gram_margin: float
     derivatives: str = "interpolant"  # or "riccati" (the paper's and the reference's choice)
+    tail_samples: int = 0  # extra samples, geometrically spaced, in the last tail_fraction of T
+    tail_fraction: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -243,10 +245,10 @@ def parse_config(text: str) -> BuildConfig:
 
     co = root.sub("controller", {})
     controller = ControllerConfig(
-        Q=co.matrix("Q", n, [10.0, 0.5, 10.0, 1.0]),
+        Q=co.matrix("Q", n, [10.0, 0.1, 10.0, 1.0]),
         R=co.matrix("R", 1, [0.1]),
         gamma=co.number("gamma", 5.0, positive=True),
-        S_T=co.matrix("S_T", n, [100.0, 5.0, 100.0, 10.0]),
+        S_T=co.matrix("S_T", n, [100.0, 0.5, 100.0, 300.0]),
     )
     co.finish()
 
@@ -254,7 +256,7 @@ def parse_config(text: str) -> BuildConfig:
     rho0 = fu.get("rho0", None)
     if rho0 is not None:
         rho0 = fu.number("rho0", positive=True)
-    x0_des = fu.get("x0_des", [0.05, 0.05, 0.05, 0.3])
+    x0_des = fu.get("x0_des", [0.02, 0.02, 0.02, 0.4])
     if isinstance(x0_des, list) and len(x0_des) == n and all(not isinstance(v, list) for v in x0_des):
         halfw = fu.vector("x0_des", n)
         if min(halfw) <= 0:
@@ -269,9 +271,13 @@ def parse_config(text: str) -> BuildConfig:
         remainder=fu.boolean("remainder", True),
         multiplier_degree=fu.integer("multiplier_degree", 2, minimum=0),
         uncertainty_method=fu.choice("uncertainty_method", UNCERTAINTY_METHODS, "vertices"),
-        gram_margin=fu.number("gram_margin", 1e-7, nonnegative=True),
+        gram_margin=fu.number("gram_margin", 1e-6, nonnegative=True),
         derivatives=fu.choice("derivatives", ("interpolant", "riccati"), "interpolant"),
+        tail_samples=fu.integer("tail_samples", 20, minimum=0),
+        tail_fraction=fu.number("tail_fraction", 0.1, positive=True),
     )
+    if not funnel.tail_fraction < 1.0:
+        raise ConfigError("funnel.tail_fraction", "expected a fraction below 1")
     fu.finish()
     if funnel.multiplier_degree % 2:
         raise ConfigError("funnel.multiplier_degree", "expected an even degree")

@@ -55,7 +55,8 @@ def build_one(job: FunnelJob) -> FunnelResult:
     spec = config.trajectories.library[job.index]
     seconds = {}
     start = time.perf_counter()
-    trajectory = optimize_trajectory(model, spec, config.trajectories)
+    trajectory = funnel_time_grid(model, optimize_trajectory(model, spec, config.trajectories),
+                                  config.funnel)
     seconds["trajectory"] = time.perf_counter() - start
     start = time.perf_counter()
     controller = solve_riccati(model, trajectory, config.controller)
@@ -71,6 +72,35 @@ def build_one(job: FunnelJob) -> FunnelResult:
         seconds_funnel=seconds["funnel"],
     )
     return FunnelResult(funnel=funnel, seconds=seconds)
+
+
+#: The geometric tail ends this fraction of the tail before T.
+TAIL_END_RATIO = 1e-3
+
+
+def funnel_time_grid(model, trajectory, config):
+    """The trajectory resampled on the funnel's time samples.
+
+    Near T the Riccati solution rises like R / (T - t) towards a stiff S_T;
+    a linear interpolant on uniform samples cannot follow that, so extra
+    samples are spaced geometrically in the last ``tail_fraction`` of T.
+    The state between collocation knots is the collocation's own cubic.
+    """
+    if config.tail_samples == 0:
+        return trajectory
+    from funnelkit.library import Trajectory
+    from funnelkit.offline.trajectory import trajectory_input, trajectory_state
+
+    t, T = trajectory.t, trajectory.t[-1]
+    start = T * (1.0 - config.tail_fraction)
+    tail = T - (T - start) * np.geomspace(1.0, TAIL_END_RATIO, config.tail_samples)
+    # Knots closer to the tail's start than half its first spacing would make
+    # a near-zero step.
+    keep = t[t < start - 0.5 * (tail[1] - tail[0])]
+    grid = np.unique(np.concatenate([keep, tail, [T]]))
+    return Trajectory(trajectory.name, grid, trajectory_state(trajectory, model, grid),
+                      trajectory_input(trajectory, grid), cost=trajectory.cost,
+                      max_defect=trajectory.max_defect)
 
 
 def checkpoint_dir(output) -> Path:

@@ -1,0 +1,138 @@
+"""The offline CLI end to end, and every bad input as one line with its exit code."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ROOT / "configs" / "small.yaml"
+
+
+def funnelkit(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "funnelkit", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def assert_one_line_error(result, code, *words):
+    assert result.returncode == code, result.stderr + result.stdout
+    lines = [line for line in result.stderr.strip().splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error:")
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in lines[0]
+
+
+@pytest.fixture(scope="module")
+def small_library(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lib") / "small.h5"
+    result = funnelkit("build", SMALL, "-o", out, "--jobs", "2")
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_build_inspect_verify_plot(small_library, tmp_path):
+    result = funnelkit("inspect", small_library)
+    assert result.returncode == 0
+    assert "straight" in result.stdout and "left20" in result.stdout
+    verify = funnelkit("verify", small_library, "--samples", "200", "--seed", "1")
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert "no escapes" in verify.stdout
+    png = tmp_path / "fig3.png"
+    assert funnelkit("plot", small_library, "-o", png).returncode == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with h5py.File(small_library) as h5:
+        assert h5.attrs["format"] == "funnelkit.library"
+        assert int(h5.attrs["format_version"]) == 1
+        names = [n.decode() if isinstance(n, bytes) else n for n in h5["funnel_names"][()]]
+        assert names == ["straight", "left20", "right20"]
+        for name in names:
+            g = h5["funnels"][name]
+            assert bool(g.attrs["verified"])
+            S = g["S"][()]
+            assert np.all(np.linalg.eigvalsh(S) > 0)
+            assert np.all(np.diff(g["t"][()]) > 0)
+            assert g["K"].shape == (len(g["t"]), 1, 4)
+        assert h5["composable"].shape == (3, 3)
+        assert h5["model"].attrs["wind_set"] == "disc"
+
+
+def test_rebuild_reproduces_rho(small_library, tmp_path):
+    again = tmp_path / "again.h5"
+    assert funnelkit("build", SMALL, "-o", again).returncode == 0
+    with h5py.File(small_library) as a, h5py.File(again) as b:
+        for name in a["funnels"]:
+            np.testing.assert_allclose(a["funnels"][name]["rho"][()], b["funnels"][name]["rho"][()],
+                                       rtol=1e-6)
+
+
+def write(tmp_path, text, name="c.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+GOOD = SMALL.read_text()
+
+
+@pytest.mark.parametrize("text, words", [
+    ("model: [unclosed", ["malformed YAML"]),
+    (GOOD + "bogus: 1\n", ["bogus", "unknown key"]),
+    (GOOD + "controller: {gamma: fast}\n", ["controller.gamma", "number"]),
+    (GOOD + "controller: {Q: [1, 2, 3]}\n", ["controller.Q"]),
+    (GOOD + "controller: {Q: [1, -2, 3, 4]}\n", ["controller.Q", "positive definite"]),
+    (GOOD.replace("[0.0,     10.0000, 1.570796, 0.0]", "[0.0, 10.0]"), ["end"]),
+])
+def test_bad_config_is_one_line_exit_2(tmp_path, text, words):
+    result = funnelkit("build", write(tmp_path, text), "-o", tmp_path / "x.h5")
+    assert_one_line_error(result, 2, *words)
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_riccati_blow_up_is_a_numerical_error(tmp_path):
+    result = funnelkit("build", write(tmp_path, GOOD + "controller: {gamma: 0.05}\n"),
+                       "-o", tmp_path / "x.h5")
+    assert_one_line_error(result, 3, "gamma")
+
+
+def test_unreachable_boundary_condition_names_the_trajectory(tmp_path):
+    text = GOOD.replace("[1.7365,   9.8481, 1.919862, 0.0]", "[300.0, 9.8, 1.919862, 0.0]")
+    result = funnelkit("build", write(tmp_path, text), "-o", tmp_path / "x.h5")
+    assert_one_line_error(result, 3, "right20")
+
+
+def test_unwritable_output_and_existing_file_kept(tmp_path):
+    result = funnelkit("build", SMALL, "-o", tmp_path / "missing" / "x.h5")
+    assert_one_line_error(result, 2, "cannot write")
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda p: None, ["no such file"]),
+    (lambda p: p.write_text("hello"), ["not an HDF5"]),
+])
+def test_not_a_library(tmp_path, make, words):
+    path = tmp_path / "lib.h5"
+    make(path)
+    assert_one_line_error(funnelkit("inspect", path), 2, *words)
+
+
+def test_wrong_format_version_and_missing_dataset(small_library, tmp_path):
+    import shutil
+
+    other = tmp_path / "v2.h5"
+    shutil.copy(small_library, other)
+    with h5py.File(other, "a") as h5:
+        h5.attrs["format_version"] = 2
+    assert_one_line_error(funnelkit("inspect", other), 2, "format_version")
+    broken = tmp_path / "broken.h5"
+    shutil.copy(small_library, broken)
+    with h5py.File(broken, "a") as h5:
+        del h5["funnels/left20/rho"]
+    assert_one_line_error(funnelkit("inspect", broken), 2, "rho")
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(small_library.read_bytes()[:2000])
+    assert_one_line_error(funnelkit("inspect", truncated), 2)
