@@ -256,9 +256,10 @@ def parse_config(text: str) -> BuildConfig:
     rho0 = fu.get("rho0", None)
     if rho0 is not None:
         rho0 = fu.number("rho0", positive=True)
-    x0_des = fu.get("x0_des", [0.02, 0.02, 0.02, 0.4])
+    default_x0_des = [0.02, 0.02, 0.02, 0.4]
+    x0_des = fu.get("x0_des", default_x0_des)
     if isinstance(x0_des, list) and len(x0_des) == n and all(not isinstance(v, list) for v in x0_des):
-        halfw = fu.vector("x0_des", n)
+        halfw = fu.vector("x0_des", n, default_x0_des)
         if min(halfw) <= 0:
             raise ConfigError("funnel.x0_des", "expected positive half-widths")
         P = np.diag(1.0 / np.square(halfw))

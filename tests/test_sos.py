@@ -2,6 +2,7 @@
 re-checked from the returned Gram matrices."""
 
 import dataclasses
+import math
 import json
 from pathlib import Path
 
@@ -93,8 +94,12 @@ def test_certificate_identity_holds_pointwise():
 
 def test_a_corrupted_certificate_is_rejected():
     program, _, solution = one_step()
+    check = check_step(program, solution)
+    tight = int(np.argmin([np.linalg.eigvalsh(G)[0] for G in solution.grams]))
     grams = solution.grams.copy()
-    grams[0, 0, 0] -= 1e-3  # breaks coefficient matching by more than the margin
+    # Break coefficient matching at the vertex whose Gram matrix is tightest,
+    # by far more than its smallest eigenvalue can absorb.
+    grams[tight, 0, 0] -= 1e3 * max(check.min_gram_eig, 1e-9)
     bad = dataclasses.replace(solution, grams=grams)
     assert not check_step(program, bad).verified
     s_low = dataclasses.replace(solution, s=solution.s - 1e-2)
@@ -116,7 +121,7 @@ def test_remainder_bound_covers_the_true_dynamics():
         for v in (9.5, 10.5):
             true_vel = v * np.stack([-np.cos(psi0 + xbar[:, 2]), np.sin(psi0 + xbar[:, 2])], 1)
             p = xbar[:, 2]
-            taylor = sum(p**k / np.math.factorial(k) * np.array(
+            taylor = sum(p**k / math.factorial(k) * np.array(
                 [[-np.cos(psi0 + k * np.pi / 2)], [np.sin(psi0 + k * np.pi / 2)]]) for k in range(4))
             error = np.linalg.norm(true_vel - v * taylor.T, axis=1)
             assert np.all(error <= eps * (1 + 1e-12))
