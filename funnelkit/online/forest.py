@@ -1,0 +1,108 @@
+"""Forests: convex polygonal trees in a corridor ahead of the plane, and a goal line.
+
+The plane starts at the origin heading +y; trees fill the corridor
+``x in [-width/2, width/2]``, ``y in [clear_zone, length]`` with a Poisson
+number of trees (``density * area``) at uniform positions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from funnelkit.arrays import ArrayValidationError, checked_array
+from funnelkit.online.geometry import PolygonError, halfplanes, validate_polygon
+from funnelkit.online.settings import ForestSettings
+
+#: Largest relative jitter of a vertex angle around the regular polygon's.
+ANGLE_JITTER = 0.3
+
+
+@dataclass(frozen=True)
+class Forest:
+    """Trees (convex CCW polygons, metres), the goal line ``y = goal_y`` and the
+    corridor ``bounds = (xmin, xmax, ymin, ymax)``.
+
+    Derived, read-only arrays for vectorised checks, padded to the largest
+    vertex count ``K``: ``normals (T, K, 2)``, ``offsets (T, K)`` (padding rows
+    are ``0 . p <= 1``), ``corners (T, K, 2)`` (padding repeats the first
+    vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs.
+    """
+
+    goal_y: float
+    bounds: tuple[float, float, float, float]
+    obstacles: tuple[np.ndarray, ...]
+    source: str = ""
+    normals: np.ndarray = field(init=False, repr=False, compare=False)
+    offsets: np.ndarray = field(init=False, repr=False, compare=False)
+    edge_mask: np.ndarray = field(init=False, repr=False, compare=False)
+    corners: np.ndarray = field(init=False, repr=False, compare=False)
+    centers: np.ndarray = field(init=False, repr=False, compare=False)
+    radii: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        checked = []
+        for i, v in enumerate(self.obstacles):
+            try:
+                checked.append(validate_polygon(v))
+            except PolygonError as exc:
+                raise PolygonError(exc.reason, i) from None
+        set_(self, "obstacles", tuple(checked))
+        bounds = checked_array("bounds", self.bounds, (4,))
+        if not (bounds[0] < bounds[1] and bounds[2] < bounds[3]):
+            raise ArrayValidationError("bounds: expected xmin < xmax and ymin < ymax")
+        set_(self, "bounds", tuple(float(b) for b in bounds))
+        set_(self, "goal_y", float(checked_array("goal_y", self.goal_y, ())))
+        T = len(self.obstacles)
+        K = max((len(v) for v in self.obstacles), default=3)
+        normals = np.zeros((T, K, 2))
+        offsets = np.ones((T, K))
+        mask = np.zeros((T, K), dtype=bool)
+        corners = np.zeros((T, K, 2))
+        centers = np.zeros((T, 2))
+        radii = np.zeros(T)
+        for i, v in enumerate(self.obstacles):
+            A, b = halfplanes(v)
+            normals[i, : len(v)] = A
+            offsets[i, : len(v)] = b
+            mask[i, : len(v)] = True
+            corners[i] = v[0]
+            corners[i, : len(v)] = v
+            lo, hi = v.min(axis=0), v.max(axis=0)
+            centers[i] = 0.5 * (lo + hi)
+            radii[i] = np.max(np.linalg.norm(v - centers[i], axis=1))
+        for name, value in (
+            ("normals", normals), ("offsets", offsets), ("edge_mask", mask), ("corners", corners),
+            ("centers", centers), ("radii", radii),
+        ):
+            value.setflags(write=False)
+            set_(self, name, value)
+
+    def __len__(self) -> int:
+        return len(self.obstacles)
+
+
+def generate_forest(settings: ForestSettings, seed: int) -> Forest:
+    """A forest drawn from ``np.random.default_rng(seed)``; same seed, same forest."""
+    rng = np.random.default_rng(seed)
+    half = 0.5 * settings.corridor_width_m
+    y_lo, y_hi = settings.clear_zone_m, settings.length_m
+    count = int(rng.poisson(settings.density_per_m2 * 2.0 * half * (y_hi - y_lo)))
+    obstacles = []
+    for _ in range(count):
+        radius = rng.uniform(*settings.tree_radius_m)
+        k = int(rng.integers(settings.vertices[0], settings.vertices[1] + 1))
+        center = np.array([rng.uniform(-half, half), rng.uniform(y_lo + radius, max(y_hi, y_lo + radius))])
+        # Sorted angles on a circle give a convex, counter-clockwise polygon.
+        jitter = rng.uniform(-ANGLE_JITTER, ANGLE_JITTER, size=k)
+        angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(k) + jitter) / k
+        obstacles.append(center + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1))
+    return Forest(
+        goal_y=settings.goal_y_m,
+        bounds=(-half, half, 0.0, settings.length_m),
+        obstacles=tuple(obstacles),
+        source=f"seed{seed}",
+    )

@@ -1,0 +1,105 @@
+"""Plane geometry: convex polygons as half-planes, distances, containment.
+
+Polygons are ``(k, 2)`` arrays of vertices, convex and counter-clockwise;
+their half-plane form is ``A p <= b`` with unit outward normals ``A``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from funnelkit.errors import FunnelkitError
+
+#: Cross products of consecutive edges below -this (relative) count as a right turn.
+CONVEXITY_TOL = 1e-9
+
+
+class PolygonError(FunnelkitError):
+    """A polygon is not convex and counter-clockwise; ``reason`` says how."""
+
+    def __init__(self, reason: str, index: int | None = None):
+        self.reason = reason
+        self.index = index
+        super().__init__(reason if index is None else f"obstacles[{index}]: {reason}")
+
+
+def validate_polygon(vertices) -> np.ndarray:
+    """Return the vertices as a read-only ``(k, 2)`` array or raise PolygonError."""
+    try:
+        v = np.array(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise PolygonError("vertices are not a list of [x, y] pairs of numbers") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise PolygonError(f"expected a list of [x, y] pairs, found shape {v.shape}")
+    if len(v) < 3:
+        raise PolygonError(f"expected at least 3 vertices, found {len(v)}")
+    if not np.all(np.isfinite(v)):
+        raise PolygonError("vertices hold NaN or infinite values")
+    edges = np.roll(v, -1, axis=0) - v
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    scale = max(1.0, float(np.max(np.abs(v))))
+    if np.any(lengths <= 1e-12 * scale):
+        raise PolygonError("has repeated consecutive vertices")
+    nxt = np.roll(edges, -1, axis=0)
+    cross = edges[:, 0] * nxt[:, 1] - edges[:, 1] * nxt[:, 0]
+    dot = np.sum(edges * nxt, axis=1)
+    tol = CONVEXITY_TOL * scale * scale
+    turning = float(np.sum(np.arctan2(cross, dot)))
+    area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    if np.all(cross <= tol) and area < 0:
+        raise PolygonError("vertices are clockwise; list them counter-clockwise")
+    if np.any(cross < -tol) or abs(turning - 2.0 * math.pi) > 1e-6:
+        raise PolygonError("is not convex")
+    if area <= tol:
+        raise PolygonError("has zero area")
+    v.setflags(write=False)
+    return v
+
+
+def halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit outward normals ``A (k, 2)`` and offsets ``b (k,)``: inside iff ``A p <= b``."""
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return normals, np.sum(normals * vertices, axis=1)
+
+
+def contains_point(A: np.ndarray, b: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Whether each of ``points (..., 2)`` lies in ``{A p <= b}`` (boundary counts)."""
+    return np.all(np.einsum("...j,kj->...k", points, A) <= b, axis=-1)
+
+
+def distance_to_polygon(vertices: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Euclidean distance from ``points (..., 2)`` to a convex polygon (0 inside)."""
+    points = np.asarray(points, dtype=float)
+    A, b = halfplanes(vertices)
+    start = vertices
+    edge = np.roll(vertices, -1, axis=0) - vertices
+    rel = points[..., None, :] - start
+    s = np.clip(np.sum(rel * edge, axis=-1) / np.sum(edge * edge, axis=-1), 0.0, 1.0)
+    closest = start + s[..., None] * edge
+    dist = np.min(np.linalg.norm(points[..., None, :] - closest, axis=-1), axis=-1)
+    return np.where(contains_point(A, b, points), 0.0, dist)
+
+
+def rotation(angle: float) -> np.ndarray:
+    """Counter-clockwise rotation of the x-y plane by ``angle`` radians."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def clip_halfplane(vertices: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """The part of a convex polygon in ``{normal . p <= offset}`` (may be empty)."""
+    out = []
+    k = len(vertices)
+    side = vertices @ normal - offset
+    for i in range(k):
+        j = (i + 1) % k
+        if side[i] <= 0:
+            out.append(vertices[i])
+        if (side[i] < 0 < side[j]) or (side[j] < 0 < side[i]):
+            a = side[i] / (side[i] - side[j])
+            out.append(vertices[i] + a * (vertices[j] - vertices[i]))
+    return np.array(out).reshape(-1, 2)

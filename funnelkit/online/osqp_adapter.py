@@ -1,0 +1,56 @@
+"""The one place that calls OSQP.
+
+One solver per polygon size ``K`` is set up once with the fixed sparsity of
+:func:`funnelkit.online.qp.pattern`; every QP of a replan is then
+``update(Px, Ax, l, u)`` and ``solve()``, which refactors a 5-variable KKT
+system instead of redoing the set-up.  A solve that does not converge is not an
+error: its multipliers still certify a (weaker) bound, see :mod:`qp`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from funnelkit.online.qp import SectionQP, pattern
+
+#: Tolerances of each QP.  The verdict is certified from the multipliers, so
+#: these decide only how tight the certificate is, never its soundness.
+#: (Polishing stays off: OSQP 1.x prints its polish notice to stdout.)
+OSQP_EPS = 1e-6
+OSQP_RHO = 1.0
+OSQP_MAX_ITER = 4000
+
+
+class OsqpSectionSolver:
+    """Solve :class:`SectionQP` instances with one cached OSQP set-up per ``K``."""
+
+    def __init__(self):
+        self._solvers = {}
+        self.solves = 0
+
+    def _solver(self, K: int):
+        solver = self._solvers.get(K)
+        if solver is None:
+            import osqp
+
+            P, A = pattern(K)
+            solver = osqp.OSQP()
+            solver.setup(
+                P, np.zeros(5), A, np.full(K + 1, -1.0), np.ones(K + 1),
+                verbose=False, polishing=False, scaling=0, warm_starting=False,
+                eps_abs=OSQP_EPS, eps_rel=OSQP_EPS, max_iter=OSQP_MAX_ITER,
+                rho=OSQP_RHO, adaptive_rho=True, check_termination=5,
+            )
+            self._solvers[K] = solver
+        return solver
+
+    def solve(self, qp: SectionQP):
+        """Return ``(y, objective, status, iterations)``; ``objective`` is ``|w - s d|^2``."""
+        K = len(qp.row_scale)
+        solver = self._solver(K)
+        solver.update(Px=qp.Px, Ax=qp.Ax, l=qp.l, u=qp.u)
+        result = solver.solve(raise_error=False)
+        self.solves += 1
+        info = result.info
+        # OSQP minimises 1/2 z'Pz, P = 2 [[I, -d], [-d', |d|^2]]: the objective is |w - s d|^2.
+        return np.array(result.y, copy=True), float(info.obj_val), str(info.status), int(info.iter)

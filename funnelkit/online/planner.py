@@ -1,0 +1,217 @@
+"""ReplanFunnels of Algorithm 1: pick a sequence of ``H`` composable funnels.
+
+A sequence ``(F_1, ..., F_H)`` (consecutive pairs composable in the library's
+``/composable`` sense) is *acceptable* at state ``x`` when
+
+1. *inlet*: ``x`` lies in ``F_1`` placed at ``x``'s own pose, and
+2. *no collision*: no funnel of the sequence meets a known tree (QP (7),
+   :mod:`collision`).
+
+``F_1`` is checked exactly where it will be flown.  ``F_k`` (``k >= 2``) is
+checked at the nominal end pose of ``F_{k-1}`` against trees grown by the pose
+error the outlets allow (``shift``, ``turn``; see :mod:`collision`); when the
+plane actually switches to it, the flight checks it again, exactly, at the
+actual pose, and never switches to a funnel that fails or was not checked.
+
+Preference: ``progress`` (largest nominal advance in +y, the paper's ordering;
+the first acceptable sequence wins) or ``margin`` (largest ``min V*/rho`` over
+the sequence, capped at ``margin_cap``; ties broken by progress).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from funnelkit.arrays import wrap_angle
+from funnelkit.library import FunnelLibrary
+from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
+from funnelkit.online.placement import Placement, pose_of
+from funnelkit.online.sections import LibrarySections
+
+#: Slack on the inlet test ``V <= rho``: zero, the test is exact.
+INLET_TOL = 0.0
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One funnel of a plan, where it is placed, and the pose error it was checked for."""
+
+    funnel: int
+    placement: Placement
+    shift: float = 0.0
+    turn: float = 0.0
+
+    def placed(self, first_interval: int = 0) -> PlacedFunnel:
+        return PlacedFunnel(self.funnel, self.placement, first_interval, self.shift, self.turn)
+
+
+@dataclass(frozen=True)
+class Plan:
+    steps: tuple[PlanStep, ...]
+    progress: float
+    margin: float
+
+
+@dataclass(frozen=True)
+class ReplanResult:
+    """The chosen plan (None: no acceptable sequence) and what was evaluated."""
+
+    plan: Plan | None
+    sequences: int
+    inlet_ok: int
+    acceptable: int
+    seconds: float
+
+
+def composable_sequences(library: FunnelLibrary, horizon: int) -> list[tuple[int, ...]]:
+    """All sequences of ``horizon`` funnels whose consecutive pairs are composable."""
+    seqs = [(i,) for i in range(len(library.funnels))]
+    for _ in range(horizon - 1):
+        seqs = [s + (j,) for s in seqs for j in library.successors(s[-1])]
+    return seqs
+
+
+def inlet_values(library: FunnelLibrary, x: np.ndarray) -> np.ndarray:
+    """``V_i(x, 0) / rho_i(0)`` for every funnel placed at ``x``'s pose.
+
+    Placed at ``x``'s own pose, a funnel's start matches ``x`` in position (and,
+    for ``shift-xy-heading``, in heading): only the remaining coordinates count.
+    """
+    x00 = np.array([f.x0[0] for f in library.funnels])
+    S0 = np.array([f.S[0] for f in library.funnels])
+    rho0 = np.array([f.rho[0] for f in library.funnels])
+    return _inlet(x00, S0, rho0, library.placement == "shift-xy-heading", x)
+
+
+def _inlet(x00, S0, rho0, rotate: bool, x) -> np.ndarray:
+    dev = np.zeros_like(x00)
+    if not rotate:
+        dev[:, 2] = wrap_angle(x[2] - x00[:, 2])
+    dev[:, 3] = x[3] - x00[:, 3]
+    return np.einsum("fi,fij,fj->f", dev, S0, dev) / rho0
+
+
+def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray):
+    """Placements of ``funnel (n,)`` at world poses ``pose (n, 3)``: arrays
+    ``turn (n,)``, own ``start (n, 2)``, world ``position (n, 2)``, and the
+    nominal world end pose ``(n, 3)`` (see :mod:`placement`)."""
+    start = sections.start[funnel]
+    end = sections.end[funnel]
+    turn = wrap_angle(pose[:, 2] - start[:, 2]) if rotate else np.zeros(len(funnel))
+    c, s = np.cos(turn), np.sin(turn)
+    rel = end[:, :2] - start[:, :2]
+    end_pose = np.stack(  # R(-turn) (p - start) + position
+        [c * rel[:, 0] + s * rel[:, 1] + pose[:, 0], -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
+         end[:, 2] + turn],
+        axis=1,
+    )
+    return turn, start[:, :2], pose[:, :2], end_pose
+
+
+def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
+    """The plan steps from the root to ``leaf`` of the last level (parent links)."""
+    steps = []
+    k = leaf
+    for nodes in reversed(levels):
+        placement = Placement(
+            turn=float(nodes["turn"][k]),
+            start=(float(nodes["start"][k, 0]), float(nodes["start"][k, 1])),
+            position=(float(nodes["position"][k, 0]), float(nodes["position"][k, 1])),
+        )
+        steps.append(PlanStep(int(nodes["funnel"][k]), placement,
+                              float(nodes["shift"][k]), float(nodes["spin"][k])))
+        k = int(nodes["parent"][k])
+    return tuple(reversed(steps))
+
+
+class FunnelPlanner:
+    """Algorithm 1's ReplanFunnels over a library and a collision checker."""
+
+    def __init__(self, library: FunnelLibrary, sections: LibrarySections, checker: CollisionChecker,
+                 horizon: int = 2, objective: str = "progress", margin_cap: float = 9.0):
+        self.library = library
+        self.sections = sections
+        self.checker = checker
+        self.horizon = horizon
+        self.objective = objective
+        self.margin_cap = margin_cap
+        self._rotate = library.placement == "shift-xy-heading"
+        self._turn_err = sections.outlet_turn if self._rotate else np.zeros(sections.count)
+        self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
+        self._x00 = np.array([f.x0[0] for f in library.funnels])
+        self._S0 = np.array([f.S[0] for f in library.funnels])
+        self._rho0 = np.array([f.rho[0] for f in library.funnels])
+        # Number of sequences of `horizon` funnels starting with each funnel.
+        paths = np.ones(sections.count)
+        comp = library.composable.astype(float)
+        for _ in range(horizon - 1):
+            paths = comp @ paths
+        self._paths = paths.astype(int)
+
+    def inlet_values(self, x: np.ndarray) -> np.ndarray:
+        return _inlet(self._x00, self._S0, self._rho0, self._rotate, x)
+
+    def _children(self, pose: np.ndarray, funnel: np.ndarray):
+        return place_batch(self.sections, self._rotate, pose, funnel)
+
+    def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
+        """Evaluate every sequence from ``x``; return the preferred acceptable one.
+
+        Level by level: the first funnels (those passing the inlet test), then
+        the successors of the clear ones -- a sequence whose prefix collides is
+        unacceptable whatever follows, so its continuations need no check.
+        """
+        started = time.perf_counter()
+        inlet = self.inlet_values(x) <= 1.0 + INLET_TOL
+        cap = self.margin_cap if self.objective == "margin" else None
+        funnel = np.flatnonzero(inlet)
+        n = len(funnel)
+        parent = np.full(n, -1)
+        pose = np.tile(np.array(pose_of(x)), (n, 1))
+        shift, spin = np.zeros(n), np.zeros(n)
+        above = np.full(n, np.inf)
+        levels = []
+        for level in range(self.horizon):
+            turn, start, position, end = self._children(pose, funnel)
+            batch = PlacedBatch(funnel=funnel, turn=turn, start=start, position=position,
+                                first_interval=np.zeros(len(funnel), dtype=int),
+                                shift=shift, spin=spin)
+            clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
+            levels.append(dict(funnel=funnel, parent=parent, turn=turn, start=start,
+                               position=position, shift=shift, spin=spin, end=end,
+                               clear=clear, margin=np.minimum(margin, above)))
+            if level == self.horizon - 1:
+                break
+            ok = np.flatnonzero(clear)
+            local, funnel = np.nonzero(self.library.composable[funnel[ok]])
+            kid_of = ok[local]
+            f_prev = levels[-1]["funnel"][kid_of]
+            shift = shift[kid_of] + spin[kid_of] * self._length[f_prev] + self.sections.outlet_shift[f_prev]
+            spin = spin[kid_of] + self._turn_err[f_prev]
+            pose = end[kid_of]
+            above = levels[-1]["margin"][kid_of]
+            parent = kid_of
+        plan, acceptable = None, 0
+        if len(levels) == self.horizon:
+            last = levels[-1]
+            leaves = np.flatnonzero(last["clear"])
+            acceptable = len(leaves)
+            if acceptable:
+                progress = last["end"][leaves, 1] - x[1]
+                if self.objective == "margin":
+                    order = np.lexsort((-progress, -last["margin"][leaves]))
+                else:
+                    order = np.argsort(-progress, kind="stable")
+                best = int(leaves[order[0]])
+                plan = Plan(steps_of(levels, best), float(progress[order[0]]),
+                            float(last["margin"][best]))
+        return ReplanResult(plan, int(self._paths[inlet].sum()), int(inlet.sum()), acceptable,
+                            time.perf_counter() - started)
+
+    def check_plan(self, steps, trees: TreeSet, first_interval: int = 0) -> list[bool]:
+        """Whether each step of a plan (the first from ``first_interval`` on) is clear."""
+        placed = [s.placed(first_interval if k == 0 else 0) for k, s in enumerate(steps)]
+        return [r.clear for r in self.checker.check(placed, trees)]

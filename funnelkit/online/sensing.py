@@ -1,0 +1,68 @@
+"""The sensor: trees enter the planner's map when they intersect the region
+ahead of the plane, ``{p : |p - pos| <= range, (p - pos) . heading >= 0}``
+(a half-disc of radius ``range`` facing the velocity direction).  Once seen, a
+tree stays known.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from funnelkit.online.forest import Forest
+from funnelkit.online.geometry import clip_halfplane
+
+
+def heading_vector(psi: float) -> np.ndarray:
+    """The plane's velocity direction for heading ``psi`` (eq. 9)."""
+    return np.array([-math.cos(psi), math.sin(psi)])
+
+
+def distance_to_convex(points: np.ndarray, position: np.ndarray) -> float:
+    """Distance from ``position`` to the convex hull of CCW ``points`` (possibly degenerate)."""
+    if len(points) == 1:
+        return float(np.linalg.norm(points[0] - position))
+    edge = np.roll(points, -1, axis=0) - points
+    rel = position - points
+    cross = edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]
+    if len(points) >= 3 and np.all(cross >= 0.0):
+        return 0.0
+    length2 = np.maximum(np.sum(edge * edge, axis=1), 1e-300)
+    s = np.clip(np.sum(rel * edge, axis=1) / length2, 0.0, 1.0)
+    return float(np.min(np.linalg.norm(rel - s[:, None] * edge, axis=1)))
+
+
+def sees(vertices: np.ndarray, position: np.ndarray, psi: float, sensor_range: float) -> bool:
+    """Whether a convex tree meets the half-disc ahead (exact)."""
+    forward = heading_vector(psi)
+    ahead = clip_halfplane(vertices, -forward, -float(forward @ position))
+    if len(ahead) == 0:
+        return False
+    return distance_to_convex(ahead, position) <= sensor_range
+
+
+class Sensor:
+    """Accumulates the known trees of a forest as the plane advances."""
+
+    def __init__(self, forest: Forest, sensor_range: float):
+        self.forest = forest
+        self.range = float(sensor_range)
+        self.known = np.zeros(len(forest), dtype=bool)
+
+    def update(self, x: np.ndarray) -> np.ndarray:
+        """Sense from state ``x``; return the indices of newly seen trees."""
+        if not len(self.forest):
+            return np.zeros(0, dtype=int)
+        position = np.asarray(x[:2], dtype=float)
+        near = np.linalg.norm(self.forest.centers - position, axis=1) <= self.range + self.forest.radii
+        fresh = [
+            i for i in np.flatnonzero(near & ~self.known)
+            if sees(self.forest.obstacles[i], position, float(x[2]), self.range)
+        ]
+        self.known[fresh] = True
+        return np.array(fresh, dtype=int)
+
+    @property
+    def indices(self) -> np.ndarray:
+        return np.flatnonzero(self.known)

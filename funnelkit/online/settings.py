@@ -1,0 +1,131 @@
+"""The ``forest:`` and ``flight:`` sections of the YAML config, validated.
+
+The build passes these sections through untouched; the library stores the
+config text (root attribute ``config_yaml``), so the online side reads them
+from the library and falls back to the defaults below for anything absent.
+Every problem is a ConfigError naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from funnelkit.config import _Section
+from funnelkit.errors import ConfigError
+
+OBJECTIVES = ("progress", "margin")
+
+
+@dataclass(frozen=True)
+class ForestSettings:
+    """A corridor ``x in [-width/2, width/2]``, ``y in [0, length]`` (metres)."""
+
+    corridor_width_m: float = 30.0
+    length_m: float = 100.0
+    goal_y_m: float = 100.0
+    density_per_m2: float = 0.006
+    tree_radius_m: tuple[float, float] = (0.5, 1.5)
+    vertices: tuple[int, int] = (4, 8)
+    clear_zone_m: float = 12.0
+
+
+@dataclass(frozen=True)
+class FlightSettings:
+    """Planner, sensor and simulation settings (seconds, metres, hertz)."""
+
+    control_rate_hz: float = 100.0
+    sim_step_s: float = 0.001
+    horizon: int = 2
+    sensor_range_m: float = 30.0
+    max_time_s: float = 30.0
+    objective: str = "progress"
+    margin_cap: float = 9.0
+    nominal_clearance_cap_m: float = 5.0
+    wind_correlation_s: float = 0.5
+    wind_bias: float = 0.6
+
+
+def _range(section: _Section, name: str, default, *, integer=False, positive=True):
+    value = section.get(name, list(default))
+    key = section.key(name)
+    kind = int if integer else (int, float)
+    if isinstance(value, kind) and not isinstance(value, bool):
+        value = [value, value]
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or any(isinstance(v, bool) or not isinstance(v, kind) for v in value)
+    ):
+        what = "integers" if integer else "numbers"
+        raise ConfigError(key, f"expected a number or a list [min, max] of {what}, found {value!r}")
+    lo, hi = value
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi or (positive and lo <= 0):
+        raise ConfigError(key, f"expected 0 < min <= max, found {value!r}")
+    return (int(lo), int(hi)) if integer else (float(lo), float(hi))
+
+
+def parse_forest_settings(data) -> ForestSettings:
+    section = _Section(data, "forest")
+    length = section.number("length_m", ForestSettings.length_m, positive=True)
+    settings = ForestSettings(
+        corridor_width_m=section.number(
+            "corridor_width_m", ForestSettings.corridor_width_m, positive=True
+        ),
+        length_m=length,
+        goal_y_m=section.number("goal_y_m", length, positive=True),
+        density_per_m2=section.number(
+            "density_per_m2", ForestSettings.density_per_m2, nonnegative=True
+        ),
+        tree_radius_m=_range(section, "tree_radius_m", ForestSettings.tree_radius_m),
+        vertices=_range(section, "vertices", ForestSettings.vertices, integer=True),
+        clear_zone_m=section.number("clear_zone_m", ForestSettings.clear_zone_m, nonnegative=True),
+    )
+    section.finish()
+    if settings.vertices[0] < 3:
+        raise ConfigError("forest.vertices", "expected at least 3 vertices per tree")
+    if settings.clear_zone_m >= settings.length_m:
+        raise ConfigError("forest.clear_zone_m", "expected a clear zone shorter than length_m")
+    return settings
+
+
+def parse_flight_settings(data) -> FlightSettings:
+    section = _Section(data, "flight")
+    d = FlightSettings
+    settings = FlightSettings(
+        control_rate_hz=section.number("control_rate_hz", d.control_rate_hz, positive=True),
+        sim_step_s=section.number("sim_step_s", d.sim_step_s, positive=True),
+        horizon=section.integer("horizon", d.horizon, minimum=1),
+        sensor_range_m=section.number("sensor_range_m", d.sensor_range_m, positive=True),
+        max_time_s=section.number("max_time_s", d.max_time_s, positive=True),
+        objective=section.choice("objective", OBJECTIVES, d.objective),
+        margin_cap=section.number("margin_cap", d.margin_cap, positive=True),
+        nominal_clearance_cap_m=section.number(
+            "nominal_clearance_cap_m", d.nominal_clearance_cap_m, positive=True
+        ),
+        wind_correlation_s=section.number("wind_correlation_s", d.wind_correlation_s, positive=True),
+        wind_bias=section.number("wind_bias", d.wind_bias, nonnegative=True),
+    )
+    section.finish()
+    if settings.horizon > 4:
+        raise ConfigError("flight.horizon", f"expected at most 4 funnels ahead, found {settings.horizon}")
+    if settings.wind_bias > 1.0:
+        raise ConfigError("flight.wind_bias", f"expected a fraction in [0, 1], found {settings.wind_bias}")
+    if settings.sim_step_s > 1.0 / settings.control_rate_hz:
+        raise ConfigError("flight.sim_step_s", "expected a step no longer than the control period")
+    return settings
+
+
+def settings_from_config_text(text: str) -> tuple[ForestSettings, FlightSettings]:
+    """Read the ``forest:`` and ``flight:`` sections of a config's YAML text."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(text) if text else {}
+    except yaml.YAMLError:
+        raise ConfigError("<yaml>", "the config stored in the library is malformed YAML") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError("<root>", "expected a mapping")
+    return parse_forest_settings(data.get("forest")), parse_flight_settings(data.get("flight"))

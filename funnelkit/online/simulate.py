@@ -1,0 +1,255 @@
+"""The flight: Algorithm 1 closed around the true nonlinear plant.
+
+The plant (eq. 9) is integrated with fixed-step RK4 at ``sim_step_s``; the
+controller ``u = u0 - K (x - x0)`` of the funnel being flown is evaluated at
+the control rate and held in between (zero-order hold).  The funnels are
+certified for *continuous* feedback, so the flight counts the control steps
+at which the true state is outside the funnel it flies in (``funnel_exits``)
+and, separately, the fine steps (``funnel_exits_fine``): the hold's effect is
+measured, not assumed away.
+
+Each control step: sense; if new trees make the plan collide, replan (keep
+flying the current funnel if no sequence is acceptable but its remaining part
+is clear, else stop with ``no_safe_plan``).  At the end of a funnel: replan
+from the actual state; if nothing is acceptable, fall back to the plan's next
+funnel, re-checked exactly where it is placed (the actual pose) and passing
+the inlet test; else ``no_safe_plan``.  A funnel that was not checked at the
+placement it is flown at is never entered.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from funnelkit.library import FunnelLibrary
+from funnelkit.models import model_for_library
+from funnelkit.online.collision import CollisionChecker, TreeSet
+from funnelkit.online.forest import Forest
+from funnelkit.online.geometry import distance_to_polygon
+from funnelkit.online.nominal import NominalPlanner
+from funnelkit.online.placement import place, pose_of
+from funnelkit.online.planner import FunnelPlanner, PlanStep
+from funnelkit.online.sections import library_sections
+from funnelkit.online.sensing import Sensor
+from funnelkit.online.settings import FlightSettings
+from funnelkit.online.wind import Bounds, Wind
+
+OUTCOMES = ("goal", "collision", "no_safe_plan", "timeout")
+PLANNERS = ("funnel", "nominal")
+START_STATE = (0.0, 0.0, math.pi / 2, 0.0)
+#: ``V/rho`` above 1 + this counts as outside the funnel.
+EXIT_TOL = 1e-9
+#: A funnel ends when its internal time is this close to its duration (s).
+TIME_TOL = 1e-9
+
+
+@dataclass
+class FlightLog:
+    """Everything a flight produces; filled as it goes, so a crash keeps the record."""
+
+    planner: str
+    wind: str
+    seed: int
+    objective: str
+    outcome: str = "running"
+    time: float = 0.0
+    distance: float = 0.0
+    min_clearance: float = math.inf
+    funnel_exits: int = 0
+    funnel_exits_fine: int = 0
+    max_ratio: float = 0.0
+    replans: int = 0
+    replan_ms: list = field(default_factory=list)
+    funnels_flown: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    flown: list = field(default_factory=list)  # (funnel index, placement, t_start, t_end)
+    known: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    fallbacks: int = 0
+    warnings: list = field(default_factory=list)
+    qps: int = 0
+
+
+class Flight:
+    """One flight of a library through a forest (see the module docstring)."""
+
+    def __init__(self, library: FunnelLibrary, forest: Forest, settings: FlightSettings,
+                 planner: str = "funnel", wind: str = "zero", seed: int = 0,
+                 objective: str | None = None):
+        if planner not in PLANNERS:
+            raise ValueError(f"unknown planner {planner!r}")
+        self.library = library
+        self.forest = forest
+        self.settings = settings
+        self.model = model_for_library(library)
+        self.sections = library_sections(library)
+        self.checker = CollisionChecker(self.sections)
+        objective = objective or settings.objective
+        if planner == "funnel":
+            self.planner = FunnelPlanner(library, self.sections, self.checker, settings.horizon,
+                                         objective, settings.margin_cap)
+        else:
+            self.planner = NominalPlanner(library, self.sections, settings.horizon,
+                                          settings.nominal_clearance_cap_m)
+        self.wind = Wind(wind, Bounds.of(library), seed, settings.wind_correlation_s,
+                         settings.wind_bias)
+        self.sensor = Sensor(forest, settings.sensor_range_m)
+        self.log = FlightLog(planner, wind, seed, objective)
+
+    # -- planning -------------------------------------------------------------
+    def _trees(self) -> TreeSet:
+        return TreeSet.of(self.forest, self.sensor.indices)
+
+    def _replan(self, x):
+        result = self.planner.replan(x, self._trees())
+        self.log.replans += 1
+        self.log.replan_ms.append(1e3 * result.seconds)
+        return result.plan
+
+    def _fallback(self, x, step: PlanStep):
+        """The planned next funnel, placed at the actual pose and checked exactly."""
+        funnel = self.library.funnels[step.funnel]
+        placement = place(funnel.x0[0], pose_of(x), self.library.placement)
+        exact = PlanStep(step.funnel, placement)
+        if funnel.value(placement.to_own(x), funnel.t[0]) > funnel.rho[0]:
+            return None
+        if not self.planner.check_plan([exact], self._trees())[0]:
+            return None
+        return exact
+
+    # -- the loop ---------------------------------------------------------------
+    def run(self) -> FlightLog:
+        s, log, lib = self.settings, self.log, self.library
+        x = np.array(START_STATE)
+        t = 0.0
+        self.sensor.update(x)
+        plan = self._replan(x)
+        if plan is None:
+            log.outcome = "no_safe_plan"
+            return log
+        steps, t_start = list(plan.steps), 0.0
+        self._enter(steps[0], t)
+        dt = 1.0 / s.control_rate_hz
+        nearby = self._tree_filter()
+        while True:
+            funnel = lib.funnels[steps[0].funnel]
+            tau = t - t_start
+            if self.sensor.update(x).size:
+                interval = int(np.clip(np.searchsorted(funnel.t, tau, side="right") - 1, 0,
+                                       len(funnel.t) - 2))
+                clear = self.planner.check_plan(steps, self._trees(), interval)
+                if not all(clear):
+                    plan = self._replan(x)
+                    if plan is not None:
+                        steps, t_start, tau = list(plan.steps), t, 0.0
+                        self._enter(steps[0], t)
+                    elif clear[0]:
+                        steps = steps[:1]
+                    else:
+                        log.outcome = "no_safe_plan"
+                        break
+            if tau >= funnel.duration - TIME_TOL:
+                plan = self._replan(x)
+                if plan is not None:
+                    steps = list(plan.steps)
+                else:
+                    nxt = self._fallback(x, steps[1]) if len(steps) > 1 else None
+                    if nxt is None:
+                        log.outcome = "no_safe_plan"
+                        break
+                    log.fallbacks += 1
+                    steps = [nxt]
+                t_start, tau = t, 0.0
+                self._enter(steps[0], t)
+            step = steps[0]
+            funnel = lib.funnels[step.funnel]
+            x_own = step.placement.to_own(x)
+            u = funnel.control(x_own, tau)
+            ratio = funnel.value(x_own, tau) / float(funnel.interpolate("rho", tau))
+            log.max_ratio = max(log.max_ratio, ratio)
+            log.funnel_exits += ratio > 1.0 + EXIT_TOL
+            h = min(dt, funnel.duration - tau)
+            n = max(1, math.ceil(h / s.sim_step_s - 1e-9))
+            theta = self.wind.theta(t, x, (funnel, step.placement, tau))
+            self._record(t, x, u, theta, step, tau, ratio)
+            outcome = None
+            for k in range(n):
+                theta = self.wind.theta(t, x, (funnel, step.placement, tau + k * h / n))
+                x_new = self._rk4(x, u, theta, h / n)
+                log.distance += math.hypot(x_new[0] - x[0], x_new[1] - x[1])
+                x = x_new
+                t += h / n
+                fine = funnel.value(step.placement.to_own(x), tau + (k + 1) * h / n)
+                fine /= float(funnel.interpolate("rho", tau + (k + 1) * h / n))
+                log.funnel_exits_fine += fine > 1.0 + EXIT_TOL
+                outcome = self._judge(x, t, nearby)
+                if outcome:
+                    break
+            log.time = t
+            if outcome:
+                log.outcome = outcome
+                break
+        self._leave(t)
+        log.known = self.sensor.indices
+        log.qps = self.checker.stats.qps
+        return log
+
+    # -- plant and bookkeeping ---------------------------------------------------
+    def _rk4(self, x, u, theta, h):
+        f = self.model.dynamics_array
+        u = np.asarray(u, dtype=float)
+        th = np.asarray(theta, dtype=float)
+        k1 = f(x, u, th)
+        k2 = f(x + 0.5 * h * k1, u, th)
+        k3 = f(x + 0.5 * h * k2, u, th)
+        k4 = f(x + h * k3, u, th)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def _tree_filter(self):
+        forest = self.forest
+
+        def nearby(position, radius):
+            if not len(forest):
+                return np.zeros(0, dtype=int)
+            gap = np.linalg.norm(forest.centers - position, axis=1) - forest.radii
+            return np.flatnonzero(gap <= radius)
+
+        return nearby
+
+    def _judge(self, x, t, nearby):
+        log = self.log
+        position = x[:2]
+        if math.isfinite(log.min_clearance):
+            close = nearby(position, log.min_clearance)
+        else:
+            close = nearby(position, np.inf)
+        for i in close:
+            d = float(distance_to_polygon(self.forest.obstacles[i], position))
+            log.min_clearance = min(log.min_clearance, d)
+            if d <= 0.0:
+                return "collision"
+        if x[1] >= self.forest.goal_y:
+            return "goal"
+        if t >= self.settings.max_time_s - TIME_TOL:
+            return "timeout"
+        return None
+
+    def _enter(self, step: PlanStep, t: float):
+        self._leave(t)
+        self.log.funnels_flown.append(self.library.funnels[step.funnel].name)
+        self.log.flown.append([step.funnel, step.placement, t, None])
+
+    def _leave(self, t: float):
+        if self.log.flown and self.log.flown[-1][3] is None:
+            self.log.flown[-1][3] = t
+
+    def _record(self, t, x, u, theta, step, tau, ratio):
+        p = step.placement
+        start_pose = p.to_world(self.sections.start[step.funnel])
+        self.log.rows.append((
+            t, *map(float, x), float(u[0]), float(theta[0]), float(theta[1]), float(theta[2]),
+            self.library.funnels[step.funnel].name, float(start_pose[0]), float(start_pose[1]),
+            float(start_pose[2]), tau, ratio,
+        ))
