@@ -136,3 +136,22 @@ def test_wrong_format_version_and_missing_dataset(small_library, tmp_path):
     truncated = tmp_path / "truncated.h5"
     truncated.write_bytes(small_library.read_bytes()[:2000])
     assert_one_line_error(funnelkit("inspect", truncated), 2)
+
+
+def test_resume_reuses_checkpointed_funnels(tmp_path):
+    from funnelkit.config import load_config
+    from funnelkit.offline.build import build_library, checkpoint_dir
+
+    config = load_config(SMALL)
+    out = tmp_path / "x.h5"
+    first, _ = build_library(config, output=out)
+    folder = checkpoint_dir(out)
+    assert sorted(p.stem for p in folder.glob("*.h5")) == ["left20", "right20", "straight"]
+    with h5py.File(folder / "left20.h5", "a") as h5:
+        h5["funnel"].attrs["marker"] = 7  # so the test can tell reuse from rebuild
+    (folder / "right20.h5").unlink()  # as if the build stopped before right20
+    again, _ = build_library(config, output=out, resume=True)
+    assert again.funnel("left20").diagnostics.get("marker") == 7
+    assert "marker" not in again.funnel("right20").diagnostics
+    for name in ("straight", "left20", "right20"):
+        np.testing.assert_allclose(again.funnel(name).rho, first.funnel(name).rho, rtol=1e-6)
