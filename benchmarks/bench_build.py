@@ -27,17 +27,21 @@ def main() -> None:
         print(f"  {stage:<14s} {timings[stage]:7.2f} s summed over funnels")
     print(f"  composability  {timings['composability']:7.2f} s")
     for f in library.funnels:
-        print(f"  {f.name:<10s} {f.diagnostics['seconds']:5.1f} s  rho(T)/rho(0) = "
-              f"{f.rho[-1] / f.rho[0]:6.2f}  verified={f.verified}")
+        print(
+            f"  {f.name:<10s} {f.diagnostics['seconds']:5.1f} s  rho(T)/rho(0) = "
+            f"{f.rho[-1] / f.rho[0]:6.2f}  verified={f.verified}"
+        )
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "lib.h5"
         write_library(library, path)
         library = read_library(path)
     start = time.perf_counter()
     checks = verify_library(library, samples=1000, seed=0)
-    print(f"verify, 1000 samples per funnel: {time.perf_counter() - start:.1f} s, "
-          f"escapes {sum(c.escapes for c in checks)}, "
-          f"largest V/rho {max(c.max_ratio for c in checks):.4f}")
+    print(
+        f"verify, 1000 samples per funnel: {time.perf_counter() - start:.1f} s, "
+        f"escapes {sum(c.escapes for c in checks)}, "
+        f"largest V/rho {max(c.max_ratio for c in checks):.4f}"
+    )
 
 
 if __name__ == "__main__":

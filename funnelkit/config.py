@@ -132,13 +132,17 @@ class _Section:
     def choice(self, name, options, default=...) -> str:
         value = self.get(name, default)
         if value not in options:
-            raise ConfigError(self.key(name), f"expected one of {', '.join(options)}, found {value!r}")
+            raise ConfigError(
+                self.key(name), f"expected one of {', '.join(options)}, found {value!r}"
+            )
         return value
 
     def vector(self, name, length, default=...) -> tuple[float, ...]:
         value = self.get(name, default)
         if not isinstance(value, (list, tuple)) or len(value) != length:
-            raise ConfigError(self.key(name), f"expected a list of {length} numbers, found {value!r}")
+            raise ConfigError(
+                self.key(name), f"expected a list of {length} numbers, found {value!r}"
+            )
         out = []
         for v in value:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -155,11 +159,17 @@ class _Section:
         try:
             array = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise ConfigError(key, f"expected a list of numbers or a {size}x{size} matrix") from None
+            raise ConfigError(
+                key, f"expected a list of numbers or a {size}x{size} matrix"
+            ) from None
         if array.shape == (size,):
             array = np.diag(array)
         if array.shape != (size, size):
-            raise ConfigError(key, f"expected {size} diagonal entries or a {size}x{size} matrix, found shape {array.shape}")
+            raise ConfigError(
+                key,
+                f"expected {size} diagonal entries or a {size}x{size} matrix, "
+                f"found shape {array.shape}",
+            )
         if not np.all(np.isfinite(array)):
             raise ConfigError(key, "expected finite entries")
         if np.max(np.abs(array - array.T)) > 1e-12 * max(1.0, np.max(np.abs(array))):
@@ -222,7 +232,9 @@ def parse_config(text: str) -> BuildConfig:
         s = _Section(item, f"trajectories.library[{k}]")
         name = s.get("name")
         if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
-            raise ConfigError(s.key("name"), f"expected a simple name (letters, digits, - and _), found {name!r}")
+            raise ConfigError(
+                s.key("name"), f"expected a simple name (letters, digits, - and _), found {name!r}"
+            )
         if name in names:
             raise ConfigError(s.key("name"), f"duplicate trajectory name {name!r}")
         names.add(name)
@@ -258,7 +270,11 @@ def parse_config(text: str) -> BuildConfig:
         rho0 = fu.number("rho0", positive=True)
     default_x0_des = [0.02, 0.02, 0.02, 0.4]
     x0_des = fu.get("x0_des", default_x0_des)
-    if isinstance(x0_des, list) and len(x0_des) == n and all(not isinstance(v, list) for v in x0_des):
+    if (
+        isinstance(x0_des, list)
+        and len(x0_des) == n
+        and all(not isinstance(v, list) for v in x0_des)
+    ):
         halfw = fu.vector("x0_des", n, default_x0_des)
         if min(halfw) <= 0:
             raise ConfigError("funnel.x0_des", "expected positive half-widths")

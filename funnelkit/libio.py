@@ -22,7 +22,11 @@ FORMAT = "funnelkit.library"
 FORMAT_VERSION = 1
 FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
 DIAGNOSTIC_DATASETS = (
-    "solve_time_s", "gram_min_eig", "residual", "remainder", "rho_lower_bound",
+    "solve_time_s",
+    "gram_min_eig",
+    "residual",
+    "remainder",
+    "rho_lower_bound",
 )
 
 
@@ -146,7 +150,9 @@ def read_library(path) -> FunnelLibrary:
     try:
         with h5:
             if _text(h5.attrs.get("format", "")) != FORMAT:
-                raise LibraryFormatError(path, f"not a funnelkit library (format attribute is not '{FORMAT}')")
+                raise LibraryFormatError(
+                    path, f"not a funnelkit library (format attribute is not '{FORMAT}')"
+                )
             version = int(h5.attrs.get("format_version", -1))
             if version != FORMAT_VERSION:
                 raise LibraryFormatError(

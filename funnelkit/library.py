@@ -50,7 +50,9 @@ class Controller:
             self, "S", checked_array("controller.S", self.S, (len(t), n, n), positive_definite=True)
         )
         object.__setattr__(
-            self, "Sdot", checked_array("controller.Sdot", self.Sdot, (len(t), n, n), symmetric=True)
+            self,
+            "Sdot",
+            checked_array("controller.Sdot", self.Sdot, (len(t), n, n), symmetric=True),
         )
         object.__setattr__(self, "K", checked_array("controller.K", self.K, (len(t), None, n)))
 

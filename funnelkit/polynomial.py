@@ -152,9 +152,7 @@ class MonomialBasis:
         return len(self.exponents)
 
     def polynomial(self, coefficients) -> Polynomial:
-        return Polynomial(
-            {e: float(c) for e, c in zip(self.exponents, coefficients)}, self.n_vars
-        )
+        return Polynomial({e: float(c) for e, c in zip(self.exponents, coefficients)}, self.n_vars)
 
 
 @lru_cache(maxsize=None)
@@ -225,6 +223,6 @@ def lift(p: Polynomial, n_vars: int, offset: int = 0) -> Polynomial:
     terms = {}
     for e, c in p.terms.items():
         full = [0] * n_vars
-        full[offset:offset + len(e)] = e
+        full[offset : offset + len(e)] = e
         terms[tuple(full)] = c
     return Polynomial(terms, n_vars)

@@ -27,20 +27,47 @@ def summary_rows(library: FunnelLibrary) -> list[FunnelRow]:
     rows = []
     for i, f in enumerate(library.funnels):
         hw = f.half_widths(len(f.t) - 1)
-        rows.append(FunnelRow(
-            name=f.name, duration_s=f.duration, rho0=float(f.rho[0]), rhoT=float(f.rho[-1]),
-            outlet_x_m=float(hw[0]), outlet_y_m=float(hw[1]), outlet_heading_rad=float(hw[2]),
-            verified=f.verified, successors=len(library.successors(i)),
-            seconds=float(f.diagnostics.get("seconds", np.nan)),
-        ))
+        rows.append(
+            FunnelRow(
+                name=f.name,
+                duration_s=f.duration,
+                rho0=float(f.rho[0]),
+                rhoT=float(f.rho[-1]),
+                outlet_x_m=float(hw[0]),
+                outlet_y_m=float(hw[1]),
+                outlet_heading_rad=float(hw[2]),
+                verified=f.verified,
+                successors=len(library.successors(i)),
+                seconds=float(f.diagnostics.get("seconds", np.nan)),
+            )
+        )
     return rows
 
 
-HEADERS = ("funnel", "T [s]", "rho(0)", "rho(T)", "outlet x [m]", "outlet y [m]",
-           "outlet psi [rad]", "verified", "successors", "seconds")
+HEADERS = (
+    "funnel",
+    "T [s]",
+    "rho(0)",
+    "rho(T)",
+    "outlet x [m]",
+    "outlet y [m]",
+    "outlet psi [rad]",
+    "verified",
+    "successors",
+    "seconds",
+)
 
 
 def format_row(row: FunnelRow) -> tuple[str, ...]:
-    return (row.name, f"{row.duration_s:.3f}", f"{row.rho0:.4g}", f"{row.rhoT:.4g}",
-            f"{row.outlet_x_m:.3f}", f"{row.outlet_y_m:.3f}", f"{row.outlet_heading_rad:.3f}",
-            "yes" if row.verified else "NO", str(row.successors), f"{row.seconds:.1f}")
+    return (
+        row.name,
+        f"{row.duration_s:.3f}",
+        f"{row.rho0:.4g}",
+        f"{row.rhoT:.4g}",
+        f"{row.outlet_x_m:.3f}",
+        f"{row.outlet_y_m:.3f}",
+        f"{row.outlet_heading_rad:.3f}",
+        "yes" if row.verified else "NO",
+        str(row.successors),
+        f"{row.seconds:.1f}",
+    )

@@ -13,8 +13,13 @@ SMALL = ROOT / "configs" / "small.yaml"
 
 
 def funnelkit(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "funnelkit", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "funnelkit", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def assert_one_line_error(result, code, *words):
@@ -66,8 +71,9 @@ def test_rebuild_reproduces_rho(small_library, tmp_path):
     assert funnelkit("build", SMALL, "-o", again).returncode == 0
     with h5py.File(small_library) as a, h5py.File(again) as b:
         for name in a["funnels"]:
-            np.testing.assert_allclose(a["funnels"][name]["rho"][()], b["funnels"][name]["rho"][()],
-                                       rtol=1e-6)
+            np.testing.assert_allclose(
+                a["funnels"][name]["rho"][()], b["funnels"][name]["rho"][()], rtol=1e-6
+            )
 
 
 def write(tmp_path, text, name="c.yaml"):
@@ -79,14 +85,17 @@ def write(tmp_path, text, name="c.yaml"):
 GOOD = SMALL.read_text()
 
 
-@pytest.mark.parametrize("text, words", [
-    ("model: [unclosed", ["malformed YAML"]),
-    (GOOD + "bogus: 1\n", ["bogus", "unknown key"]),
-    (GOOD + "controller: {gamma: fast}\n", ["controller.gamma", "number"]),
-    (GOOD + "controller: {Q: [1, 2, 3]}\n", ["controller.Q"]),
-    (GOOD + "controller: {Q: [1, -2, 3, 4]}\n", ["controller.Q", "positive definite"]),
-    (GOOD.replace("[0.0,     10.0000, 1.570796, 0.0]", "[0.0, 10.0]"), ["end"]),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("model: [unclosed", ["malformed YAML"]),
+        (GOOD + "bogus: 1\n", ["bogus", "unknown key"]),
+        (GOOD + "controller: {gamma: fast}\n", ["controller.gamma", "number"]),
+        (GOOD + "controller: {Q: [1, 2, 3]}\n", ["controller.Q"]),
+        (GOOD + "controller: {Q: [1, -2, 3, 4]}\n", ["controller.Q", "positive definite"]),
+        (GOOD.replace("[0.0,     10.0000, 1.570796, 0.0]", "[0.0, 10.0]"), ["end"]),
+    ],
+)
 def test_bad_config_is_one_line_exit_2(tmp_path, text, words):
     result = funnelkit("build", write(tmp_path, text), "-o", tmp_path / "x.h5")
     assert_one_line_error(result, 2, *words)
@@ -94,8 +103,9 @@ def test_bad_config_is_one_line_exit_2(tmp_path, text, words):
 
 
 def test_riccati_blow_up_is_a_numerical_error(tmp_path):
-    result = funnelkit("build", write(tmp_path, GOOD + "controller: {gamma: 0.05}\n"),
-                       "-o", tmp_path / "x.h5")
+    result = funnelkit(
+        "build", write(tmp_path, GOOD + "controller: {gamma: 0.05}\n"), "-o", tmp_path / "x.h5"
+    )
     assert_one_line_error(result, 3, "gamma")
 
 
@@ -110,10 +120,13 @@ def test_unwritable_output_and_existing_file_kept(tmp_path):
     assert_one_line_error(result, 2, "cannot write")
 
 
-@pytest.mark.parametrize("make, words", [
-    (lambda p: None, ["no such file"]),
-    (lambda p: p.write_text("hello"), ["not an HDF5"]),
-])
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda p: None, ["no such file"]),
+        (lambda p: p.write_text("hello"), ["not an HDF5"]),
+    ],
+)
 def test_not_a_library(tmp_path, make, words):
     path = tmp_path / "lib.h5"
     make(path)

@@ -2,8 +2,8 @@
 re-checked from the returned Gram matrices."""
 
 import dataclasses
-import math
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -121,8 +121,12 @@ def test_remainder_bound_covers_the_true_dynamics():
         for v in (9.5, 10.5):
             true_vel = v * np.stack([-np.cos(psi0 + xbar[:, 2]), np.sin(psi0 + xbar[:, 2])], 1)
             p = xbar[:, 2]
-            taylor = sum(p**k / math.factorial(k) * np.array(
-                [[-np.cos(psi0 + k * np.pi / 2)], [np.sin(psi0 + k * np.pi / 2)]]) for k in range(4))
+            taylor = sum(
+                p**k
+                / math.factorial(k)
+                * np.array([[-np.cos(psi0 + k * np.pi / 2)], [np.sin(psi0 + k * np.pi / 2)]])
+                for k in range(4)
+            )
             error = np.linalg.norm(true_vel - v * taylor.T, axis=1)
             assert np.all(error <= eps * (1 + 1e-12))
 
@@ -132,7 +136,9 @@ def test_sprocedure_agrees_with_vertices_on_a_small_case():
     model = Plane2D(UncertaintyBounds(10.0, 10.0, 10.0, -0.3, 0.3, "x-interval"))
     rhos = {}
     for method in ("vertices", "s-procedure"):
-        config = base_config(rho0=0.3, remainder=False, derivatives="riccati", uncertainty_method=method)
+        config = base_config(
+            rho0=0.3, remainder=False, derivatives="riccati", uncertainty_method=method
+        )
         funnel = fit_funnel(model, traj, ctrl, config)
         assert funnel.verified
         rhos[method] = funnel.rho

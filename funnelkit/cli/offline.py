@@ -30,8 +30,13 @@ class RichReporter:
 def _progress():
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn("{task.description:<40}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), transient=False)
+    return Progress(
+        TextColumn("{task.description:<40}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        transient=False,
+    )
 
 
 def print_summary(library, title: str) -> None:
@@ -48,17 +53,27 @@ def print_summary(library, title: str) -> None:
     console = Console(width=None if Console().is_terminal else 140)
     console.print(table)
     n = len(library.funnels)
-    console.print(f"placement {library.placement}, wind set {library.wind_set}; "
-                  f"{int(library.composable.sum())} of {n * n} ordered pairs composable")
+    console.print(
+        f"placement {library.placement}, wind set {library.wind_set}; "
+        f"{int(library.composable.sum())} of {n * n} ordered pairs composable"
+    )
 
 
 @app.command()
 def build(
     config: Path = typer.Argument(..., help="YAML build config, e.g. configs/plane2d.yaml"),
-    output: Optional[Path] = typer.Option(None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="build funnels in N parallel processes"),
-    resume: bool = typer.Option(False, "--resume", help="reuse funnels an interrupted build finished"),
-    allow_unverified: bool = typer.Option(False, "--allow-unverified", help="write and exit 0 even if a certificate check fails"),
+    output: Optional[Path] = typer.Option(
+        None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"
+    ),
+    jobs: int = typer.Option(
+        1, "--jobs", "-j", min=1, help="build funnels in N parallel processes"
+    ),
+    resume: bool = typer.Option(
+        False, "--resume", help="reuse funnels an interrupted build finished"
+    ),
+    allow_unverified: bool = typer.Option(
+        False, "--allow-unverified", help="write and exit 0 even if a certificate check fails"
+    ),
 ):
     """Build a verified funnel library from a YAML config."""
     with guarded():
@@ -71,18 +86,24 @@ def build(
         if not output.parent.is_dir():
             fail(f"{output}: cannot write, folder {output.parent} does not exist", 2)
         with _progress() as progress:
-            library, timings = build_library(cfg, jobs=jobs, output=output, resume=resume,
-                                             reporter=RichReporter(progress))
+            library, timings = build_library(
+                cfg, jobs=jobs, output=output, resume=resume, reporter=RichReporter(progress)
+            )
         print_summary(library, f"{output}")
         unverified = [f.name for f in library.funnels if not f.verified]
         if unverified and not allow_unverified:
-            fail(f"funnel(s) {', '.join(unverified)} failed the certificate check; "
-                 f"nothing written (use --allow-unverified to write anyway; checkpoint kept in "
-                 f"{checkpoint_dir(output)})", EXIT_NUMERICAL)
+            fail(
+                f"funnel(s) {', '.join(unverified)} failed the certificate check; "
+                f"nothing written (use --allow-unverified to write anyway; checkpoint kept in "
+                f"{checkpoint_dir(output)})",
+                EXIT_NUMERICAL,
+            )
         write_library(library, output)
         remove_checkpoint(output)
-        typer.echo(f"wrote {output}  (funnels {timings['funnels_wall']:.1f} s wall, "
-                   f"composability {timings['composability']:.2f} s)")
+        typer.echo(
+            f"wrote {output}  (funnels {timings['funnels_wall']:.1f} s wall, "
+            f"composability {timings['composability']:.2f} s)"
+        )
         if unverified:
             typer.echo(f"warning: unverified funnel(s): {', '.join(unverified)}", err=True)
 
@@ -126,14 +147,23 @@ def verify(
 
         lib = read_library(library)
         with _progress() as progress:
-            advance = RichReporter(progress).stage(f"simulating {samples} per funnel", len(lib.funnels))
+            advance = RichReporter(progress).stage(
+                f"simulating {samples} per funnel", len(lib.funnels)
+            )
             checks = verify_library(lib, samples=samples, seed=seed, progress=lambda *a: advance())
-        table = Table(title=f"Monte Carlo check of {library} ({samples} samples per funnel, seed {seed})")
+        table = Table(
+            title=f"Monte Carlo check of {library} ({samples} samples per funnel, seed {seed})"
+        )
         for header in ("funnel", "escapes", "max V/rho", "worst strategy"):
             table.add_column(header)
         for c in checks:
-            table.add_row(c.name, str(c.escapes), f"{c.max_ratio:.4f}", str(c.worst_strategy),
-                          style="red" if c.escapes else None)
+            table.add_row(
+                c.name,
+                str(c.escapes),
+                f"{c.max_ratio:.4f}",
+                str(c.worst_strategy),
+                style="red" if c.escapes else None,
+            )
         Console().print(table)
         escapes = sum(c.escapes for c in checks)
         if escapes:

@@ -55,8 +55,9 @@ def build_one(job: FunnelJob) -> FunnelResult:
     spec = config.trajectories.library[job.index]
     seconds = {}
     start = time.perf_counter()
-    trajectory = funnel_time_grid(model, optimize_trajectory(model, spec, config.trajectories),
-                                  config.funnel)
+    trajectory = funnel_time_grid(
+        model, optimize_trajectory(model, spec, config.trajectories), config.funnel
+    )
     seconds["trajectory"] = time.perf_counter() - start
     start = time.perf_counter()
     controller = solve_riccati(model, trajectory, config.controller)
@@ -98,9 +99,14 @@ def funnel_time_grid(model, trajectory, config):
     # a near-zero step.
     keep = t[t < start - 0.5 * (tail[1] - tail[0])]
     grid = np.unique(np.concatenate([keep, tail, [T]]))
-    return Trajectory(trajectory.name, grid, trajectory_state(trajectory, model, grid),
-                      trajectory_input(trajectory, grid), cost=trajectory.cost,
-                      max_defect=trajectory.max_defect)
+    return Trajectory(
+        trajectory.name,
+        grid,
+        trajectory_state(trajectory, model, grid),
+        trajectory_input(trajectory, grid),
+        cost=trajectory.cost,
+        max_defect=trajectory.max_defect,
+    )
 
 
 def checkpoint_dir(output) -> Path:

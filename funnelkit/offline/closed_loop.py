@@ -42,7 +42,13 @@ def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:
 
 
 def scaled_vdot(
-    model, x0: np.ndarray, K: np.ndarray, S: np.ndarray, Sdot: np.ndarray, rho: float, order: int,
+    model,
+    x0: np.ndarray,
+    K: np.ndarray,
+    S: np.ndarray,
+    Sdot: np.ndarray,
+    rho: float,
+    order: int,
     offset: np.ndarray | None = None,
 ) -> ScaledVdot:
     """The parts of ``Vdot / rho`` in scaled coordinates at one time sample.

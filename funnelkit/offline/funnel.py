@@ -81,12 +81,15 @@ def fit_funnel(
             # on [t_i, t_i+1) the centre moves with the chord's velocity and S
             # with the slope of its interpolant.
             x0dot = (trajectory.x[i + 1] - trajectory.x[i]) / h
-            nominal = np.asarray(model.dynamics(trajectory.x[i], trajectory.u[i], model.nominal_theta()))
+            nominal = np.asarray(
+                model.dynamics(trajectory.x[i], trajectory.u[i], model.nominal_theta())
+            )
             offset, S_rate = nominal - x0dot, (S[i + 1] - S[i]) / h
         else:
             offset, S_rate = None, Sdot[i]
-        vdot = scaled_vdot(model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order,
-                           offset=offset)
+        vdot = scaled_vdot(
+            model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order, offset=offset
+        )
         if solve is not None:
             s, check, status, seconds = solve(model, vdot, eps, h, config)
         else:
@@ -99,7 +102,8 @@ def fit_funnel(
                 raise NumericalError(
                     where,
                     f"SOS program at sample {i} (t = {t[i]:.3f} s) is {status}",
-                    hint="the funnel may be growing without bound: try a tighter x0_des, a larger Q or more samples",
+                    hint="the funnel may be growing without bound: "
+                    "try a tighter x0_des, a larger Q or more samples",
                 )
             s = solution.s
             check = check_step(program, solution)

@@ -100,7 +100,9 @@ def solve_step_sprocedure(model, vdot, extra: float, h: float, config):
     eigM = min((float(np.linalg.eigvalsh(0.5 * (G + G.T))[0]) for G in GM), default=np.inf)
     slack = min(eig0 - bound, eigM)
     check = CertificateCheck(
-        min_gram_eig=min(eig0, eigM), max_residual=float(np.max(np.abs(residual))),
-        slack=slack, verified=bool(slack >= CERTIFICATE_TOL),
+        min_gram_eig=min(eig0, eigM),
+        max_residual=float(np.max(np.abs(residual))),
+        slack=slack,
+        verified=bool(slack >= CERTIFICATE_TOL),
     )
     return float(s.value), check, status, seconds
