@@ -16,8 +16,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.libio import write_library
+from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.models.base import UncertaintyBounds
 from funnelkit.models.plane2d import Plane2D
 

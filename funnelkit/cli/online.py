@@ -1,1 +1,192 @@
-"""Online commands (forest, fly): see issue 3."""
+"""Online commands: ``forest`` (write a generated forest) and ``fly``."""
+
+from __future__ import annotations
+
+import re
+import time
+import traceback
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from funnelkit.cli.common import app, guarded
+from funnelkit.errors import ConfigError, FunnelkitError, LibraryFormatError, NumericalError
+
+DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+SEED_SPEC = re.compile(r"^seed(\d+)$")
+
+
+def _settings(library_path: Optional[Path], config: Optional[Path], library=None):
+    """Forest and flight settings: the config stored in the library, or ``config``."""
+    from funnelkit.online.settings import settings_from_config_text
+
+    if config is not None:
+        try:
+            text = Path(config).read_text()
+        except OSError:
+            raise ConfigError(str(config), "no such config file (or unreadable)") from None
+        return settings_from_config_text(text)
+    if library is None and library_path is not None and Path(library_path).exists():
+        from funnelkit.libio import read_library
+
+        library = read_library(library_path)
+    return settings_from_config_text(library.config_yaml if library is not None else "")
+
+
+def _forest(spec: str, settings):
+    from funnelkit.online.forest import generate_forest
+    from funnelkit.online.forestio import load_forest
+
+    match = SEED_SPEC.match(spec)
+    if match:
+        return generate_forest(settings, int(match.group(1))), spec
+    path = Path(spec)
+    if path.suffix.lower() != ".json" and not path.exists():
+        raise ConfigError("--forest", f"expected seedN or a forest .json file, found {spec!r}")
+    return load_forest(path), path.name
+
+
+def _choice(option: str, value: str, options) -> str:
+    if value not in options:
+        raise ConfigError(option, f"expected one of {', '.join(options)}, found {value!r}")
+    return value
+
+
+@app.command("forest")
+def forest_command(
+    spec: str = typer.Argument(..., help="seedN: generate the forest from seed N."),
+    out: Path = typer.Option(..., "-o", "--out", help="The forest JSON file to write."),
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library",
+                                 help="Read the forest: settings from this library's config."),
+    config: Optional[Path] = typer.Option(None, "--config",
+                                          help="Read the forest: settings from this YAML instead."),
+) -> None:
+    """Write the forest that ``fly --forest seedN`` would fly through."""
+    with guarded():
+        from funnelkit.online.forest import generate_forest
+        from funnelkit.online.forestio import save_forest
+
+        match = SEED_SPEC.match(spec)
+        if not match:
+            raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {spec!r}")
+        forest_settings, _ = _settings(library, config)
+        forest = generate_forest(forest_settings, int(match.group(1)))
+        save_forest(forest, out)
+        typer.echo(f"{out}: {len(forest)} trees, goal at y = {forest.goal_y:g} m")
+
+
+def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{stamp}-{planner}-{wind}-{forest}-s{seed}"
+    path, k = base, 1
+    while path.exists():
+        k += 1
+        path = Path(f"{base}-{k}")
+    return path
+
+
+@app.command("fly")
+def fly_command(
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
+    forest: str = typer.Option("seed42", "--forest", help="seedN or a forest .json file."),
+    wind: str = typer.Option("zero", "--wind",
+                             help="zero, random, right, left or adversarial."),
+    planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the random wind and speed."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: runs/...)."),
+    objective: Optional[str] = typer.Option(None, "--objective",
+                                            help="progress or margin (default: from config)."),
+    allow_unverified: bool = typer.Option(False, "--allow-unverified",
+                                          help="Fly a library with unverified funnels."),
+    config: Optional[Path] = typer.Option(None, "--config",
+                                          help="Take forest:/flight: from this YAML."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw flight.png."),
+) -> None:
+    """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
+
+    Exit code: 0 goal, 1 collision, 4 no_safe_plan, 5 timeout; 2 bad input, 3 numerical failure.
+    """
+    code = 0
+    with guarded():
+        code = _fly(library, forest, wind, planner, seed, out, objective, allow_unverified,
+                    config, plot)
+    raise typer.Exit(code)
+
+
+def _fly(library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified,
+         config, plot) -> int:
+    from funnelkit.libio import file_sha256, read_library
+    from funnelkit.online.report import (
+        EXIT_CODES, flight_metrics, write_flight_csv, write_metrics,
+    )
+    from funnelkit.online.settings import OBJECTIVES
+    from funnelkit.online.simulate import PLANNERS, Flight
+    from funnelkit.online.wind import WIND_MODES
+
+    _choice("--wind", wind, WIND_MODES)
+    _choice("--planner", planner, PLANNERS)
+    if objective is not None:
+        _choice("--objective", objective, OBJECTIVES)
+    library = read_library(library_path)
+    if library.model != "plane2d" or library.state_names != ("x", "y", "psi", "psidot"):
+        raise LibraryFormatError(library_path, f"model {library.model!r} is not the plane2d "
+                                 "model the online stage flies")
+    unverified = [f.name for f in library.funnels if not f.verified]
+    if unverified and not allow_unverified:
+        raise LibraryFormatError(
+            library_path,
+            f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
+            f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
+        )
+    forest_settings, flight_settings = _settings(library_path, config, library)
+    forest, forest_label = _forest(forest_spec, forest_settings)
+    folder = Path(out) if out is not None else _new_run_folder(planner, wind, forest_label, seed)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from funnelkit.errors import OutputError
+
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    flight = Flight(library, forest, flight_settings, planner, wind, seed, objective)
+    extra = {
+        "library": str(library_path),
+        "control_rate_hz": flight_settings.control_rate_hz,
+        "sim_step_s": flight_settings.sim_step_s,
+        "horizon": flight_settings.horizon,
+        "sensor_range_m": flight_settings.sensor_range_m,
+        "goal_y": forest.goal_y,
+        "unverified_funnels": unverified,
+    }
+    sha = file_sha256(library_path)
+    failure = None
+    try:
+        log = flight.run()
+    except Exception as exc:  # a crash mid-flight still leaves its metrics
+        log = flight.log
+        log.outcome = "error"
+        log.known = flight.sensor.indices
+        extra["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        extra["traceback"] = traceback.format_exc().splitlines()[-6:]
+        failure = exc
+    metrics = flight_metrics(log, forest=forest_label, library_sha256=sha,
+                             trees_total=len(forest), extra=extra)
+    write_metrics(folder / "metrics.json", metrics)
+    write_flight_csv(folder / "flight.csv", log)
+    if plot:
+        from funnelkit.plots.flight import plot_flight
+
+        plot_flight(folder / "flight.png", library, forest, log)
+    if failure is not None:
+        if isinstance(failure, FunnelkitError):
+            raise failure
+        raise NumericalError("flight", f"crashed at t = {log.time:.3f} s ({extra['error']})",
+                             f"metrics in {folder / 'metrics.json'}")
+    plan = metrics["plan_time_ms"]
+    timing = f"replan median {plan['median']:.2f} ms, max {plan['max']:.2f} ms" if plan["median"] else ""
+    typer.echo(
+        f"{log.outcome}: {planner} planner, wind {wind}, forest {forest_label}, "
+        f"t = {log.time:.2f} s, funnel exits {log.funnel_exits}, {log.replans} replans, "
+        f"{timing} -> {folder}"
+    )
+    return EXIT_CODES[log.outcome]

@@ -18,15 +18,17 @@ Every decision is exact or conservative, never a guess:
 4. *QP (7)* with OSQP for the pairs still undecided; the multipliers certify
    a lower bound (:mod:`qp`), and the pair is clear only if it is ``>= 1``.
 
-Look-ahead funnels (``PlacedFunnel.shift/turn > 0``) are checked at the nominal
-end pose of their predecessor against trees grown by ``eps = shift + turn * r``,
-``r`` the section's largest distance from the funnel's start: placing the
-funnel at any pose within ``shift`` metres and ``turn`` radians of the nominal
-one moves each of its points by at most ``eps`` (a rotation by ``turn`` about
-the start moves a point at distance ``r`` by ``2 r sin(turn / 2) <= r turn``),
-so if the nominal funnel misses ``tree (+) disc(eps)`` every such placement
-misses the tree.  Half-planes are pushed out by ``eps`` (a superset of the
-grown tree), support functions get ``+ eps |n|`` (exact for the grown tree).
+Look-ahead funnels are checked at the nominal end pose of their predecessor,
+with sections grown for the pose errors the predecessor's outlet allows
+(check rows of :class:`LibrarySections`) and trees grown by a distance
+``eps`` per section: the row's ``grow`` plus, for pose errors not covered by
+the row (``PlacedFunnel.shift/turn``, from funnels further back),
+``shift + turn * r`` with ``r`` the section's largest distance from the
+funnel's start (a rotation by ``turn`` about the start moves a point at
+distance ``r`` by ``2 r sin(turn / 2) <= r turn``).  If the grown section
+misses ``tree (+) disc(eps)``, every placement within those errors misses the
+tree.  Half-planes are pushed out by ``eps`` (a superset of the grown tree);
+support functions get ``+ eps |n|`` (exact for the grown tree).
 """
 
 from __future__ import annotations
@@ -51,10 +53,11 @@ FOOT_TOL = 1e-9
 
 @dataclass(frozen=True)
 class PlacedFunnel:
-    """Funnel ``funnel`` at ``placement``; check intervals ``>= first_interval``
-    against trees grown for pose errors up to ``shift`` (m) and ``turn`` (rad)."""
+    """Check row ``row`` (a funnel, or a grown look-ahead funnel, see
+    :class:`LibrarySections`) at ``placement``; check intervals ``>= first_interval``
+    against trees grown for further pose errors up to ``shift`` (m) and ``turn`` (rad)."""
 
-    funnel: int
+    row: int
     placement: Placement
     first_interval: int = 0
     shift: float = 0.0
@@ -65,7 +68,7 @@ class PlacedFunnel:
 class PlacedBatch:
     """Many placements as arrays (see PlacedFunnel and Placement): ``(Q,)`` or ``(Q, 2)``."""
 
-    funnel: np.ndarray
+    row: np.ndarray
     turn: np.ndarray
     start: np.ndarray
     position: np.ndarray
@@ -130,6 +133,7 @@ class CollisionChecker:
         self.solver = solver or OsqpSectionSolver()
         sec = sections
         self._reach_max = np.max(np.where(sec.valid, sec.reach, 0.0), axis=1)
+        self._grow_max = np.max(np.where(sec.valid, sec.grow, 0.0), axis=1)
         self._W = tuple(np.ascontiguousarray(sec.W[..., i, j]) for i, j in ((0, 0), (0, 1), (1, 1)))
         self._box_cache = {}
         self.stats = CheckStats()
@@ -138,7 +142,7 @@ class CollisionChecker:
         """Check a list of PlacedFunnel; ``margin_cap`` set: also compute margins."""
         placed = list(placed)
         batch = PlacedBatch(
-            funnel=np.array([p.funnel for p in placed], dtype=int),
+            row=np.array([p.row for p in placed], dtype=int),
             turn=np.array([p.placement.turn for p in placed], dtype=float),
             start=np.array([p.placement.start for p in placed], dtype=float).reshape(-1, 2),
             position=np.array([p.placement.position for p in placed], dtype=float).reshape(-1, 2),
@@ -156,7 +160,7 @@ class CollisionChecker:
         """Arrays ``clear (Q,)``, ``margin (Q,)`` and the worst pair's forest tree
         index and section ``(Q,)`` (-1 when none) for a batch of placements."""
         start_time = time.perf_counter()
-        Q, T = len(batch.funnel), len(trees)
+        Q, T = len(batch.row), len(trees)
         cap = np.inf if margin_cap is None else float(margin_cap)
         margin = np.full(Q, cap)
         hit = np.zeros(Q, dtype=bool)
@@ -186,7 +190,7 @@ class CollisionChecker:
 
     def _check(self, batch, trees, margin_cap, cap, margin, hit, worst):
         sec = self.sections
-        f = batch.funnel
+        f = batch.row
         cos, sin = np.cos(batch.turn), np.sin(batch.turn)
         px, py = batch.position[:, 0], batch.position[:, 1]
         sx, sy = batch.start[:, 0], batch.start[:, 1]
@@ -200,7 +204,9 @@ class CollisionChecker:
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
         cy = sin[:, None] * rx + cos[:, None] * ry + sy[:, None]
-        pad = trees.radii[None, :] + (batch.shift + batch.spin * self._reach_max[f])[:, None]
+        pad = trees.radii[None, :] + (
+            self._grow_max[f] + batch.shift + batch.spin * self._reach_max[f]
+        )[:, None]
         near = (
             (cx >= flo_x[f][:, None] - pad) & (cx <= fhi_x[f][:, None] + pad)
             & (cy >= flo_y[f][:, None] - pad) & (cy <= fhi_y[f][:, None] + pad)
@@ -210,7 +216,7 @@ class CollisionChecker:
         if not len(qi):
             return
         fq = f[qi]
-        eps_s = batch.shift[qi, None] + batch.spin[qi, None] * sec.reach[fq]  # (P, M)
+        eps_s = sec.grow[fq] + batch.shift[qi, None] + batch.spin[qi, None] * sec.reach[fq]  # (P, M)
         pad_s = trees.radii[ti][:, None] + eps_s
         ccx, ccy = cx[qi, ti][:, None], cy[qi, ti][:, None]
         cand = (

@@ -99,7 +99,7 @@ class NominalPlanner:
             ])
             score = np.minimum(clearance, above)
             zeros = np.zeros(len(funnel))
-            levels.append(dict(funnel=funnel, parent=parent, turn=turn, start=start,
+            levels.append(dict(funnel=funnel, row=funnel, parent=parent, turn=turn, start=start,
                                position=position, shift=zeros, spin=zeros, end=end, score=score))
             if level == self.horizon - 1:
                 break

@@ -37,15 +37,18 @@ INLET_TOL = 0.0
 
 @dataclass(frozen=True)
 class PlanStep:
-    """One funnel of a plan, where it is placed, and the pose error it was checked for."""
+    """One funnel of a plan, where it is placed, and how it was checked: check
+    ``row`` (``-1``: the funnel itself, placed exactly) and further pose errors."""
 
     funnel: int
     placement: Placement
+    row: int = -1
     shift: float = 0.0
     turn: float = 0.0
 
     def placed(self, first_interval: int = 0) -> PlacedFunnel:
-        return PlacedFunnel(self.funnel, self.placement, first_interval, self.shift, self.turn)
+        row = self.funnel if self.row < 0 else self.row
+        return PlacedFunnel(row, self.placement, first_interval, self.shift, self.turn)
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,7 @@ def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
             start=(float(nodes["start"][k, 0]), float(nodes["start"][k, 1])),
             position=(float(nodes["position"][k, 0]), float(nodes["position"][k, 1])),
         )
-        steps.append(PlanStep(int(nodes["funnel"][k]), placement,
+        steps.append(PlanStep(int(nodes["funnel"][k]), placement, int(nodes["row"][k]),
                               float(nodes["shift"][k]), float(nodes["spin"][k])))
         k = int(nodes["parent"][k])
     return tuple(reversed(steps))
@@ -169,31 +172,38 @@ class FunnelPlanner:
         cap = self.margin_cap if self.objective == "margin" else None
         funnel = np.flatnonzero(inlet)
         n = len(funnel)
-        parent = np.full(n, -1)
+        row, parent = funnel.copy(), np.full(n, -1)
         pose = np.tile(np.array(pose_of(x)), (n, 1))
-        shift, spin = np.zeros(n), np.zeros(n)
+        shift, spin = np.zeros(n), np.zeros(n)  # pose errors the row does not cover
+        err_shift, err_spin = np.zeros(n), np.zeros(n)  # all pose errors of the start
         above = np.full(n, np.inf)
         levels = []
         for level in range(self.horizon):
             turn, start, position, end = self._children(pose, funnel)
-            batch = PlacedBatch(funnel=funnel, turn=turn, start=start, position=position,
+            batch = PlacedBatch(row=row, turn=turn, start=start, position=position,
                                 first_interval=np.zeros(len(funnel), dtype=int),
                                 shift=shift, spin=spin)
             clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
-            levels.append(dict(funnel=funnel, parent=parent, turn=turn, start=start,
+            levels.append(dict(funnel=funnel, row=row, parent=parent, turn=turn, start=start,
                                position=position, shift=shift, spin=spin, end=end,
                                clear=clear, margin=np.minimum(margin, above)))
             if level == self.horizon - 1:
                 break
             ok = np.flatnonzero(clear)
-            local, funnel = np.nonzero(self.library.composable[funnel[ok]])
+            local, child = np.nonzero(self.library.composable[funnel[ok]])
             kid_of = ok[local]
-            f_prev = levels[-1]["funnel"][kid_of]
-            shift = shift[kid_of] + spin[kid_of] * self._length[f_prev] + self.sections.outlet_shift[f_prev]
-            spin = spin[kid_of] + self._turn_err[f_prev]
-            pose = end[kid_of]
+            f_prev = funnel[kid_of]
+            # The child's row covers its parent's outlet; errors of the parent's
+            # own placement move the parent's end (by <= shift + spin * length)
+            # and turn the outlet (by <= spin) on top of it.
+            dev = err_shift[kid_of] + err_spin[kid_of] * self._length[f_prev]
+            shift = dev + err_spin[kid_of] * self.sections.outlet_shift[f_prev]
+            spin = err_spin[kid_of]
+            err_shift = dev + self.sections.outlet_shift[f_prev]
+            err_spin = err_spin[kid_of] + self._turn_err[f_prev]
+            row = self.sections.look_ahead(f_prev, child)
+            funnel, pose, parent = child, end[kid_of], kid_of
             above = levels[-1]["margin"][kid_of]
-            parent = kid_of
         plan, acceptable = None, 0
         if len(levels) == self.horizon:
             last = levels[-1]

@@ -42,25 +42,33 @@ from funnelkit.library import Funnel, FunnelLibrary
 
 @dataclass(frozen=True)
 class LibrarySections:
-    """Swept sections of every funnel, padded to ``M`` sections (``valid``)."""
+    """Swept sections of every funnel, padded to ``M`` sections (``valid``).
+
+    Section arrays have one row per *check row* ``R = F + F^2``: row ``f < F``
+    is funnel ``f`` placed exactly; row ``look_ahead(i, j) = F + i F + j`` is
+    funnel ``j`` placed after ``i`` at ``i``'s nominal end, grown for the pose
+    errors ``i``'s outlet allows (:func:`grown_sections`).  ``start``, ``end``,
+    ``duration`` and the outlet extents are per library funnel.
+    """
 
     names: tuple[str, ...]
-    start: np.ndarray  # (F, 4) x0[0] of each funnel
+    start: np.ndarray  # (F, 4) x0[0] of each funnel (per library funnel)
     end: np.ndarray  # (F, 4) x0[-1]
     duration: np.ndarray  # (F,)
-    valid: np.ndarray  # (F, M) bool
-    interval: np.ndarray  # (F, M) int, i
-    t_end: np.ndarray  # (F, M) t_{i+1}
-    origin: np.ndarray  # (F, M, 2) x0_i position
-    delta: np.ndarray  # (F, M, 4)
-    W: np.ndarray  # (F, M, 2, 2)
-    G: np.ndarray  # (F, M, 2, 4)
-    d: np.ndarray  # (F, M, 4)
-    Winv: np.ndarray  # (F, M, 2, 2)
-    seg_lo: np.ndarray  # (F, M, 2) bounding box of the centre segment (own frame)
-    seg_hi: np.ndarray  # (F, M, 2)
-    half: np.ndarray  # (F, M, 2) half-widths of E_k's shadow: box = seg -/+ half
-    reach: np.ndarray  # (F, M) largest distance of a section point from the start position
+    valid: np.ndarray  # (R, M) bool
+    interval: np.ndarray  # (R, M) int, i
+    t_end: np.ndarray  # (R, M) t_{i+1}
+    origin: np.ndarray  # (R, M, 2) x0_i position
+    delta: np.ndarray  # (R, M, 4)
+    W: np.ndarray  # (R, M, 2, 2)
+    G: np.ndarray  # (R, M, 2, 4)
+    d: np.ndarray  # (R, M, 4)
+    Winv: np.ndarray  # (R, M, 2, 2)
+    seg_lo: np.ndarray  # (R, M, 2) bounding box of the centre segment (own frame)
+    seg_hi: np.ndarray  # (R, M, 2)
+    half: np.ndarray  # (R, M, 2) half-widths of E_k's shadow: box = seg -/+ half
+    reach: np.ndarray  # (R, M) largest distance of a section point from the start position
+    grow: np.ndarray  # (R, M) distance (m) the trees are grown by for this row
     outlet_shift: np.ndarray  # (F,) largest position offset inside the outlet (m)
     outlet_turn: np.ndarray  # (F,) largest heading offset inside the outlet (rad)
 
@@ -73,6 +81,10 @@ class LibrarySections:
     @property
     def count(self) -> int:
         return len(self.names)
+
+    def look_ahead(self, parent, child):
+        """The check row of funnel ``child`` placed after funnel ``parent``."""
+        return self.count + np.asarray(parent) * self.count + np.asarray(child)
 
 
 def funnel_sections(funnel: Funnel) -> dict[str, np.ndarray]:
@@ -110,14 +122,15 @@ def funnel_sections(funnel: Funnel) -> dict[str, np.ndarray]:
     }
 
 
-def library_sections(library: FunnelLibrary) -> LibrarySections:
-    per = [funnel_sections(f) for f in library.funnels]
+SECTION_KEYS = ("interval", "t_end", "origin", "delta", "W", "Winv", "G", "d",
+                "seg_lo", "seg_hi", "half", "reach", "valid", "grow")
+
+
+def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
     F = len(per)
-    M = max(len(p["interval"]) for p in per)
     out = {}
     for key, sample in per[0].items():
-        shape = (F, M) + sample.shape[1:]
-        array = np.zeros(shape, dtype=sample.dtype)
+        array = np.zeros((F, M) + sample.shape[1:], dtype=sample.dtype)
         for f, p in enumerate(per):
             array[f, : len(p[key])] = p[key]
         out[key] = array
@@ -130,6 +143,85 @@ def library_sections(library: FunnelLibrary) -> LibrarySections:
         out["Winv"][f, n:] = np.eye(2)
         out["seg_lo"][f, n:] = np.inf
         out["seg_hi"][f, n:] = -np.inf
+    out["valid"] = valid
+    return out
+
+
+def outlet_pose_shape(funnel: Funnel) -> np.ndarray:
+    """``Sigma (3, 3)``: the outlet's pose errors ``(dx, dy, dpsi)`` (own frame) fill
+    ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the cyclic coordinates)."""
+    return funnel.rho[-1] * np.linalg.inv(funnel.S[-1])[:3, :3]
+
+
+def grown_sections(base: dict, j: int, Sigma: np.ndarray, phi: float, rotate: bool) -> dict:
+    """Funnel ``j``'s sections grown for every placement its predecessor's outlet allows.
+
+    The predecessor ends at pose error ``e = (e_p, e_psi)`` with ``e' Sigma^-1 e <= 1``;
+    ``j`` is placed there, which moves its own-frame point ``q`` (``v = q - start``) by
+
+        R(phi) e_p + (R(-e_psi) - I) v  =  [R(phi), perp(v)] e  +  r,
+        |r| <= (e_psi^2 / 2 + |e_psi|^3 / 6) |v|,          perp(v) = (v_y, -v_x),
+
+    ``phi`` the fixed turn between the two own frames.  Over a section, ``v`` is
+    its centre ``v_c`` up to ``a`` (half the segment plus the largest semi-axis),
+    which adds ``|e_psi| a``.  So every placement's section lies in the nominal
+    section (+) ellipse ``D = L Sigma L'`` (``L = [R(phi), perp(v_c)]``) (+)
+    disc(``grow``); the ellipse sum is covered by ``(1 + 1/l) W + (1 + l) D``
+    (``l = sqrt(tr W / tr D)``, the trace-optimal outer ellipse), and ``grow``
+    is added to the trees.  With placement ``shift-xy`` nothing rotates:
+    ``L = [I, 0]``, ``grow = 0``.
+    """
+    W = base["W"][j]
+    origin, delta = base["origin"][j], base["delta"][j]
+    M = len(W)
+    c, s = np.cos(phi), np.sin(phi)
+    v = origin + 0.5 * delta[:, :2] - base["start"][j, :2]
+    L = np.zeros((M, 2, 3))
+    L[:, :, :2] = np.array([[c, -s], [s, c]]) if rotate else np.eye(2)
+    if rotate:
+        L[:, 0, 2], L[:, 1, 2] = v[:, 1], -v[:, 0]
+    D = L @ Sigma @ np.swapaxes(L, 1, 2)
+    trW = np.trace(W, axis1=1, axis2=2)
+    trD = np.trace(D, axis1=1, axis2=2)
+    with np.errstate(divide="ignore"):
+        lam = np.sqrt(trW / trD)[:, None, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Wg = np.where(np.isfinite(lam), (1.0 + 1.0 / lam) * W + (1.0 + lam) * D, W)
+    valid = base["valid"][j]
+    Wg[~valid] = np.eye(2)
+    tau = float(np.sqrt(Sigma[2, 2])) if rotate else 0.0
+    a = 0.5 * np.linalg.norm(delta[:, :2], axis=1) + np.sqrt(np.linalg.eigvalsh(W)[:, -1])
+    grow = tau * a + (0.5 * tau**2 + tau**3 / 6.0) * (np.linalg.norm(v, axis=1) + a)
+    F2 = np.linalg.cholesky(np.linalg.inv(Wg))  # W'^-1 = F2 F2'
+    G = np.zeros((M, 2, 4))
+    G[:, :, :2] = np.linalg.inv(np.swapaxes(F2, 1, 2))
+    d = delta.copy()
+    d[:, :2] = np.einsum("mji,mj->mi", F2, delta[:, :2])
+    out = {key: base[key][j].copy() for key in SECTION_KEYS}
+    half = np.sqrt(np.diagonal(Wg, axis1=1, axis2=2))
+    out.update(W=Wg, Winv=np.linalg.inv(Wg), G=G, d=d, half=half, grow=np.where(valid, grow, 0.0))
+    return out
+
+
+def library_sections(library: FunnelLibrary) -> LibrarySections:
+    """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
+    ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
+    per = [funnel_sections(f) for f in library.funnels]
+    F = len(per)
+    M = max(len(p["interval"]) for p in per)
+    base = _padded(per, M)
+    base["grow"] = np.zeros((F, M))
+    base["start"] = np.array([f.x0[0] for f in library.funnels])
+    rotate = library.placement == "shift-xy-heading"
+    rows = [base]
+    for i, fi in enumerate(library.funnels):
+        Sigma = outlet_pose_shape(fi)
+        for j, fj in enumerate(library.funnels):
+            phi = float(wrap_angle(fi.x0[-1, 2] - fj.x0[0, 2])) if rotate else 0.0
+            grown = grown_sections(base, j, Sigma, phi, rotate)
+            rows.append({key: value[None] for key, value in grown.items()})
+    out = {key: np.concatenate([r[key] for r in rows]) for key in SECTION_KEYS}
+    out["valid"] = np.tile(base["valid"], (1 + F, 1))
     shift = np.empty(F)
     turn = np.empty(F)
     for f, funnel in enumerate(library.funnels):
@@ -138,10 +230,9 @@ def library_sections(library: FunnelLibrary) -> LibrarySections:
         turn[f] = np.sqrt(funnel.rho[-1] * S_inv[2, 2])
     return LibrarySections(
         names=tuple(library.names),
-        start=np.array([f.x0[0] for f in library.funnels]),
+        start=base["start"],
         end=np.array([f.x0[-1] for f in library.funnels]),
         duration=np.array([f.duration for f in library.funnels]),
-        valid=valid,
         outlet_shift=shift,
         outlet_turn=turn,
         **out,

@@ -1,0 +1,102 @@
+"""A flight like the paper's Figure 4: the trees (the ones the sensor saw
+filled), the funnels flown projected onto x-y (the part actually flown), and
+the true path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from funnelkit.errors import OutputError
+from funnelkit.library import FunnelLibrary
+
+DPI = 130
+FUNNEL_COLOR = "tab:blue"
+FUNNEL_ALPHA = 0.12
+KNOWN_COLOR = "0.25"
+UNKNOWN_COLOR = "0.8"
+PATH_COLOR = "tab:red"
+OUTCOME_COLORS = {"goal": "tab:green", "collision": "tab:red", "no_safe_plan": "tab:orange",
+                  "timeout": "tab:purple"}
+
+
+def _projected_ellipse(S, rho, center, n=48):
+    try:
+        from funnelkit.plots.library import projected_ellipse
+    except ImportError:  # pragma: no cover - the library plot module is optional
+        projected_ellipse = None
+    if projected_ellipse is not None:
+        return projected_ellipse(S, rho, center, (0, 1), n)
+    M = np.linalg.inv(S)[:2, :2]
+    L = np.linalg.cholesky(0.5 * (M + M.T))
+    angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    return center[:2] + np.sqrt(rho) * (L @ np.stack([np.cos(angle), np.sin(angle)])).T
+
+
+def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
+    """World x-y outlines of every flown funnel at the samples it was flown through.
+
+    ``flown``: ``(funnel index, placement, t_start, t_end)`` per funnel entered.
+    """
+    outlines = []
+    for index, placement, t_start, t_end in flown:
+        funnel = library.funnels[index]
+        stop = funnel.duration if t_end is None else t_end - t_start
+        for k in np.flatnonzero(funnel.t - funnel.t[0] <= stop + 1e-9):
+            own = _projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k])
+            outlines.append(placement.to_world(own))
+    return outlines
+
+
+def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> None:
+    """Draw a flight (a :class:`funnelkit.online.simulate.FlightLog`) to ``path`` (PNG)."""
+    fig = Figure(figsize=(6.0, 8.0), dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    known = np.zeros(len(forest), dtype=bool)
+    known[np.asarray(log.known, dtype=int)] = True
+    if len(forest):
+        ax.add_collection(PolyCollection(
+            [v for v, k in zip(forest.obstacles, known) if not k],
+            facecolors="none", edgecolors=UNKNOWN_COLOR, linewidths=0.8,
+        ))
+        ax.add_collection(PolyCollection(
+            [v for v, k in zip(forest.obstacles, known) if k],
+            facecolors=KNOWN_COLOR, edgecolors="black", linewidths=0.6,
+        ))
+    shadows = funnel_shadows(library, log.flown)
+    if shadows:
+        ax.add_collection(PolyCollection(shadows, facecolors=FUNNEL_COLOR, edgecolors="none",
+                                         alpha=FUNNEL_ALPHA))
+    rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
+    if len(rows):
+        ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
+        ax.plot(rows[-1, 0], rows[-1, 1], marker="o", color=OUTCOME_COLORS.get(log.outcome, "k"))
+    xmin, xmax, ymin, ymax = forest.bounds
+    ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
+    ax.plot(0.0, 0.0, marker="^", color="black")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
+    ax.legend(
+        handles=[
+            Patch(facecolor=KNOWN_COLOR, edgecolor="black", label="sensed tree"),
+            Patch(facecolor="none", edgecolor=UNKNOWN_COLOR, label="unsensed tree"),
+            Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
+            Line2D([], [], color=PATH_COLOR, label="true path"),
+        ],
+        loc="upper right", fontsize=7, framealpha=0.9,
+    )
+    try:
+        fig.savefig(Path(path))
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
