@@ -1,5 +1,6 @@
-"""One small executor abstraction: run independent jobs in this process or in
-local worker processes, yielding results as they finish."""
+"""One small executor abstraction: run independent jobs in this process, in
+local worker processes, or on an existing Dask distributed cluster, yielding
+results as they finish.  Build and evaluate both go through ``run_jobs``."""
 
 from __future__ import annotations
 
@@ -7,18 +8,31 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Iterable, Iterator
 
+from funnelkit.errors import FunnelkitError
+
+
+class SchedulerError(FunnelkitError):
+    """The Dask scheduler cannot be used (not installed, or unreachable)."""
+
 
 def default_jobs() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def run_jobs(fn: Callable, items: Iterable, jobs: int = 1) -> Iterator[tuple[int, object]]:
+def run_jobs(
+    fn: Callable, items: Iterable, jobs: int = 1, scheduler: str | None = None
+) -> Iterator[tuple[int, object]]:
     """Yield ``(index, fn(item))`` in completion order.
 
-    ``jobs <= 1`` runs inline (simple tracebacks, no pickling); otherwise a
-    process pool of ``jobs`` workers.  Exceptions propagate to the caller.
+    ``scheduler`` (an address such as ``tcp://host:8786``) sends the jobs to a
+    Dask distributed cluster; otherwise ``jobs <= 1`` runs inline (simple
+    tracebacks, no pickling) and ``jobs > 1`` uses a local process pool.
+    Exceptions raised by ``fn`` propagate to the caller.
     """
     items = list(items)
+    if scheduler:
+        yield from _run_dask(fn, items, scheduler)
+        return
     if jobs <= 1 or len(items) <= 1:
         for index, item in enumerate(items):
             yield index, fn(item)
@@ -32,3 +46,28 @@ def run_jobs(fn: Callable, items: Iterable, jobs: int = 1) -> Iterator[tuple[int
             for future in futures:
                 future.cancel()
             raise
+
+
+#: Seconds to wait for a Dask scheduler to answer.
+DASK_CONNECT_TIMEOUT_S = 10
+
+
+def _run_dask(fn: Callable, items: list, address: str) -> Iterator[tuple[int, object]]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise SchedulerError(
+            "--scheduler needs Dask: pip install 'funnelkit[dask]'"
+        ) from None
+    try:
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"cannot reach the Dask scheduler at {address} ({exc})") from None
+    try:
+        futures = client.map(fn, items, pure=False)
+        index = {future.key: k for k, future in enumerate(futures)}
+        for future in dask_completed(futures):
+            yield index[future.key], future.result()
+    finally:
+        client.close()

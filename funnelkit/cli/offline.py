@@ -74,6 +74,9 @@ def build(
     allow_unverified: bool = typer.Option(
         False, "--allow-unverified", help="write and exit 0 even if a certificate check fails"
     ),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Dask scheduler address: build funnels on that cluster"
+    ),
 ):
     """Build a verified funnel library from a YAML config."""
     with guarded():
@@ -87,7 +90,12 @@ def build(
             fail(f"{output}: cannot write, folder {output.parent} does not exist", 2)
         with _progress() as progress:
             library, timings = build_library(
-                cfg, jobs=jobs, output=output, resume=resume, reporter=RichReporter(progress)
+                cfg,
+                jobs=jobs,
+                output=output,
+                resume=resume,
+                reporter=RichReporter(progress),
+                scheduler=scheduler,
             )
         print_summary(library, f"{output}")
         unverified = [f.name for f in library.funnels if not f.verified]

@@ -150,9 +150,19 @@ def _save_checkpoint(folder: Path, config: BuildConfig, funnel: Funnel) -> None:
 
 
 def build_library(
-    config: BuildConfig, *, jobs: int = 1, output=None, resume: bool = False, reporter=None
+    config: BuildConfig,
+    *,
+    jobs: int = 1,
+    output=None,
+    resume: bool = False,
+    reporter=None,
+    scheduler: str | None = None,
 ) -> tuple[FunnelLibrary, dict]:
-    """Run the whole offline pipeline.  Returns the library and stage timings (s)."""
+    """Run the whole offline pipeline.  Returns the library and stage timings (s).
+
+    Funnels are built ``jobs`` at a time in local processes, or on the Dask
+    cluster at ``scheduler``; the result does not depend on either.
+    """
     reporter = reporter or NullReporter()
     specs = config.trajectories.library
     folder = checkpoint_dir(output) if output is not None else None
@@ -167,7 +177,7 @@ def build_library(
         advance(len(done))
     funnels = dict(done)
     jobs_list = [FunnelJob(config.text, k) for k in todo]
-    for _, result in run_jobs(build_one, jobs_list, jobs):
+    for _, result in run_jobs(build_one, jobs_list, jobs, scheduler=scheduler):
         funnels[result.funnel.name] = result.funnel
         for key, value in result.seconds.items():
             timings[key] += value
