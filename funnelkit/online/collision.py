@@ -44,6 +44,11 @@ from funnelkit.online.placement import Placement
 from funnelkit.online.qp import build_section_qp, certified_bound, halfplane_bound
 from funnelkit.online.sections import LibrarySections
 
+#: Columns of the packed section table.
+_COLUMNS = ("ox", "oy", "dx", "dy", "w00", "w01", "w11", "i00", "i01", "i11", "grow", "reach",
+            "interval_end")
+OX, OY, DX, DY, W00, W01, W11, I00, I01, I11, GROW, REACH, IEND = range(len(_COLUMNS))
+
 #: Upper and lower bounds this close (relative) count as the exact value.
 EXACT_GAP = 1e-9
 #: Slack (m) within which a foot point counts as on the tree (witnesses only
@@ -88,6 +93,13 @@ class TreeSet:
     corners: np.ndarray
     centers: np.ndarray
     radii: np.ndarray
+    pack: np.ndarray = None  # (T, K, 5): normal x, normal y, offset, corner x, corner y
+
+    def __post_init__(self):
+        pack = np.concatenate(
+            [self.normals, self.offsets[..., None], self.corners], axis=-1
+        ) if len(self.index) else np.zeros((0, self.normals.shape[1], 5))
+        object.__setattr__(self, "pack", pack)
 
     @classmethod
     def of(cls, forest: Forest, indices=None) -> TreeSet:
@@ -134,7 +146,17 @@ class CollisionChecker:
         sec = sections
         self._reach_max = np.max(np.where(sec.valid, sec.reach, 0.0), axis=1)
         self._grow_max = np.max(np.where(sec.valid, sec.grow, 0.0), axis=1)
-        self._W = tuple(np.ascontiguousarray(sec.W[..., i, j]) for i, j in ((0, 0), (0, 1), (1, 1)))
+        # One packed table, gathered once per candidate set (see _COLUMNS).
+        pack = np.zeros(sec.valid.shape + (len(_COLUMNS),))
+        pack[..., OX], pack[..., OY] = sec.origin[..., 0], sec.origin[..., 1]
+        pack[..., DX], pack[..., DY] = sec.delta[..., 0], sec.delta[..., 1]
+        pack[..., W00], pack[..., W01], pack[..., W11] = sec.W[..., 0, 0], sec.W[..., 0, 1], sec.W[..., 1, 1]
+        pack[..., I00], pack[..., I01], pack[..., I11] = (
+            sec.Winv[..., 0, 0], sec.Winv[..., 0, 1], sec.Winv[..., 1, 1])
+        pack[..., GROW], pack[..., REACH] = sec.grow, sec.reach
+        pack[..., IEND] = np.where(sec.valid, sec.interval_end, -1)
+        self._pack = pack
+        self._count = sec.valid.sum(axis=1)
         self._box_cache = {}
         self.stats = CheckStats()
 
@@ -174,157 +196,141 @@ class CollisionChecker:
         return ~hit, np.where(hit, 0.0, margin), tree, worst[:, 1]
 
     def _boxes(self, scale: float):
-        """Section boxes ``(F, M)`` per axis and whole-funnel boxes ``(F,)`` at ``scale``."""
+        """Section boxes ``(R, M, 4)`` (lo x, lo y, hi x, hi y) and whole-row boxes
+        ``(R, 4)`` at ``scale``."""
         boxes = self._box_cache.get(scale)
         if boxes is None:
             sec = self.sections
             lo = sec.seg_lo - scale * sec.half
             hi = sec.seg_hi + scale * sec.half
-            boxes = tuple(np.ascontiguousarray(a) for a in (
-                lo[..., 0], lo[..., 1], hi[..., 0], hi[..., 1],
-                lo[..., 0].min(axis=1), lo[..., 1].min(axis=1),
-                hi[..., 0].max(axis=1), hi[..., 1].max(axis=1),
-            ))
-            self._box_cache[scale] = boxes
+            box = np.concatenate([lo, hi], axis=-1)
+            whole = np.concatenate([lo.min(axis=1), hi.max(axis=1)], axis=-1)
+            boxes = self._box_cache[scale] = (box, whole)
         return boxes
 
     def _check(self, batch, trees, margin_cap, cap, margin, hit, worst):
-        sec = self.sections
         f = batch.row
         cos, sin = np.cos(batch.turn), np.sin(batch.turn)
         px, py = batch.position[:, 0], batch.position[:, 1]
         sx, sy = batch.start[:, 0], batch.start[:, 1]
         want_margin = margin_cap is not None
         threshold = cap if want_margin else 1.0
-        scale = float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0
-        lo_x, lo_y, hi_x, hi_y, flo_x, flo_y, fhi_x, fhi_y = self._boxes(scale)
+        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
 
-        # 1. boxes: tree discs in each placement's own frame, whole funnel then sections.
+        # 1. boxes: tree discs in each placement's own frame, whole row then sections.
         rx = trees.centers[None, :, 0] - px[:, None]
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
         cy = sin[:, None] * rx + cos[:, None] * ry + sy[:, None]
-        pad = trees.radii[None, :] + (
-            self._grow_max[f] + batch.shift + batch.spin * self._reach_max[f]
-        )[:, None]
-        near = (
-            (cx >= flo_x[f][:, None] - pad) & (cx <= fhi_x[f][:, None] + pad)
-            & (cy >= flo_y[f][:, None] - pad) & (cy <= fhi_y[f][:, None] + pad)
-        )
+        pad = trees.radii[None, :] + (self._grow_max[f] + batch.shift
+                                      + batch.spin * self._reach_max[f])[:, None]
+        w = whole[f]
+        near = ((cx >= w[:, 0, None] - pad) & (cx <= w[:, 2, None] + pad)
+                & (cy >= w[:, 1, None] - pad) & (cy <= w[:, 3, None] + pad))
         qi, ti = np.nonzero(near)
         self.stats.pairs += len(qi)
         if not len(qi):
             return
         fq = f[qi]
-        eps_s = sec.grow[fq] + batch.shift[qi, None] + batch.spin[qi, None] * sec.reach[fq]  # (P, M)
-        pad_s = trees.radii[ti][:, None] + eps_s
+        M = int(self._count[fq].max())  # sections beyond are padding for these rows
+        sp = self._pack[fq, :M]  # (P, M, columns)
+        eps = sp[..., GROW] + batch.shift[qi, None] + batch.spin[qi, None] * sp[..., REACH]
+        pad_s = trees.radii[ti][:, None] + eps
+        b = box[fq, :M]
         ccx, ccy = cx[qi, ti][:, None], cy[qi, ti][:, None]
-        cand = (
-            (ccx >= lo_x[fq] - pad_s) & (ccx <= hi_x[fq] + pad_s)
-            & (ccy >= lo_y[fq] - pad_s) & (ccy <= hi_y[fq] + pad_s)
-            & sec.valid[fq] & (sec.interval[fq] >= batch.first_interval[qi][:, None])
-        )
-        # 2. the tree's half-planes in the own frame (per pair); per candidate they
-        # are taken relative to the section's origin x0_i and pushed out by eps.
-        nx, ny = trees.normals[ti, :, 0], trees.normals[ti, :, 1]  # (P, K)
-        c_, s_ = cos[qi][:, None], sin[qi][:, None]
-        nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
-        b_pair = (
-            trees.offsets[ti] - (nx * px[qi, None] + ny * py[qi, None])
-            + nxo * sx[qi, None] + nyo * sy[qi, None]
-        )
-        mask_pair = trees.edge_mask[ti]
-
-        def relative(pi, mi):
-            cf = fq[pi]
-            ox, oy = sec.origin[cf, mi, 0][:, None], sec.origin[cf, mi, 1][:, None]
-            e_c = eps_s[pi, mi]
-            nxc, nyc = nxo[pi], nyo[pi]
-            beta = b_pair[pi] - (nxc * ox + nyc * oy) + e_c[:, None]
-            dx, dy = sec.delta[cf, mi, 0][:, None], sec.delta[cf, mi, 1][:, None]
-            return cf, nxc, nyc, beta, nxc * dx + nyc * dy, e_c
-
-        def centre_inside(mask, beta, along):
-            return np.all(~mask | (beta >= 0.0), axis=1) | np.all(~mask | (along <= beta), axis=1)
-
-        # Stage A (a cheap first round): the section nearest each tree has its
-        # centre inside the tree -- the nominal path runs through it: hit.
-        any_cand = np.any(cand, axis=1)
-        d2 = np.where(cand, (ccx - sec.origin[fq, :, 0]) ** 2 + (ccy - sec.origin[fq, :, 1]) ** 2, np.inf)
-        p1 = np.flatnonzero(any_cand)
-        m1 = np.argmin(d2[p1], axis=1)
-        _, _, _, beta1, along1, _ = relative(p1, m1)
-        inside1 = centre_inside(mask_pair[p1], beta1, along1)
-        self._mark_hits(np.flatnonzero(inside1), qi[p1], ti[p1], m1, hit, worst)
-        cand &= ~hit[qi][:, None]
+        cand = ((ccx >= b[..., 0] - pad_s) & (ccx <= b[..., 2] + pad_s)
+                & (ccy >= b[..., 1] - pad_s) & (ccy <= b[..., 3] + pad_s)
+                & (sp[..., IEND] >= batch.first_interval[qi][:, None]))
         pi, mi = np.nonzero(cand)
         self.stats.candidates += len(pi)
         if not len(pi):
             return
+
+        # 2. the tree's half-planes and corners in the own frame (per pair), then
+        # relative to each section's origin x0_i, pushed out by eps (per candidate).
+        tp = trees.pack[ti]  # (P, K, 5): nx, ny, b, corner x, corner y
+        c_, s_ = cos[qi][:, None], sin[qi][:, None]
+        nx, ny = tp[..., 0], tp[..., 1]
+        nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
+        ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
+        vxo = c_ * ux - s_ * uy + sx[qi, None]
+        vyo = s_ * ux + c_ * uy + sy[qi, None]
+        b_pair = tp[..., 2] - (nx * px[qi, None] + ny * py[qi, None]) + nxo * sx[qi, None] + nyo * sy[qi, None]
         cq, ct = qi[pi], ti[pi]
-        mask = mask_pair[pi]
-        cf, nxc, nyc, beta, along, e_c = relative(pi, mi)
+        sc = sp[pi, mi]  # (C, columns)
+        col = [sc[:, k, None] for k in range(len(_COLUMNS))]
+        ox, oy, dx, dy = col[OX], col[OY], col[DX], col[DY]
+        w00, w01, w11, i00, i01, i11 = col[W00], col[W01], col[W11], col[I00], col[I01], col[I11]
+        e_c = eps[pi, mi][:, None]
+        nxc, nyc, mask = nxo[pi], nyo[pi], trees.edge_mask[ct]
+        beta = b_pair[pi] - (nxc * ox + nyc * oy) + e_c
+        along = nxc * dx + nyc * dy
+
         # Stage B: edge half-planes.
-        w00, w01, w11 = (self._W[k][cf, mi][:, None] for k in range(3))
         spread = w00 * nxc * nxc + 2.0 * w01 * nxc * nyc + w11 * nyc * nyc
         gap = np.maximum(np.minimum(along, 0.0) - beta, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
         lower = lb_edge.max(axis=1)
+        # Stage A: the swept section's centre segment s d (s in [0, 1]) meets the
+        # tree -- a common point (Cyrus-Beck clipping of the segment by each edge).
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = beta / along
+        s_lo = np.max(np.where(mask & (along < 0.0), ratio, 0.0), axis=1)
+        s_hi = np.min(np.where(mask & (along > 0.0), ratio, 1.0), axis=1)
+        parallel_out = np.any(mask & (along == 0.0) & (beta < 0.0), axis=1)
+        inside = (s_lo <= s_hi) & (s_lo <= 1.0) & (s_hi >= 0.0) & ~parallel_out
+        self._mark_hits(np.flatnonzero(inside), cq, ct, mi, hit, worst)
         keep = np.flatnonzero(~hit[cq] & (lower < threshold))
         if not len(keep):
             return
-        # Stage A for the rest: any centre inside the tree.
-        inside = centre_inside(mask[keep], beta[keep], along[keep])
-        self._mark_hits(keep[inside], cq, ct, mi, hit, worst)
-        keep = keep[~hit[cq[keep]]]
-        if not len(keep):
-            return
-        n_own = np.stack([nxc[keep], nyc[keep]], axis=-1)
-        cq, ct, mi, cf = cq[keep], ct[keep], mi[keep], cf[keep]
-        beta, mask, along = beta[keep], mask[keep], along[keep]
-        spread, lb_edge, e_c = spread[keep], lb_edge[keep], e_c[keep]
-        origin = sec.origin[cf, mi]
-        dpos = sec.delta[cf, mi, :2]
-        W = sec.W[cf, mi]
-        Wn = np.einsum("cij,ckj->cki", W, n_own)
-        rel = trees.corners[ct] - batch.position[cq][:, None, :]
-        c_, s_ = cos[cq][:, None], sin[cq][:, None]
-        corners = np.stack(
-            [c_ * rel[..., 0] - s_ * rel[..., 1], s_ * rel[..., 0] + c_ * rel[..., 1]], axis=-1
-        ) + (batch.start[cq] - origin)[:, None, :]  # (C, K, 2), relative to x0_i
+
         # Stage C: the nearest vertex (its value bounds V*/rho above, and the
         # half-plane through it normal to the section's metric bounds it below)
         # and the foot of the best edge (on the tree: that edge's bound is attained).
         # For a point section one of the two is the exact optimum.
-        C = len(cq)
-        rows = np.arange(C)
-        Winv = sec.Winv[cf, mi]
-        Wd = np.einsum("cij,cj->ci", Winv, dpos)
-        dWd = np.einsum("ci,ci->c", dpos, Wd)
+        cp = pi[keep]
+        cq, ct, mi = cq[keep], ct[keep], mi[keep]
+        nxc, nyc, beta, mask, along = nxc[keep], nyc[keep], beta[keep], mask[keep], along[keep]
+        spread, lb_edge, e_c, lower = spread[keep], lb_edge[keep], e_c[keep, 0], lower[keep]
+        ox, oy, dx, dy = ox[keep], oy[keep], dx[keep], dy[keep]
+        w00, w01, w11, i00, i01, i11 = (v[keep] for v in (w00, w01, w11, i00, i01, i11))
+        vx, vy = vxo[cp] - ox, vyo[cp] - oy  # (C, K), relative to x0_i
+        wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
+        dWd = dx * wdx + dy * wdy
         with np.errstate(divide="ignore", invalid="ignore"):
-            s_star = np.where(dWd[:, None] > 0, np.einsum("cki,ci->ck", corners, Wd) / dWd[:, None], 0.0)
-        s_star = np.clip(s_star, 0.0, 1.0)
-        r = corners - s_star[..., None] * dpos[:, None, :]
-        Wr = np.einsum("cij,ckj->cki", Winv, r)
-        vertex_value = np.einsum("cki,cki->ck", r, Wr)  # min over s of V/rho at each corner
+            s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
+        rx, ry = vx - s_star * dx, vy - s_star * dy
+        Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
+        vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
+        rows = np.arange(len(cq))
         k_v = np.argmin(vertex_value, axis=1)
-        normal = -Wr[rows, k_v]  # (C, 2)
-        support = np.max(np.einsum("ci,cki->ck", normal, corners), axis=1)
-        support += e_c * np.linalg.norm(normal, axis=1)
-        lb_vertex = halfplane_bound(normal, support, W, dpos)
-        lower = np.maximum(lb_edge.max(axis=1), lb_vertex)
-        k_e = np.argmax(lb_edge, axis=1)
-        n_e, beta_e, spread_e = n_own[rows, k_e], beta[rows, k_e], spread[rows, k_e]
-        centre = np.where(along[rows, k_e][:, None] < 0.0, dpos, 0.0)  # (C, 2)
+        mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
+        support = np.max(mx * vx + my * vy, axis=1) + e_c * np.hypot(mx[:, 0], my[:, 0])
+        spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
+        gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(spread_e > 0, (np.einsum("ci,ci->c", n_e, centre) - beta_e) / spread_e, -1.0)
-        foot = centre - step[:, None] * Wn[rows, k_e]
-        slack = np.einsum("cki,ci->ck", n_own, foot) - beta
-        on_tree = np.all(~mask | (slack <= FOOT_TOL), axis=1) & (step >= 0.0)
-        upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
+            lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
+        k_e = np.argmax(lb_edge, axis=1)
+        ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
+        beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
+        far = along[rows, k_e][:, None] < 0.0
+        cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
+        fx = cx_ - step * (w00 * ex + w01 * ey)
+        fy = cy_ - step * (w01 * ex + w11 * ey)
+        on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (step[:, 0] >= 0.0)
+        # A corner moved by eps towards the section's centre is a point of the grown tree.
+        r_len = np.hypot(rx[rows, k_v], ry[rows, k_v])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
+        upper = np.minimum(shrink**2 * vertex_value[rows, k_v],
+                           np.where(on_tree, lb_edge[rows, k_e], np.inf))
         self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
+
         # Stage D: QPs for the undecided pairs (and, for margins, the pairs that set them).
+        cf = fq[cp]
         for c in np.argsort(lower, kind="stable"):
             q = cq[c]
             low = lower[c]
@@ -333,7 +339,9 @@ class CollisionChecker:
             if upper[c] - low <= EXACT_GAP * max(upper[c], 1.0):
                 value = low
             else:
-                value = max(low, self._solve(cf[c], mi[c], n_own[c], beta[c], mask[c], W[c], dpos[c]))
+                normals = np.stack([nxc[c], nyc[c]], axis=-1)
+                dpos = np.array([dx[c, 0], dy[c, 0]])
+                value = max(low, self._solve(cf[c], mi[c], normals, beta[c], mask[c], dpos))
             if value < 1.0:
                 hit[q] = True
                 worst[q] = (ct[c], mi[c])
@@ -350,9 +358,9 @@ class CollisionChecker:
         worst[q, 0] = ct[first]
         worst[q, 1] = mi[first]
 
-    def _solve(self, f, m, normals, offsets, mask, W, dpos) -> float:
+    def _solve(self, f, m, normals, offsets, mask, dpos) -> float:
         sec = self.sections
         qp = build_section_qp(sec.G[f, m], sec.d[f, m], normals, offsets, mask)
         y, _, _, _ = self.solver.solve(qp)
         self.stats.qps += 1
-        return certified_bound(qp, y, normals, offsets, mask, W, dpos)
+        return certified_bound(qp, y, normals, offsets, mask, sec.W[f, m], dpos)

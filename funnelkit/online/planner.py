@@ -160,38 +160,24 @@ class FunnelPlanner:
     def _children(self, pose: np.ndarray, funnel: np.ndarray):
         return place_batch(self.sections, self._rotate, pose, funnel)
 
-    def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
-        """Evaluate every sequence from ``x``; return the preferred acceptable one.
-
-        Level by level: the first funnels (those passing the inlet test), then
-        the successors of the clear ones -- a sequence whose prefix collides is
-        unacceptable whatever follows, so its continuations need no check.
-        """
-        started = time.perf_counter()
-        inlet = self.inlet_values(x) <= 1.0 + INLET_TOL
-        cap = self.margin_cap if self.objective == "margin" else None
+    def sequence_tree(self, x: np.ndarray, inlet: np.ndarray) -> list[dict]:
+        """Every sequence prefix from state ``x`` (first funnels: those passing the
+        inlet test), placed but not checked: one dict of arrays per level, with
+        ``parent`` links into the level above."""
         funnel = np.flatnonzero(inlet)
         n = len(funnel)
         row, parent = funnel.copy(), np.full(n, -1)
         pose = np.tile(np.array(pose_of(x)), (n, 1))
         shift, spin = np.zeros(n), np.zeros(n)  # pose errors the row does not cover
         err_shift, err_spin = np.zeros(n), np.zeros(n)  # all pose errors of the start
-        above = np.full(n, np.inf)
         levels = []
         for level in range(self.horizon):
             turn, start, position, end = self._children(pose, funnel)
-            batch = PlacedBatch(row=row, turn=turn, start=start, position=position,
-                                first_interval=np.zeros(len(funnel), dtype=int),
-                                shift=shift, spin=spin)
-            clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
             levels.append(dict(funnel=funnel, row=row, parent=parent, turn=turn, start=start,
-                               position=position, shift=shift, spin=spin, end=end,
-                               clear=clear, margin=np.minimum(margin, above)))
-            if level == self.horizon - 1:
+                               position=position, shift=shift, spin=spin, end=end))
+            if level == self.horizon - 1 or not len(funnel):
                 break
-            ok = np.flatnonzero(clear)
-            local, child = np.nonzero(self.library.composable[funnel[ok]])
-            kid_of = ok[local]
+            kid_of, child = np.nonzero(self.library.composable[funnel])
             f_prev = funnel[kid_of]
             # The child's row covers its parent's outlet; errors of the parent's
             # own placement move the parent's end (by <= shift + spin * length)
@@ -203,23 +189,64 @@ class FunnelPlanner:
             err_spin = err_spin[kid_of] + self._turn_err[f_prev]
             row = self.sections.look_ahead(f_prev, child)
             funnel, pose, parent = child, end[kid_of], kid_of
-            above = levels[-1]["margin"][kid_of]
+        return levels
+
+    def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
+        """ReplanFunnels: the preferred acceptable sequence from ``x``, or none.
+
+        Every sequence is evaluated, level by level (one batched check per
+        level); a prefix that collides makes all its continuations unacceptable,
+        so they are not checked.  With the progress objective the result is the
+        first acceptable sequence in order of progress, as in Algorithm 1.
+        """
+        started = time.perf_counter()
+        margin_mode = self.objective == "margin"
+        cap = self.margin_cap if margin_mode else None
+        inlet = self.inlet_values(x) <= 1.0 + INLET_TOL
+        levels = self.sequence_tree(x, inlet)
+        H = self.horizon
         plan, acceptable = None, 0
-        if len(levels) == self.horizon:
+        if len(levels) == H and len(levels[-1]["funnel"]):
+            for k, lv in enumerate(levels):
+                n = len(lv["funnel"])
+                lv["state"] = np.zeros(n, dtype=np.int8)  # 0 unknown, 1 clear, -1 not
+                lv["margin"] = np.full(n, np.inf)
+                self._check_level(levels, k, np.arange(n), trees, cap)
+                if k > 0:
+                    parent = lv["parent"]
+                    lv["margin"] = np.minimum(lv["margin"], levels[k - 1]["margin"][parent])
             last = levels[-1]
-            leaves = np.flatnonzero(last["clear"])
+            leaves = np.flatnonzero(last["state"] == 1)
             acceptable = len(leaves)
             if acceptable:
                 progress = last["end"][leaves, 1] - x[1]
-                if self.objective == "margin":
-                    order = np.lexsort((-progress, -last["margin"][leaves]))
+                if margin_mode:
+                    pick = np.lexsort((-progress, -last["margin"][leaves]))[0]
                 else:
-                    order = np.argsort(-progress, kind="stable")
-                best = int(leaves[order[0]])
-                plan = Plan(steps_of(levels, best), float(progress[order[0]]),
+                    pick = np.argsort(-progress, kind="stable")[0]
+                best = int(leaves[pick])
+                plan = Plan(steps_of(levels, best), float(progress[pick]),
                             float(last["margin"][best]))
         return ReplanResult(plan, int(self._paths[inlet].sum()), int(inlet.sum()), acceptable,
                             time.perf_counter() - started)
+
+    def _check_level(self, levels, k: int, ids: np.ndarray, trees: TreeSet, cap):
+        """Check the unknown nodes ``ids`` of level ``k`` whose parent is clear."""
+        lv = levels[k]
+        ids = ids[lv["state"][ids] == 0]
+        if k > 0:
+            parent_state = levels[k - 1]["state"][lv["parent"][ids]]
+            lv["state"][ids[parent_state == -1]] = -1
+            ids = ids[parent_state == 1]
+        if not len(ids):
+            return
+        batch = PlacedBatch(row=lv["row"][ids], turn=lv["turn"][ids], start=lv["start"][ids],
+                            position=lv["position"][ids],
+                            first_interval=np.zeros(len(ids), dtype=int),
+                            shift=lv["shift"][ids], spin=lv["spin"][ids])
+        clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
+        lv["state"][ids] = np.where(clear, 1, -1)
+        lv["margin"][ids] = margin
 
     def check_plan(self, steps, trees: TreeSet, first_interval: int = 0) -> list[bool]:
         """Whether each step of a plan (the first from ``first_interval`` on) is clear."""

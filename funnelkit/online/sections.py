@@ -19,8 +19,17 @@ position of the centre on the segment.  (*) is exact set containment, so a
 funnel whose swept sections miss a tree misses it at every instant, not just
 at the samples.
 
-Section ``2 i + e`` is interval ``i`` with end shape ``k = i + e``.  Its data
-in the funnel's own frame, relative to ``x0_i``:
+*Merging.*  Where the funnel changes slowly (and in the finely sampled tail of
+the library's time grid), a run of intervals ``i..j`` is covered by one
+section: the chord ``[x0_i, x0_j]`` (+) an ellipse ``W_c`` containing every
+member's shadow (+) a disc of radius ``grow``, the largest distance of the
+centres from the chord.  Every member's swept section lies inside, so the
+cover is sound; it is used only while ``W_c`` exceeds each member's shadow by
+at most ``1 + MERGE_TOL`` in every direction (:func:`merge_intervals`).  A
+cover is checked by its position shadow (:func:`shadow_whitening`).
+
+A single interval ``i`` gives two sections, end shapes ``k = i`` and ``i + 1``.
+Their data in the funnel's own frame, relative to ``x0_i``:
 
 - ``delta (4,)``: ``x0_{i+1} - x0_i`` (heading difference wrapped);
 - ``W (2, 2)``: ``rho_k (S_k^-1)_pp``, the position shadow of ``E_k / rho_k``
@@ -39,6 +48,12 @@ import numpy as np
 from funnelkit.arrays import wrap_angle
 from funnelkit.library import Funnel, FunnelLibrary
 
+#: Consecutive intervals are merged into one cover section while the cover is
+#: at most 1 + MERGE_TOL times each member's shape (see :func:`merge_intervals`).
+MERGE_TOL = 0.1
+#: The same for look-ahead rows (already grown by the outlet's pose errors).
+MERGE_TOL_LOOK_AHEAD = 0.5
+
 
 @dataclass(frozen=True)
 class LibrarySections:
@@ -56,7 +71,8 @@ class LibrarySections:
     end: np.ndarray  # (F, 4) x0[-1]
     duration: np.ndarray  # (F,)
     valid: np.ndarray  # (R, M) bool
-    interval: np.ndarray  # (R, M) int, i
+    interval: np.ndarray  # (R, M) int, first interval i of the section
+    interval_end: np.ndarray  # (R, M) int, last interval it covers
     t_end: np.ndarray  # (R, M) t_{i+1}
     origin: np.ndarray  # (R, M, 2) x0_i position
     delta: np.ndarray  # (R, M, 4)
@@ -87,49 +103,138 @@ class LibrarySections:
         return self.count + np.asarray(parent) * self.count + np.asarray(child)
 
 
-def funnel_sections(funnel: Funnel) -> dict[str, np.ndarray]:
-    """The swept-section arrays of one funnel (see the module docstring)."""
+def shadow_whitening(W: np.ndarray, delta: np.ndarray):
+    """``G (.., 2, 4)`` and ``d (.., 4)`` of QP (7) for a section known only by
+    its position shadow ``W``: the pseudo shape ``S/rho = blockdiag(W^-1, I)``
+    has exactly that shadow, and its free non-position coordinates drop out."""
+    F2 = np.linalg.cholesky(np.linalg.inv(W))  # W^-1 = F2 F2'
+    G = np.zeros(W.shape[:-2] + (2, 4))
+    G[..., :2] = np.linalg.inv(np.swapaxes(F2, -1, -2))
+    d = np.array(delta, dtype=float, copy=True)
+    d[..., :2] = np.einsum("...ji,...j->...i", F2, delta[..., :2])
+    return G, d
+
+
+def _gen_eig_max(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of ``A^-1 B`` for SPD 2x2 ``A``, symmetric ``B`` (broadcast)."""
+    detA = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] ** 2
+    detB = B[..., 0, 0] * B[..., 1, 1] - B[..., 0, 1] ** 2
+    tr = A[..., 0, 0] * B[..., 1, 1] + A[..., 1, 1] * B[..., 0, 0] - 2.0 * A[..., 0, 1] * B[..., 0, 1]
+    return (tr + np.sqrt(np.maximum(tr * tr - 4.0 * detA * detB, 0.0))) / (2.0 * detA)
+
+
+def _cover(W: np.ndarray, points: np.ndarray):
+    """Cover of swept sections with shapes ``W (g, 2, 2)`` whose segment endpoints,
+    in order, are ``points``: ``(W_c, inflation, off)`` with ``W_c = alpha W_ref``
+    containing every ``W_k`` (``W_ref`` the largest), ``inflation`` the most
+    ``W_c`` exceeds a member in any direction, ``off`` the largest distance of
+    the points from the chord ``points[0] -> points[-1]``."""
+    ref = W[np.argmax(W[:, 0, 0] + W[:, 1, 1])]
+    cover = float(np.max(_gen_eig_max(ref, W))) * ref
+    inflation = float(np.sqrt(np.max(_gen_eig_max(W, cover))))
+    chord = points[-1] - points[0]
+    length2 = float(chord @ chord)
+    rel = points - points[0]
+    s = np.clip(rel @ chord / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(points))
+    off = float(np.max(np.linalg.norm(rel - s[:, None] * chord, axis=1)))
+    return cover, inflation, off
+
+
+def raw_sections(funnel: Funnel) -> dict[str, np.ndarray]:
+    """The two swept sections of every interval, with QP (7) in the full state."""
     N = len(funnel.t)
     x0 = funnel.x0
     delta = np.diff(x0, axis=0)
     delta[:, list(funnel.angular)] = wrap_angle(delta[:, list(funnel.angular)])
-    S_inv = np.linalg.inv(funnel.S)
-    W_all = funnel.rho[:, None, None] * S_inv[:, :2, :2]
+    W_all = funnel.rho[:, None, None] * np.linalg.inv(funnel.S)[:, :2, :2]
     F_all = np.linalg.cholesky(funnel.S / funnel.rho[:, None, None])  # S / rho = F F'
     G_all = np.linalg.inv(np.swapaxes(F_all, 1, 2))[:, :2, :]
     intervals = np.repeat(np.arange(N - 1), 2)
     ends = intervals + np.tile([0, 1], N - 1)
-    d = np.einsum("mji,mj->mi", F_all[ends], delta[intervals])
-    W = W_all[ends]
-    half = np.sqrt(np.diagonal(W, axis1=1, axis2=2))
-    a, b = x0[intervals, :2], x0[intervals + 1, :2]
-    p0 = x0[0, :2]
-    semi = np.sqrt(np.linalg.eigvalsh(W)[:, -1])
-    reach = np.maximum(np.linalg.norm(a - p0, axis=1), np.linalg.norm(b - p0, axis=1)) + semi
     return {
         "interval": intervals,
+        "interval_end": intervals,
         "t_end": funnel.t[intervals + 1],
-        "origin": a,
+        "origin": x0[intervals, :2],
         "delta": delta[intervals],
-        "W": W,
+        "W": W_all[ends],
         "G": G_all[ends],
-        "d": d,
-        "Winv": np.linalg.inv(W),
-        "seg_lo": np.minimum(a, b),
-        "seg_hi": np.maximum(a, b),
-        "half": half,
-        "reach": reach,
+        "d": np.einsum("mji,mj->mi", F_all[ends], delta[intervals]),
+        "grow": np.zeros(len(intervals)),
     }
 
 
-SECTION_KEYS = ("interval", "t_end", "origin", "delta", "W", "Winv", "G", "d",
+def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
+    """Greedily cover runs of consecutive sections by one section each (sound: see
+    the module docstring) while the cover's inflation is at most ``1 + tol`` and
+    its chord offset at most ``tol`` times its smallest semi-axis."""
+    W, origin, delta, grow = sec["W"], sec["origin"], sec["delta"], sec["grow"]
+    ends = origin + delta[:, :2]
+    M = len(W)
+    out = {key: [] for key in sec}
+    i = 0
+    while i < M:
+        j, best = i + 1, None
+        while j < M:
+            points = np.concatenate([origin[i : j + 1, None], ends[i : j + 1, None]], axis=1)
+            cover, inflation, off = _cover(W[i : j + 1], points.reshape(-1, 2))
+            extra = off + float(np.max(grow[i : j + 1]))
+            if inflation > 1.0 + tol or extra > tol * np.sqrt(np.linalg.eigvalsh(cover)[0]):
+                break
+            best = (cover, extra, j)
+            j += 1
+        if best is None:  # a single section: keep it as it is
+            for key in sec:
+                out[key].append(sec[key][i])
+            i += 1
+            continue
+        cover, extra, j = best
+        chord = np.zeros(4)
+        chord[:2] = ends[j] - origin[i]
+        G, d = shadow_whitening(cover, chord)
+        for key, value in (
+            ("interval", sec["interval"][i]), ("interval_end", sec["interval_end"][j]),
+            ("t_end", sec["t_end"][j]), ("origin", origin[i]), ("delta", chord), ("W", cover),
+            ("G", G), ("d", d), ("grow", extra),
+        ):
+            out[key].append(value)
+        i = j + 1
+    return {key: np.array(value) for key, value in out.items()}
+
+
+def finish_sections(sec: dict, start: np.ndarray) -> dict:
+    """Add the derived arrays: ``Winv``, segment box, half-widths, reach."""
+    W = sec["W"]
+    a = sec["origin"]
+    b = a + sec["delta"][:, :2]
+    semi = np.sqrt(np.linalg.eigvalsh(W)[:, -1])
+    reach = np.maximum(np.linalg.norm(a - start[:2], axis=1), np.linalg.norm(b - start[:2], axis=1))
+    return dict(
+        sec,
+        Winv=np.linalg.inv(W),
+        seg_lo=np.minimum(a, b),
+        seg_hi=np.maximum(a, b),
+        half=np.sqrt(np.diagonal(W, axis1=1, axis2=2)),
+        reach=reach + semi + sec["grow"],
+    )
+
+
+def funnel_sections(funnel: Funnel, tol: float = MERGE_TOL) -> dict[str, np.ndarray]:
+    """The (merged) swept-section arrays of one funnel placed exactly."""
+    return finish_sections(merge_sections(raw_sections(funnel), tol), funnel.x0[0])
+
+
+SECTION_KEYS = ("interval", "interval_end", "t_end", "origin", "delta", "W", "Winv", "G", "d",
                 "seg_lo", "seg_hi", "half", "reach", "valid", "grow")
 
 
 def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
     F = len(per)
     out = {}
-    for key, sample in per[0].items():
+    for key in SECTION_KEYS:
+        if key == "valid":
+            continue
+        sample = per[0][key]
         array = np.zeros((F, M) + sample.shape[1:], dtype=sample.dtype)
         for f, p in enumerate(per):
             array[f, : len(p[key])] = p[key]
@@ -153,8 +258,9 @@ def outlet_pose_shape(funnel: Funnel) -> np.ndarray:
     return funnel.rho[-1] * np.linalg.inv(funnel.S[-1])[:3, :3]
 
 
-def grown_sections(base: dict, j: int, Sigma: np.ndarray, phi: float, rotate: bool) -> dict:
-    """Funnel ``j``'s sections grown for every placement its predecessor's outlet allows.
+def grown_sections(sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float,
+                   rotate: bool) -> dict:
+    """A funnel's sections ``sec`` grown for every placement its predecessor's outlet allows.
 
     The predecessor ends at pose error ``e = (e_p, e_psi)`` with ``e' Sigma^-1 e <= 1``;
     ``j`` is placed there, which moves its own-frame point ``q`` (``v = q - start``) by
@@ -171,11 +277,10 @@ def grown_sections(base: dict, j: int, Sigma: np.ndarray, phi: float, rotate: bo
     is added to the trees.  With placement ``shift-xy`` nothing rotates:
     ``L = [I, 0]``, ``grow = 0``.
     """
-    W = base["W"][j]
-    origin, delta = base["origin"][j], base["delta"][j]
+    W, origin, delta = sec["W"], sec["origin"], sec["delta"]
     M = len(W)
     c, s = np.cos(phi), np.sin(phi)
-    v = origin + 0.5 * delta[:, :2] - base["start"][j, :2]
+    v = origin + 0.5 * delta[:, :2] - start[:2]
     L = np.zeros((M, 2, 3))
     L[:, :, :2] = np.array([[c, -s], [s, c]]) if rotate else np.eye(2)
     if rotate:
@@ -183,56 +288,44 @@ def grown_sections(base: dict, j: int, Sigma: np.ndarray, phi: float, rotate: bo
     D = L @ Sigma @ np.swapaxes(L, 1, 2)
     trW = np.trace(W, axis1=1, axis2=2)
     trD = np.trace(D, axis1=1, axis2=2)
-    with np.errstate(divide="ignore"):
-        lam = np.sqrt(trW / trD)[:, None, None]
     with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.sqrt(trW / trD)[:, None, None]
         Wg = np.where(np.isfinite(lam), (1.0 + 1.0 / lam) * W + (1.0 + lam) * D, W)
-    valid = base["valid"][j]
-    Wg[~valid] = np.eye(2)
     tau = float(np.sqrt(Sigma[2, 2])) if rotate else 0.0
     a = 0.5 * np.linalg.norm(delta[:, :2], axis=1) + np.sqrt(np.linalg.eigvalsh(W)[:, -1])
+    a = a + sec["grow"]
     grow = tau * a + (0.5 * tau**2 + tau**3 / 6.0) * (np.linalg.norm(v, axis=1) + a)
-    F2 = np.linalg.cholesky(np.linalg.inv(Wg))  # W'^-1 = F2 F2'
-    G = np.zeros((M, 2, 4))
-    G[:, :, :2] = np.linalg.inv(np.swapaxes(F2, 1, 2))
-    d = delta.copy()
-    d[:, :2] = np.einsum("mji,mj->mi", F2, delta[:, :2])
-    out = {key: base[key][j].copy() for key in SECTION_KEYS}
-    half = np.sqrt(np.diagonal(Wg, axis1=1, axis2=2))
-    out.update(W=Wg, Winv=np.linalg.inv(Wg), G=G, d=d, half=half, grow=np.where(valid, grow, 0.0))
-    return out
+    G, d = shadow_whitening(Wg, delta)
+    return dict(sec, W=Wg, G=G, d=d, grow=sec["grow"] + grow)
 
 
-def library_sections(library: FunnelLibrary) -> LibrarySections:
+def library_sections(library: FunnelLibrary, tol: float = MERGE_TOL,
+                     tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD) -> LibrarySections:
     """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
     ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
-    per = [funnel_sections(f) for f in library.funnels]
-    F = len(per)
-    M = max(len(p["interval"]) for p in per)
-    base = _padded(per, M)
-    base["grow"] = np.zeros((F, M))
-    base["start"] = np.array([f.x0[0] for f in library.funnels])
+    funnels = library.funnels
+    F = len(funnels)
+    merged = [merge_sections(raw_sections(f), tol) for f in funnels]
+    per = [finish_sections(m, f.x0[0]) for m, f in zip(merged, funnels)]
     rotate = library.placement == "shift-xy-heading"
-    rows = [base]
-    for i, fi in enumerate(library.funnels):
+    for fi in funnels:
         Sigma = outlet_pose_shape(fi)
-        for j, fj in enumerate(library.funnels):
+        for j, fj in enumerate(funnels):
             phi = float(wrap_angle(fi.x0[-1, 2] - fj.x0[0, 2])) if rotate else 0.0
-            grown = grown_sections(base, j, Sigma, phi, rotate)
-            rows.append({key: value[None] for key, value in grown.items()})
-    out = {key: np.concatenate([r[key] for r in rows]) for key in SECTION_KEYS}
-    out["valid"] = np.tile(base["valid"], (1 + F, 1))
+            grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
+            per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))
+    out = _padded(per, max(len(p["interval"]) for p in per))
     shift = np.empty(F)
     turn = np.empty(F)
-    for f, funnel in enumerate(library.funnels):
+    for f, funnel in enumerate(funnels):
         S_inv = np.linalg.inv(funnel.S[-1])
         shift[f] = np.sqrt(funnel.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
         turn[f] = np.sqrt(funnel.rho[-1] * S_inv[2, 2])
     return LibrarySections(
         names=tuple(library.names),
-        start=base["start"],
-        end=np.array([f.x0[-1] for f in library.funnels]),
-        duration=np.array([f.duration for f in library.funnels]),
+        start=np.array([f.x0[0] for f in funnels]),
+        end=np.array([f.x0[-1] for f in funnels]),
+        duration=np.array([f.duration for f in funnels]),
         outlet_shift=shift,
         outlet_turn=turn,
         **out,
