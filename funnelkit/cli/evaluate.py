@@ -1,0 +1,1 @@
+"""Batch evaluation commands (issue 4)."""
