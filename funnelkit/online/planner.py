@@ -8,10 +8,15 @@ A sequence ``(F_1, ..., F_H)`` (consecutive pairs composable in the library's
    :mod:`collision`).
 
 ``F_1`` is checked exactly where it will be flown.  ``F_k`` (``k >= 2``) is
-checked at the nominal end pose of ``F_{k-1}`` against trees grown by the pose
-error the outlets allow (``shift``, ``turn``; see :mod:`collision`); when the
-plane actually switches to it, the flight checks it again, exactly, at the
-actual pose, and never switches to a funnel that fails or was not checked.
+checked at the nominal end pose of ``F_{k-1}``, by default (``look_ahead:
+outlet``) with its sections grown for every pose the predecessor's outlet
+allows (:func:`sections.grown_sections`; from ``F_3`` on, the further pose
+errors are added as ``shift`` / ``turn``, see :mod:`collision`): then it is
+collision-free wherever in the outlet the plane arrives, so the plan is a
+guarantee with respect to the trees known when it was made.  ``look_ahead:
+nominal`` checks it at the nominal pose only (a heuristic).  Either way, when
+the plane actually switches to it, the flight checks it again, exactly, at
+the actual pose, and never switches to a funnel that fails or was not checked.
 
 Preference: ``progress`` (largest nominal advance in +y, the paper's ordering;
 the first acceptable sequence wins) or ``margin`` (largest ``min V*/rho`` over
@@ -31,6 +36,8 @@ from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunn
 from funnelkit.online.placement import Placement, pose_of
 from funnelkit.online.sections import LibrarySections
 
+#: How later funnels of a sequence are checked (see the module docstring).
+LOOK_AHEAD = ("outlet", "nominal")
 #: Slack on the inlet test ``V <= rho``: zero, the test is exact.
 INLET_TOL = 0.0
 
@@ -134,7 +141,11 @@ class FunnelPlanner:
     """Algorithm 1's ReplanFunnels over a library and a collision checker."""
 
     def __init__(self, library: FunnelLibrary, sections: LibrarySections, checker: CollisionChecker,
-                 horizon: int = 2, objective: str = "progress", margin_cap: float = 9.0):
+                 horizon: int = 2, objective: str = "progress", margin_cap: float = 9.0,
+                 look_ahead: str = "outlet"):
+        if look_ahead not in LOOK_AHEAD:
+            raise ValueError(f"unknown look-ahead {look_ahead!r}")
+        self.look_ahead = look_ahead
         self.library = library
         self.sections = sections
         self.checker = checker
@@ -187,7 +198,10 @@ class FunnelPlanner:
             spin = err_spin[kid_of]
             err_shift = dev + self.sections.outlet_shift[f_prev]
             err_spin = err_spin[kid_of] + self._turn_err[f_prev]
-            row = self.sections.look_ahead(f_prev, child)
+            if self.look_ahead == "nominal":  # the nominal placement only (a heuristic)
+                row, shift, spin = child.copy(), np.zeros(len(child)), np.zeros(len(child))
+            else:
+                row = self.sections.look_ahead(f_prev, child)
             funnel, pose, parent = child, end[kid_of], kid_of
         return levels
 

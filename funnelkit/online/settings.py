@@ -15,6 +15,7 @@ from funnelkit.config import _Section
 from funnelkit.errors import ConfigError
 
 OBJECTIVES = ("progress", "margin")
+LOOK_AHEAD = ("outlet", "nominal")
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,7 @@ class FlightSettings:
     sensor_range_m: float = 30.0
     max_time_s: float = 30.0
     objective: str = "progress"
+    look_ahead: str = "outlet"
     margin_cap: float = 9.0
     nominal_clearance_cap_m: float = 5.0
     wind_correlation_s: float = 0.5
@@ -99,6 +101,7 @@ def parse_flight_settings(data) -> FlightSettings:
         sensor_range_m=section.number("sensor_range_m", d.sensor_range_m, positive=True),
         max_time_s=section.number("max_time_s", d.max_time_s, positive=True),
         objective=section.choice("objective", OBJECTIVES, d.objective),
+        look_ahead=section.choice("look_ahead", LOOK_AHEAD, d.look_ahead),
         margin_cap=section.number("margin_cap", d.margin_cap, positive=True),
         nominal_clearance_cap_m=section.number(
             "nominal_clearance_cap_m", d.nominal_clearance_cap_m, positive=True

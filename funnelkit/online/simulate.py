@@ -89,7 +89,7 @@ class Flight:
         objective = objective or settings.objective
         if planner == "funnel":
             self.planner = FunnelPlanner(library, self.sections, self.checker, settings.horizon,
-                                         objective, settings.margin_cap)
+                                         objective, settings.margin_cap, settings.look_ahead)
         else:
             self.planner = NominalPlanner(library, self.sections, settings.horizon,
                                           settings.nominal_clearance_cap_m)
