@@ -101,7 +101,7 @@ def generate_forest(settings: ForestSettings, seed: int) -> Forest:
         angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(k) + jitter) / k
         obstacles.append(center + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1))
     return Forest(
-        goal_y=settings.goal_y_m,
+        goal_y=settings.length_m if settings.goal_y_m is None else settings.goal_y_m,
         bounds=(-half, half, 0.0, settings.length_m),
         obstacles=tuple(obstacles),
         source=f"seed{seed}",

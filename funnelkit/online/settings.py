@@ -24,7 +24,7 @@ class ForestSettings:
 
     corridor_width_m: float = 30.0
     length_m: float = 100.0
-    goal_y_m: float = 100.0
+    goal_y_m: float | None = None  # None: the end of the corridor, y = length_m
     density_per_m2: float = 0.006
     tree_radius_m: tuple[float, float] = (0.5, 1.5)
     vertices: tuple[int, int] = (4, 8)
@@ -75,7 +75,8 @@ def parse_forest_settings(data) -> ForestSettings:
             "corridor_width_m", ForestSettings.corridor_width_m, positive=True
         ),
         length_m=length,
-        goal_y_m=section.number("goal_y_m", length, positive=True),
+        goal_y_m=section.number("goal_y_m", length, positive=True)
+        if "goal_y_m" in (data or {}) else None,
         density_per_m2=section.number(
             "density_per_m2", ForestSettings.density_per_m2, nonnegative=True
         ),

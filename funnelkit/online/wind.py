@@ -90,15 +90,14 @@ class Wind:
         s_v, s_1, s_2 = (signal(t) for signal in self.signals)
         v = 0.5 * (b.v_min + b.v_max) + 0.5 * (b.v_max - b.v_min) * s_v
         if self.mode == "random":
-            if b.wind_set == "disc":
-                angle = 2.0 * math.pi * s_2
-                return v, b.radius * s_1 * math.cos(angle), b.radius * s_1 * math.sin(angle)
+            if b.wind_set == "disc":  # (s_1, s_2) / sqrt(2) lies in the unit disc
+                return v, b.radius * s_1 / math.sqrt(2.0), b.radius * s_2 / math.sqrt(2.0)
             return v, 0.5 * (b.wind_min + b.wind_max) + 0.5 * (b.wind_max - b.wind_min) * s_1, 0.0
         side = 1.0 if self.mode == "right" else -1.0
         push = self.bias + (1.0 - self.bias) * s_1  # in [2 bias - 1, 1]
-        if b.wind_set == "disc":
+        if b.wind_set == "disc":  # |w| <= |w_x| + (radius - |w_x|) = radius
             wx = side * b.radius * push
-            return v, wx, math.sqrt(max(b.radius**2 - wx * wx, 0.0)) * s_2
+            return v, wx, (b.radius - abs(wx)) * s_2
         edge = b.wind_max if side > 0 else b.wind_min
         return v, edge * push, 0.0
 

@@ -1,0 +1,128 @@
+"""Flights of the true plant: outcomes, funnel exits, wind modes."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest_online import DEFAULT_TURNS, make_library
+
+from funnelkit.libio import read_library
+from funnelkit.online.forest import Forest, generate_forest
+from funnelkit.online.settings import FlightSettings, ForestSettings
+from funnelkit.online.simulate import Flight
+from funnelkit.online.wind import WIND_MODES, Bounds, Wind
+
+SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
+SHORT_FOREST = ForestSettings(corridor_width_m=24.0, length_m=40.0, density_per_m2=0.01,
+                              clear_zone_m=10.0)
+SHORT_FLIGHT = FlightSettings(max_time_s=8.0)
+
+
+@pytest.fixture(scope="module")
+def library():
+    """The shipped library when it exists, else a synthetic one like it."""
+    if SHIPPED.exists():
+        return read_library(SHIPPED)
+    return make_library(DEFAULT_TURNS, samples=21)
+
+
+@pytest.mark.parametrize("wind", WIND_MODES)
+@pytest.mark.parametrize("seed", [1, 4])
+def test_the_funnel_planner_never_collides_nor_leaves_its_funnels(library, wind, seed):
+    forest = generate_forest(SHORT_FOREST, seed)
+    log = Flight(library, forest, SHORT_FLIGHT, "funnel", wind, seed).run()
+    assert log.outcome in ("goal", "no_safe_plan")
+    assert log.funnel_exits == 0 and log.funnel_exits_fine == 0
+    assert log.max_ratio <= 1.0
+    if log.outcome == "goal":
+        assert log.min_clearance > 0.0 and log.rows[-1][2] <= forest.goal_y + 1.0
+        assert 0.9 * forest.goal_y <= log.distance <= 1.5 * forest.goal_y
+    assert len(log.funnels_flown) == len(log.flown) >= 1
+    assert all(np.isfinite(np.array([r[1:9] for r in log.rows], dtype=float)).ravel())
+
+
+def test_the_nominal_baseline_flies_the_same_controllers(library):
+    forest = generate_forest(SHORT_FOREST, 1)
+    log = Flight(library, forest, SHORT_FLIGHT, "nominal", "right", 1).run()
+    assert log.outcome in ("goal", "collision", "no_safe_plan")
+    assert log.replans >= 1 and log.funnels_flown
+
+
+def test_an_empty_forest_is_flown_straight_and_a_short_clock_times_out(library):
+    empty = Forest(30.0, (-10, 10, 0, 30), ())
+    log = Flight(library, empty, SHORT_FLIGHT, "funnel", "zero", 0).run()
+    assert log.outcome == "goal" and set(log.funnels_flown) == {"straight"}
+    assert log.min_clearance == math.inf
+    late = Flight(library, empty, dataclasses.replace(SHORT_FLIGHT, max_time_s=0.5), "funnel",
+                  "zero", 0).run()
+    assert late.outcome == "timeout" and abs(late.time - 0.5) < 1e-6
+
+
+def test_a_tree_right_ahead_means_no_safe_plan(library):
+    wall = Forest(30.0, (-10, 10, 0, 30),
+                  (np.array([[-60.0, 3.0], [60.0, 3.0], [60.0, 4.0], [-60.0, 4.0]]),))
+    log = Flight(library, wall, SHORT_FLIGHT, "funnel", "zero", 0).run()
+    assert log.outcome == "no_safe_plan" and log.time == 0.0
+
+
+def test_the_control_rate_is_the_hold_and_the_fine_step_is_the_plant(library):
+    """Same flight with the controller at 100 Hz and at 1 kHz: both stay in their
+    funnels (the measured effect of the hold is small)."""
+    forest = generate_forest(SHORT_FOREST, 2)
+    slow = Flight(library, forest, SHORT_FLIGHT, "funnel", "adversarial", 2).run()
+    fast = Flight(library, forest, dataclasses.replace(SHORT_FLIGHT, control_rate_hz=1000.0),
+                  "funnel", "adversarial", 2).run()
+    assert slow.funnel_exits == fast.funnel_exits == 0
+    steps = np.diff([r[0] for r in slow.rows])
+    assert np.all(steps <= 0.01 + 1e-12) and np.median(steps) == pytest.approx(0.01)
+
+
+def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
+    bounds = Bounds.of(library)
+    x = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    times = np.linspace(0, 20, 801)
+    for mode in ("zero", "random", "right", "left"):
+        a = np.array([Wind(mode, bounds, 3).theta(t, x) for t in times])
+        b = np.array([Wind(mode, bounds, 3).theta(t, x) for t in times])
+        assert np.array_equal(a, b)
+        assert all(bounds.contains(th) for th in a)
+        if mode == "right":
+            assert np.all(a[:, 1] > 0.0)
+        if mode == "left":
+            assert np.all(a[:, 1] < 0.0)
+        if mode == "random":
+            assert np.max(np.abs(np.diff(a[:, 1:], axis=0))) < 0.1  # smooth: small steps at 25 ms
+    assert not np.array_equal(
+        [Wind("random", bounds, 3).theta(1.0, x)], [Wind("random", bounds, 4).theta(1.0, x)])
+
+
+def test_the_adversary_pushes_hardest(library):
+    """The adversarial choice makes V grow at least as fast as any vertex of the set."""
+    from funnelkit.models import model_for_library
+    from funnelkit.online.placement import place
+
+    model = model_for_library(library)
+    funnel = library.funnels[3]
+    placement = place(funnel.x0[0], (2.0, 5.0, 1.9), library.placement)
+    wind = Wind("adversarial", Bounds.of(library), 0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        tau = rng.uniform(0, funnel.duration)
+        own = funnel.interpolate("x0", tau) + rng.normal(size=4) * [0.05, 0.05, 0.02, 0.05]
+        x = placement.to_world(own)
+        u = funnel.control(own, tau)
+
+        def vdot(theta):
+            th = np.array(theta)
+            th_own = np.array([th[0], *placement.vector_to_own(th[1:])])
+            xdot = model.dynamics_array(own, u, th_own)
+            return 2.0 * funnel.deviation(own, tau) @ funnel.interpolate("S", tau) @ xdot
+
+        worst = vdot(wind.theta(0.0, x, (funnel, placement, tau)))
+        for theta in model.theta_vertices():
+            if math.hypot(theta[1], theta[2]) <= Bounds.of(library).radius + 1e-9:
+                assert worst >= vdot(theta) - 1e-9
