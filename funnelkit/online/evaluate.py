@@ -19,8 +19,16 @@ from typing import Callable
 
 from funnelkit.errors import ConfigError, LibraryFormatError
 from funnelkit.online.results import (
-    MANIFEST_NAME, RESULTS_NAME, SUMMARY_NAME, ResultsJournal, read_manifest, read_results,
-    row_key, row_order, write_manifest, write_summary,
+    MANIFEST_NAME,
+    RESULTS_NAME,
+    SUMMARY_NAME,
+    ResultsJournal,
+    read_manifest,
+    read_results,
+    row_key,
+    row_order,
+    write_manifest,
+    write_summary,
 )
 from funnelkit.online.runner import FlightJob, density_text, flight_seeds, fly_once, load_library
 from funnelkit.online.settings import ForestSettings

@@ -1,0 +1,91 @@
+"""Pictures of a batch evaluation: the goal rate against tree density (with
+Wilson 95% bands) and the distribution of replanning times."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from funnelkit.errors import OutputError
+from funnelkit.online.stats import SummaryRow
+
+DPI = 130
+BAND_ALPHA = 0.18
+PLANNER_STYLES = {"funnel": "-", "nominal": "--"}
+#: Latency axis: replanning times below this (ms) are drawn at it.
+LATENCY_FLOOR_MS = 1e-2
+
+
+def _save(fig: Figure, path) -> Path:
+    path = Path(path)
+    try:
+        fig.savefig(path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
+    return path
+
+
+def plot_success_vs_density(summary: list[SummaryRow], path) -> Path:
+    """Goal rate against density, one panel per wind mode, one line per
+    (library, planner), shaded by its Wilson 95% interval."""
+    winds = list(dict.fromkeys(s.wind for s in summary))
+    panels = max(1, len(winds))
+    fig = Figure(figsize=(4.8 * panels, 4.0), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, panels, squeeze=False, sharey=True)[0]
+    lines = list(dict.fromkeys((s.library, s.planner) for s in summary))
+    colors = {lib: f"C{k}" for k, lib in enumerate(dict.fromkeys(s.library for s in summary))}
+    for ax, wind in zip(axes, winds):
+        for library, planner in lines:
+            group = sorted((s for s in summary if (s.wind, s.library, s.planner)
+                            == (wind, library, planner)), key=lambda s: s.density)
+            if not group:
+                continue
+            density = np.array([s.density for s in group])
+            rate = np.array([s.rates["goal"].value for s in group])
+            lo = np.array([s.rates["goal"].lo for s in group])
+            hi = np.array([s.rates["goal"].hi for s in group])
+            color = colors[library]
+            n = sorted({s.flights for s in group})
+            label = f"{library}, {planner} (n = {'/'.join(map(str, n))})"
+            ax.plot(density, rate, PLANNER_STYLES.get(planner, ":"), marker="o", markersize=3,
+                    color=color, label=label)
+            ax.fill_between(density, lo, hi, color=color, alpha=BAND_ALPHA, linewidth=0)
+        ax.set_title(f"wind {wind}", fontsize=10)
+        ax.set_xlabel("tree density (trees / m$^2$)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("goal rate (Wilson 95% band)")
+    axes[0].legend(fontsize=7, loc="lower left")
+    return _save(fig, path)
+
+
+def plot_latency(rows, path) -> Path:
+    """Empirical CDF of every replanning time (ms, log axis), one line per
+    (library, planner), pooled over densities and winds."""
+    fig = Figure(figsize=(6.0, 4.0), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    groups: dict[tuple, list] = {}
+    for row in rows:
+        groups.setdefault((row["library"], row["planner"]), []).extend(row["replan_ms"])
+    colors = {lib: f"C{k}" for k, lib in enumerate(dict.fromkeys(k[0] for k in groups))}
+    for (library, planner), values in sorted(groups.items()):
+        ms = np.sort(np.maximum(np.asarray(values, dtype=float), LATENCY_FLOOR_MS))
+        if not ms.size:
+            continue
+        p50, p99 = np.percentile(ms, [50, 99])
+        cdf = np.arange(1, ms.size + 1) / ms.size
+        ax.step(ms, cdf, where="post", color=colors[library],
+                linestyle=PLANNER_STYLES.get(planner, ":"),
+                label=f"{library}, {planner}: p50 {p50:.3g} ms, p99 {p99:.3g} ms ({ms.size})")
+    ax.set_xscale("log")
+    ax.set_xlabel("replanning time (ms)")
+    ax.set_ylabel("fraction of replans")
+    ax.set_ylim(0.0, 1.01)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
