@@ -81,6 +81,24 @@ def test_the_control_rate_is_the_hold_and_the_fine_step_is_the_plant(library):
     assert np.all(steps <= 0.01 + 1e-12) and np.median(steps) == pytest.approx(0.01)
 
 
+def test_the_fast_track_agrees_with_the_library_funnel(library):
+    from funnelkit.online.placement import place
+    from funnelkit.online.tracking import PlacedTrack
+
+    rng = np.random.default_rng(1)
+    for funnel in library.funnels[::3]:
+        placement = place(funnel.x0[0], (1.0, -2.0, 2.2), library.placement)
+        track = PlacedTrack(funnel, placement)
+        for tau in rng.uniform(-0.1, funnel.duration + 0.1, 10):
+            own = funnel.interpolate("x0", tau) + rng.normal(size=4) * 0.1
+            own[2] += 2 * math.pi * rng.integers(-1, 2)  # headings a turn apart are the same
+            x = placement.to_world(own)
+            ratio, u, grad, _ = track.evaluate(x, tau)
+            value = funnel.value(placement.to_own(x), tau)
+            assert math.isclose(ratio, value / float(funnel.interpolate("rho", tau)), rel_tol=1e-9)
+            assert np.allclose(u, funnel.control(placement.to_own(x), tau))
+
+
 def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
     bounds = Bounds.of(library)
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
@@ -104,6 +122,7 @@ def test_the_adversary_pushes_hardest(library):
     """The adversarial choice makes V grow at least as fast as any vertex of the set."""
     from funnelkit.models import model_for_library
     from funnelkit.online.placement import place
+    from funnelkit.online.tracking import PlacedTrack
 
     model = model_for_library(library)
     funnel = library.funnels[3]
@@ -122,7 +141,7 @@ def test_the_adversary_pushes_hardest(library):
             xdot = model.dynamics_array(own, u, th_own)
             return 2.0 * funnel.deviation(own, tau) @ funnel.interpolate("S", tau) @ xdot
 
-        worst = vdot(wind.theta(0.0, x, (funnel, placement, tau)))
+        worst = vdot(wind.theta(0.0, x, (PlacedTrack(funnel, placement), tau)))
         for theta in model.theta_vertices():
             if math.hypot(theta[1], theta[2]) <= Bounds.of(library).radius + 1e-9:
                 assert worst >= vdot(theta) - 1e-9

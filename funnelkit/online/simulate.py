@@ -35,6 +35,7 @@ from funnelkit.online.planner import FunnelPlanner, PlanStep
 from funnelkit.online.sections import library_sections
 from funnelkit.online.sensing import Sensor
 from funnelkit.online.settings import FlightSettings
+from funnelkit.online.tracking import PlacedTrack
 from funnelkit.online.wind import Bounds, Wind
 
 OUTCOMES = ("goal", "collision", "no_safe_plan", "timeout")
@@ -97,6 +98,7 @@ class Flight:
                          settings.wind_bias)
         self.sensor = Sensor(forest, settings.sensor_range_m)
         self.log = FlightLog(planner, wind, seed, objective)
+        self._current = None
 
     # -- planning -------------------------------------------------------------
     def _trees(self) -> TreeSet:
@@ -165,26 +167,28 @@ class Flight:
                 self._enter(steps[0], t)
             step = steps[0]
             funnel = lib.funnels[step.funnel]
-            x_own = step.placement.to_own(x)
-            u = funnel.control(x_own, tau)
-            ratio = funnel.value(x_own, tau) / float(funnel.interpolate("rho", tau))
+            track = self._track(step)
+            ratio, u, _, _ = track.evaluate(x, tau)
             log.max_ratio = max(log.max_ratio, ratio)
             log.funnel_exits += ratio > 1.0 + EXIT_TOL
             h = min(dt, funnel.duration - tau)
             n = max(1, math.ceil(h / s.sim_step_s - 1e-9))
-            theta = self.wind.theta(t, x, (funnel, step.placement, tau))
+            theta = self.wind.theta(t, x, (track, tau))
             self._record(t, x, u, theta, step, tau, ratio)
+            # Trees that can set the clearance (or be hit) during this control step.
+            close = nearby(x[:2], log.min_clearance + 1.5 * h * lib.v_max)
             outcome = None
+            u_hold = float(u[0])
             for k in range(n):
-                theta = self.wind.theta(t, x, (funnel, step.placement, tau + k * h / n))
-                x_new = self._rk4(x, u, theta, h / n)
+                theta = self.wind.theta(t, x, (track, tau + k * h / n))
+                x_new = self._rk4(x, u_hold, theta, h / n)
                 log.distance += math.hypot(x_new[0] - x[0], x_new[1] - x[1])
                 x = x_new
                 t += h / n
-                fine = funnel.value(step.placement.to_own(x), tau + (k + 1) * h / n)
-                fine /= float(funnel.interpolate("rho", tau + (k + 1) * h / n))
+                fine = track.evaluate(x, tau + (k + 1) * h / n)[0]
+                log.max_ratio = max(log.max_ratio, fine)
                 log.funnel_exits_fine += fine > 1.0 + EXIT_TOL
-                outcome = self._judge(x, t, nearby)
+                outcome = self._judge(x, t, close)
                 if outcome:
                     break
             log.time = t
@@ -197,15 +201,17 @@ class Flight:
         return log
 
     # -- plant and bookkeeping ---------------------------------------------------
-    def _rk4(self, x, u, theta, h):
-        f = self.model.dynamics_array
-        u = np.asarray(u, dtype=float)
-        th = np.asarray(theta, dtype=float)
-        k1 = f(x, u, th)
-        k2 = f(x + 0.5 * h * k1, u, th)
-        k3 = f(x + 0.5 * h * k2, u, th)
-        k4 = f(x + h * k3, u, th)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def _rk4(self, x, u: float, theta, h: float) -> np.ndarray:
+        """One RK4 step of the true plant (eq. 9), input and disturbance held."""
+        f = self.model.dynamics
+        uu = (u,)
+        x = [float(v) for v in x]
+        k1 = f(x, uu, theta, ops=math)
+        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], uu, theta, ops=math)
+        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], uu, theta, ops=math)
+        k4 = f([a + h * b for a, b in zip(x, k3)], uu, theta, ops=math)
+        return np.array([a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
+                         for a, b, c, d, e in zip(x, k1, k2, k3, k4)])
 
     def _tree_filter(self):
         forest = self.forest
@@ -218,13 +224,9 @@ class Flight:
 
         return nearby
 
-    def _judge(self, x, t, nearby):
+    def _judge(self, x, t, close):
         log = self.log
         position = x[:2]
-        if math.isfinite(log.min_clearance):
-            close = nearby(position, log.min_clearance)
-        else:
-            close = nearby(position, np.inf)
         for i in close:
             d = float(distance_to_polygon(self.forest.obstacles[i], position))
             log.min_clearance = min(log.min_clearance, d)
@@ -235,6 +237,11 @@ class Flight:
         if t >= self.settings.max_time_s - TIME_TOL:
             return "timeout"
         return None
+
+    def _track(self, step: PlanStep) -> PlacedTrack:
+        if self._current is None or self._current[0] is not step:
+            self._current = (step, PlacedTrack(self.library.funnels[step.funnel], step.placement))
+        return self._current[1]
 
     def _enter(self, step: PlanStep, t: float):
         self._leave(t)

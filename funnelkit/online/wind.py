@@ -67,8 +67,8 @@ class SmoothSignal:
 class Wind:
     """``theta(t, x, flying) -> (v, w_x, w_y)`` in the world frame.
 
-    ``flying`` is ``(funnel, placement, tau)`` of the funnel being flown (only
-    the adversarial mode uses it).
+    ``flying`` is ``(track, tau)``: the :class:`tracking.PlacedTrack` being
+    flown and its internal time (only the adversarial mode uses it).
     """
 
     def __init__(self, mode: str, bounds: Bounds, seed: int, correlation_s: float = 0.5,
@@ -105,14 +105,12 @@ class Wind:
         b = self.bounds
         if flying is None:
             return b.v_nominal, 0.0, 0.0
-        funnel, placement, tau = flying
-        x_own = placement.to_own(np.asarray(x, dtype=float))
-        xbar = funnel.deviation(x_own, tau)
-        g = 2.0 * funnel.interpolate("S", tau) @ xbar  # dV/dx in the own frame
+        track, tau = flying
+        _, _, g, x_own = track.evaluate(x, tau)  # g = dV/dx in the own frame
         psi = x_own[2]
         # d(Vdot)/dv and d(Vdot)/dw (world wind): V grows fastest at the extremes.
         g_v = -g[0] * math.cos(psi) + g[1] * math.sin(psi)
-        g_w = placement.vector_to_world(g[:2])
+        g_w = track.placement.vector_to_world(g[:2])
         v = b.v_max if g_v > 0 else b.v_min
         if b.wind_set == "disc":
             norm = math.hypot(g_w[0], g_w[1])

@@ -1,0 +1,54 @@
+"""One placed funnel evaluated along a flight, fast: the simulation asks for
+``V/rho``, the control and ``dV/dx`` thousands of times per second of flight.
+Same interpolation as :class:`funnelkit.library.Funnel` (linear, heading
+difference wrapped), one lookup per call."""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from funnelkit.library import Funnel
+from funnelkit.online.placement import Placement
+
+
+class PlacedTrack:
+    """Funnel ``funnel`` placed by ``placement`` (states in the world frame)."""
+
+    def __init__(self, funnel: Funnel, placement: Placement):
+        self.funnel = funnel
+        self.placement = placement
+        self.times = [float(t) for t in funnel.t]
+        self.angular = [k for k, a in enumerate(funnel.angular) if a]
+        self.cos, self.sin = math.cos(placement.turn), math.sin(placement.turn)
+
+    def own(self, x) -> np.ndarray:
+        """World state -> own frame (see :mod:`placement`)."""
+        p = self.placement
+        rx, ry = x[0] - p.position[0], x[1] - p.position[1]
+        return np.array([self.cos * rx - self.sin * ry + p.start[0],
+                         self.sin * rx + self.cos * ry + p.start[1],
+                         x[2] - p.turn, x[3]])
+
+    def _weights(self, tau: float):
+        t = self.times
+        tau = min(max(tau, t[0]), t[-1])
+        i = min(max(bisect.bisect_right(t, tau) - 1, 0), len(t) - 2)
+        return i, (tau - t[i]) / (t[i + 1] - t[i])
+
+    def evaluate(self, x, tau: float):
+        """``(V/rho, u, dV/dx (own frame), own state)`` at world state ``x``, time ``tau``."""
+        f = self.funnel
+        i, a = self._weights(tau)
+        b = 1.0 - a
+        own = self.own(x)
+        xbar = own - (b * f.x0[i] + a * f.x0[i + 1])
+        for k in self.angular:
+            xbar[k] = math.remainder(xbar[k], 2.0 * math.pi)
+        S = b * f.S[i] + a * f.S[i + 1]
+        Sx = S @ xbar
+        rho = b * f.rho[i] + a * f.rho[i + 1]
+        u = (b * f.u0[i] + a * f.u0[i + 1]) - (b * f.K[i] + a * f.K[i + 1]) @ xbar
+        return float(xbar @ Sx) / float(rho), u, 2.0 * Sx, own
