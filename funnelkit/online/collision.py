@@ -51,6 +51,12 @@ OX, OY, DX, DY, W00, W01, W11, I00, I01, I11, GROW, REACH, IEND = range(len(_COL
 
 #: Upper and lower bounds this close (relative) count as the exact value.
 EXACT_GAP = 1e-9
+#: For margins (a preference, not a safety verdict) the certified lower bound
+#: is used when the upper bound is within this fraction of it.
+MARGIN_GAP = 0.05
+#: A QP whose (uncertified) optimum is below 1 - this is a hit; only answers
+#: near or above 1 pay for the certificate.
+HIT_MARGIN = 1e-3
 #: Slack (m) within which a foot point counts as on the tree (witnesses only
 #: ever make a check more conservative).
 FOOT_TOL = 1e-9
@@ -188,7 +194,8 @@ class CollisionChecker:
         hit = np.zeros(Q, dtype=bool)
         worst = np.full((Q, 2), -1)
         if Q and T:
-            self._check(batch, trees, margin_cap, cap, margin, hit, worst)
+            with np.errstate(divide="ignore", invalid="ignore"):  # masked out below
+                self._check(batch, trees, margin_cap, cap, margin, hit, worst)
         self.stats.seconds += time.perf_counter() - start_time
         tree = np.full(Q, -1)
         known = worst[:, 0] >= 0
@@ -269,13 +276,11 @@ class CollisionChecker:
         # Stage B: edge half-planes.
         spread = w00 * nxc * nxc + 2.0 * w01 * nxc * nyc + w11 * nyc * nyc
         gap = np.maximum(np.minimum(along, 0.0) - beta, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
+        lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
         lower = lb_edge.max(axis=1)
         # Stage A: the swept section's centre segment s d (s in [0, 1]) meets the
         # tree -- a common point (Cyrus-Beck clipping of the segment by each edge).
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = beta / along
+        ratio = beta / along
         s_lo = np.max(np.where(mask & (along < 0.0), ratio, 0.0), axis=1)
         s_hi = np.min(np.where(mask & (along > 0.0), ratio, 1.0), axis=1)
         parallel_out = np.any(mask & (along == 0.0) & (beta < 0.0), axis=1)
@@ -298,8 +303,7 @@ class CollisionChecker:
         vx, vy = vxo[cp] - ox, vyo[cp] - oy  # (C, K), relative to x0_i
         wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
         dWd = dx * wdx + dy * wdy
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
+        s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
         rx, ry = vx - s_star * dx, vy - s_star * dy
         Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
         vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
@@ -309,22 +313,19 @@ class CollisionChecker:
         support = np.max(mx * vx + my * vy, axis=1) + e_c * np.hypot(mx[:, 0], my[:, 0])
         spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
         gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
+        lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
         k_e = np.argmax(lb_edge, axis=1)
         ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
         beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
         far = along[rows, k_e][:, None] < 0.0
         cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
+        step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
         fx = cx_ - step * (w00 * ex + w01 * ey)
         fy = cy_ - step * (w01 * ex + w11 * ey)
         on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (step[:, 0] >= 0.0)
         # A corner moved by eps towards the section's centre is a point of the grown tree.
         r_len = np.hypot(rx[rows, k_v], ry[rows, k_v])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
+        shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
         upper = np.minimum(shrink**2 * vertex_value[rows, k_v],
                            np.where(on_tree, lb_edge[rows, k_e], np.inf))
         self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
@@ -336,7 +337,8 @@ class CollisionChecker:
             low = lower[c]
             if hit[q] or low >= threshold or (want_margin and low >= margin[q]):
                 continue
-            if upper[c] - low <= EXACT_GAP * max(upper[c], 1.0):
+            gap = upper[c] - low
+            if gap <= EXACT_GAP * max(upper[c], 1.0) or (low >= 1.0 and gap <= MARGIN_GAP * low):
                 value = low
             else:
                 normals = np.stack([nxc[c], nyc[c]], axis=-1)
@@ -361,6 +363,8 @@ class CollisionChecker:
     def _solve(self, f, m, normals, offsets, mask, dpos) -> float:
         sec = self.sections
         qp = build_section_qp(sec.G[f, m], sec.d[f, m], normals, offsets, mask)
-        y, _, _, _ = self.solver.solve(qp)
+        y, objective, status, _ = self.solver.solve(qp)
         self.stats.qps += 1
+        if status == "solved" and objective < 1.0 - HIT_MARGIN:
+            return objective  # a hit; declaring it needs no certificate
         return certified_bound(qp, y, normals, offsets, mask, sec.W[f, m], dpos)

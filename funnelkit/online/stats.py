@@ -52,8 +52,10 @@ def wilson_interval(count: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1.0 + z2 / n
     center = (p + z2 / (2.0 * n)) / denom
     half = z / denom * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n))
-    # At count = 0 or n one root is exactly 0 or 1; clip the rounding.
-    return max(0.0, center - half), min(1.0, center + half)
+    # At count = 0 (n) the lower (upper) root is exactly 0 (1); rounding is not.
+    lo = 0.0 if count == 0 else max(0.0, center - half)
+    hi = 1.0 if count == n else min(1.0, center + half)
+    return lo, hi
 
 
 def rate_of(count: int, n: int) -> Rate:
