@@ -33,8 +33,14 @@ from funnelkit.online.simulate import Flight  # noqa: E402
 def recorded_replans(library, forest_settings, flight_settings, seeds):
     cases = []
     for seed in seeds:
-        flight = Flight(library, generate_forest(forest_settings, seed), flight_settings,
-                        "funnel", "random", seed)
+        flight = Flight(
+            library,
+            generate_forest(forest_settings, seed),
+            flight_settings,
+            "funnel",
+            "random",
+            seed,
+        )
         replan = flight.planner.replan
 
         def spy(x, trees, replan=replan):
@@ -74,19 +80,30 @@ def main() -> None:
     cases = recorded_replans(library, forest_settings, flight_settings, range(args.seeds))
     trees = np.mean([len(t) for _, t in cases])
     sections = library_sections(library)
-    print(f"online replan latency: {len(library.funnels)} funnels, horizon {flight_settings.horizon}, "
-          f"density {forest_settings.density_per_m2} trees/m^2, {len(cases)} recorded replans "
-          f"from {args.seeds} flights x {args.repeat} repeats, {trees:.1f} known trees on average, "
-          f"{os.cpu_count()} cores")
+    print(
+        f"online replan latency: {len(library.funnels)} funnels, "
+        f"horizon {flight_settings.horizon}, "
+        f"density {forest_settings.density_per_m2} trees/m^2, {len(cases)} recorded replans "
+        f"from {args.seeds} flights x {args.repeat} repeats, {trees:.1f} known trees on average, "
+        f"{os.cpu_count()} cores"
+    )
     for objective in ("progress", "margin"):
-        planner = FunnelPlanner(library, sections, CollisionChecker(sections),
-                                flight_settings.horizon, objective, flight_settings.margin_cap,
-                                flight_settings.look_ahead)
+        planner = FunnelPlanner(
+            library,
+            sections,
+            CollisionChecker(sections),
+            flight_settings.horizon,
+            objective,
+            flight_settings.margin_cap,
+            flight_settings.look_ahead,
+        )
         ms, sequences, acceptable = time_replans(planner, cases, args.repeat)
         qps = planner.checker.stats.qps / max(1, len(ms) + 1)
-        print(f"  full replan, objective {objective:<8s} median {np.median(ms):6.2f} ms   "
-              f"p99 {np.percentile(ms, 99):6.2f} ms   max {ms.max():6.2f} ms   "
-              f"({sequences:.0f} sequences, {acceptable:.0f} acceptable, {qps:.2f} QPs per replan)")
+        print(
+            f"  full replan, objective {objective:<8s} median {np.median(ms):6.2f} ms   "
+            f"p99 {np.percentile(ms, 99):6.2f} ms   max {ms.max():6.2f} ms   "
+            f"({sequences:.0f} sequences, {acceptable:.0f} acceptable, {qps:.2f} QPs per replan)"
+        )
 
 
 if __name__ == "__main__":

@@ -31,9 +31,17 @@ RHO_GROWTH = 8.0
 
 SMALL_TURNS = {"straight": 0.0, "left20": -20.0, "right20": 20.0}
 DEFAULT_TURNS = {
-    "straight": 0.0, "left10": -10.0, "right10": 10.0, "left20": -20.0, "right20": 20.0,
-    "left30": -30.0, "right30": 30.0, "left45": -45.0, "right45": 45.0,
-    "left60": -60.0, "right60": 60.0,
+    "straight": 0.0,
+    "left10": -10.0,
+    "right10": 10.0,
+    "left20": -20.0,
+    "right20": 20.0,
+    "left30": -30.0,
+    "right30": 30.0,
+    "left45": -45.0,
+    "right45": 45.0,
+    "left60": -60.0,
+    "right60": 60.0,
 }
 
 FLIGHT_YAML = """
@@ -100,8 +108,9 @@ def make_library(
         t, x0, u0 = nominal(turn, duration, samples, bounds.v_nominal)
         S, Sdot, K = riccati(model, t, x0, u0)
         rho = rho_scale * 0.3 * RHO_GROWTH ** (t / duration)
-        funnels.append(Funnel(name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho,
-                              verified=verified))
+        funnels.append(
+            Funnel(name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified)
+        )
     F = len(funnels)
     comp = np.zeros((F, F), dtype=bool)
     for i, fi in enumerate(funnels):
@@ -109,11 +118,19 @@ def make_library(
         for j, fj in enumerate(funnels):
             comp[i, j] = fj.S[0][3, 3] * spread <= fj.rho[0]
     return FunnelLibrary(
-        model="plane2d", state_names=("x", "y", "psi", "psidot"),
-        v_nominal=bounds.v_nominal, v_min=bounds.v_min, v_max=bounds.v_max,
-        wind_min=bounds.wind_min, wind_max=bounds.wind_max, wind_set=wind_set,
-        funnels=tuple(funnels), composable=comp, placement=placement,
-        config_yaml=config_yaml, funnelkit_version="test",
+        model="plane2d",
+        state_names=("x", "y", "psi", "psidot"),
+        v_nominal=bounds.v_nominal,
+        v_min=bounds.v_min,
+        v_max=bounds.v_max,
+        wind_min=bounds.wind_min,
+        wind_max=bounds.wind_max,
+        wind_set=wind_set,
+        funnels=tuple(funnels),
+        composable=comp,
+        placement=placement,
+        config_yaml=config_yaml,
+        funnelkit_version="test",
     )
 
 

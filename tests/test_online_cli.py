@@ -21,14 +21,30 @@ forest: {length_m: 30.0, corridor_width_m: 20.0, density_per_m2: 0.006, clear_zo
 flight: {max_time_s: 6.0}
 """
 METRIC_KEYS = {
-    "outcome", "planner", "wind", "seed", "forest", "library_sha256", "sim_time_s", "distance_m",
-    "min_clearance_m", "funnel_exits", "replans", "plan_time_ms", "funnels_flown",
+    "outcome",
+    "planner",
+    "wind",
+    "seed",
+    "forest",
+    "library_sha256",
+    "sim_time_s",
+    "distance_m",
+    "min_clearance_m",
+    "funnel_exits",
+    "replans",
+    "plan_time_ms",
+    "funnels_flown",
 }
 
 
 def funnelkit(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "funnelkit", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "funnelkit", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def assert_one_line_error(result, code, *words):
@@ -55,20 +71,46 @@ def test_forest_command_writes_what_fly_flies(library, tmp_path):
     runs = []
     for spec in ("seed3", forest):
         out = tmp_path / f"run-{len(runs)}"
-        result = funnelkit("fly", "--library", library, "--forest", spec, "--wind", "random",
-                           "--seed", "5", "--out", out)
+        result = funnelkit(
+            "fly",
+            "--library",
+            library,
+            "--forest",
+            spec,
+            "--wind",
+            "random",
+            "--seed",
+            "5",
+            "--out",
+            out,
+        )
         assert result.returncode == 0, result.stderr + result.stdout
         runs.append(out)
     a, b = (json.loads((r / "metrics.json").read_text()) for r in runs)
     assert a["outcome"] == "goal" and a["funnels_flown"] == b["funnels_flown"]
-    assert a["sim_time_s"] == b["sim_time_s"] and a["forest"] == "seed3" and b["forest"] == "seed3.json"
+    assert (
+        a["sim_time_s"] == b["sim_time_s"]
+        and a["forest"] == "seed3"
+        and b["forest"] == "seed3.json"
+    )
     assert (runs[0] / "flight.csv").read_text() == (runs[1] / "flight.csv").read_text()
 
 
 def test_fly_writes_metrics_csv_and_picture(library, tmp_path):
     out = tmp_path / "run"
-    result = funnelkit("fly", "--library", library, "--forest", "seed1", "--wind", "right",
-                       "--seed", "2", "--out", out)
+    result = funnelkit(
+        "fly",
+        "--library",
+        library,
+        "--forest",
+        "seed1",
+        "--wind",
+        "right",
+        "--seed",
+        "2",
+        "--out",
+        out,
+    )
     assert result.returncode == 0, result.stderr
     assert "goal" in result.stdout
     metrics = json.loads((out / "metrics.json").read_text())
@@ -80,8 +122,22 @@ def test_fly_writes_metrics_csv_and_picture(library, tmp_path):
     assert len(metrics["library_sha256"]) == 64
     with open(out / "flight.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert {"t", "x", "y", "psi", "psidot", "u", "v", "wind_x", "wind_y", "funnel",
-            "placement_x", "placement_y", "placement_psi", "V_over_rho"} <= set(rows[0])
+    assert {
+        "t",
+        "x",
+        "y",
+        "psi",
+        "psidot",
+        "u",
+        "v",
+        "wind_x",
+        "wind_y",
+        "funnel",
+        "placement_x",
+        "placement_y",
+        "placement_psi",
+        "V_over_rho",
+    } <= set(rows[0])
     assert max(float(r["V_over_rho"]) for r in rows) <= 1.0
     assert (out / "flight.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -89,16 +145,35 @@ def test_fly_writes_metrics_csv_and_picture(library, tmp_path):
 def test_exit_codes_for_timeout_and_no_safe_plan(library, tmp_path):
     slow = tmp_path / "slow.yaml"
     slow.write_text(SHORT.replace("max_time_s: 6.0", "max_time_s: 0.3"))
-    result = funnelkit("fly", "--library", library, "--config", slow, "--out", tmp_path / "t",
-                       "--no-plot")
+    result = funnelkit(
+        "fly", "--library", library, "--config", slow, "--out", tmp_path / "t", "--no-plot"
+    )
     assert result.returncode == 5, result.stderr
     assert json.loads((tmp_path / "t" / "metrics.json").read_text())["outcome"] == "timeout"
     wall = tmp_path / "wall.json"
-    wall.write_text(json.dumps({"format": "funnelkit.forest", "format_version": 1, "goal_y": 30.0,
-                                "bounds": [-10, 10, 0, 30],
-                                "obstacles": [{"vertices": [[-50, 4], [50, 4], [50, 5], [-50, 5]]}]}))
-    result = funnelkit("fly", "--library", library, "--forest", wall, "--out", tmp_path / "w",
-                       "--planner", "nominal", "--no-plot")
+    wall.write_text(
+        json.dumps(
+            {
+                "format": "funnelkit.forest",
+                "format_version": 1,
+                "goal_y": 30.0,
+                "bounds": [-10, 10, 0, 30],
+                "obstacles": [{"vertices": [[-50, 4], [50, 4], [50, 5], [-50, 5]]}],
+            }
+        )
+    )
+    result = funnelkit(
+        "fly",
+        "--library",
+        library,
+        "--forest",
+        wall,
+        "--out",
+        tmp_path / "w",
+        "--planner",
+        "nominal",
+        "--no-plot",
+    )
     assert result.returncode == 4, result.stderr
     assert json.loads((tmp_path / "w" / "metrics.json").read_text())["outcome"] == "no_safe_plan"
 
@@ -138,12 +213,19 @@ def test_bad_libraries_are_one_line_errors(library, tmp_path):
         (_copy_with(library, tmp_path, "drop.h5", drop), "rho"),
     ]
     for path, words in cases:
-        assert_one_line_error(funnelkit("fly", "--library", path, "--out", tmp_path / "x"), 2, words)
+        assert_one_line_error(
+            funnelkit("fly", "--library", path, "--out", tmp_path / "x"), 2, words
+        )
     unverified = _copy_with(library, tmp_path, "unverified.h5", unverify)
-    assert_one_line_error(funnelkit("fly", "--library", unverified, "--out", tmp_path / "u"), 2,
-                          "left20", "--allow-unverified")
-    result = funnelkit("fly", "--library", unverified, "--allow-unverified", "--out", tmp_path / "u",
-                       "--no-plot")
+    assert_one_line_error(
+        funnelkit("fly", "--library", unverified, "--out", tmp_path / "u"),
+        2,
+        "left20",
+        "--allow-unverified",
+    )
+    result = funnelkit(
+        "fly", "--library", unverified, "--allow-unverified", "--out", tmp_path / "u", "--no-plot"
+    )
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "u" / "metrics.json").read_text())
     assert metrics["unverified_funnels"] == ["left20"]
@@ -151,8 +233,14 @@ def test_bad_libraries_are_one_line_errors(library, tmp_path):
 
 def test_bad_forests_and_options_are_one_line_errors(library, tmp_path):
     def forest(name, obstacles, **extra):
-        data = {"format": "funnelkit.forest", "format_version": 1, "goal_y": 30.0,
-                "bounds": [-10, 10, 0, 30], "obstacles": obstacles, **extra}
+        data = {
+            "format": "funnelkit.forest",
+            "format_version": 1,
+            "goal_y": 30.0,
+            "bounds": [-10, 10, 0, 30],
+            "obstacles": obstacles,
+            **extra,
+        }
         path = tmp_path / name
         path.write_text(json.dumps(data))
         return path
@@ -160,21 +248,33 @@ def test_bad_forests_and_options_are_one_line_errors(library, tmp_path):
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
     nan = tmp_path / "nan.json"
-    nan.write_text(forest("n0.json", [{"vertices": [[0, 0], [1, 0], [0, 1]]}]).read_text()
-                   .replace("[0, 1]]", "[0, NaN]]"))
+    nan.write_text(
+        forest("n0.json", [{"vertices": [[0, 0], [1, 0], [0, 1]]}])
+        .read_text()
+        .replace("[0, 1]]", "[0, NaN]]")
+    )
     cases = [
         (broken, "malformed JSON"),
-        (forest("concave.json", [{"vertices": [[0, 0], [2, 0], [0.5, 0.5], [0, 2]]}]), "not convex"),
+        (
+            forest("concave.json", [{"vertices": [[0, 0], [2, 0], [0.5, 0.5], [0, 2]]}]),
+            "not convex",
+        ),
         (forest("cw.json", [{"vertices": [[0, 0], [0, 1], [1, 0]]}]), "clockwise"),
         (nan, "not a number"),
         ("seedX", "--forest"),
     ]
     for spec, words in cases:
-        assert_one_line_error(funnelkit("fly", "--library", library, "--forest", spec,
-                                        "--out", tmp_path / "x"), 2, words)
+        assert_one_line_error(
+            funnelkit("fly", "--library", library, "--forest", spec, "--out", tmp_path / "x"),
+            2,
+            words,
+        )
     for option, value in (("--wind", "storm"), ("--planner", "greedy"), ("--objective", "speed")):
-        assert_one_line_error(funnelkit("fly", "--library", library, option, value,
-                                        "--out", tmp_path / "x"), 2, option)
+        assert_one_line_error(
+            funnelkit("fly", "--library", library, option, value, "--out", tmp_path / "x"),
+            2,
+            option,
+        )
     assert_one_line_error(funnelkit("forest", "forty-two", "-o", tmp_path / "f.json"), 2, "seedN")
 
 
@@ -214,6 +314,7 @@ def test_each_outcome_has_its_exit_code(library, tmp_path, monkeypatch):
 
     run = Flight.run
     for outcome, code in (("goal", 0), ("collision", 1), ("no_safe_plan", 4), ("timeout", 5)):
+
         def fixed(self, outcome=outcome):
             log = run(self)
             log.outcome = outcome
@@ -221,8 +322,9 @@ def test_each_outcome_has_its_exit_code(library, tmp_path, monkeypatch):
 
         monkeypatch.setattr(Flight, "run", fixed)
         out = tmp_path / outcome
-        result = CliRunner().invoke(app, ["fly", "--library", str(library), "--out", str(out),
-                                          "--no-plot"])
+        result = CliRunner().invoke(
+            app, ["fly", "--library", str(library), "--out", str(out), "--no-plot"]
+        )
         assert result.exit_code == code, result.output
         assert json.loads((out / "metrics.json").read_text())["outcome"] == outcome
 
@@ -243,8 +345,9 @@ bad = sorted(m for m in sys.modules if m.split(".")[0] in ("casadi", "cvxpy", "c
              or m.startswith("funnelkit.offline"))
 print("BAD", bad)
 """
-    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
-                            text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, result.stderr
     assert "BAD []" in result.stdout, result.stdout
 
@@ -259,6 +362,9 @@ def test_numpy_is_all_the_plan_needs(library):
 
     lib = read_library(library)
     sections = library_sections(lib)
-    plan = FunnelPlanner(lib, sections, CollisionChecker(sections)).replan(
-        np.array([0.0, 0.0, np.pi / 2, 0.0]), TreeSet.of(Forest(30.0, (-1, 1, 0, 30), ()))).plan
+    plan = (
+        FunnelPlanner(lib, sections, CollisionChecker(sections))
+        .replan(np.array([0.0, 0.0, np.pi / 2, 0.0]), TreeSet.of(Forest(30.0, (-1, 1, 0, 30), ())))
+        .plan
+    )
     assert plan is not None

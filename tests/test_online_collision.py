@@ -69,7 +69,9 @@ def funnel_min_ratio(funnel, placement, vertices, t_from=0.0) -> float:
     """Least ``V/rho`` over the polygon and dense times of the (interpolated) funnel
     (the closed form at every time, vectorised over the times)."""
     own = placement.to_own(vertices)
-    times = np.union1d(np.linspace(funnel.t[0], funnel.t[-1], (len(funnel.t) - 1) * DENSE + 1), funnel.t)
+    times = np.union1d(
+        np.linspace(funnel.t[0], funnel.t[-1], (len(funnel.t) - 1) * DENSE + 1), funnel.t
+    )
     times = times[times >= t_from]
     i = np.clip(np.searchsorted(funnel.t, times, side="right") - 1, 0, len(funnel.t) - 2)
     a = (times - funnel.t[i]) / (funnel.t[i + 1] - funnel.t[i])
@@ -81,9 +83,14 @@ def funnel_min_ratio(funnel, placement, vertices, t_from=0.0) -> float:
     inside = np.all(c @ A.T <= b, axis=1)
     p = own[None] - c[:, None]  # (n, K, 2)
     e = (np.roll(own, -1, axis=0) - own)[None]
-    s = np.clip(-np.einsum("nki,nij,nkj->nk", p, Winv, np.broadcast_to(e, p.shape))
-                / np.einsum("nki,nij,nkj->nk", np.broadcast_to(e, p.shape), Winv,
-                            np.broadcast_to(e, p.shape)), 0, 1)
+    s = np.clip(
+        -np.einsum("nki,nij,nkj->nk", p, Winv, np.broadcast_to(e, p.shape))
+        / np.einsum(
+            "nki,nij,nkj->nk", np.broadcast_to(e, p.shape), Winv, np.broadcast_to(e, p.shape)
+        ),
+        0,
+        1,
+    )
     q = p + s[..., None] * e
     values = np.min(np.einsum("nki,nij,nkj->nk", q, Winv, q), axis=1)
     return float(np.min(np.where(inside, 0.0, values)))
@@ -92,7 +99,9 @@ def funnel_min_ratio(funnel, placement, vertices, t_from=0.0) -> float:
 def random_polygon(rng, centre, radius, k=None):
     """A convex CCW polygon inscribed in a circle (jittered regular angles)."""
     k = int(rng.integers(3, 9)) if k is None else k
-    angles = rng.uniform(0, 2 * math.pi) + 2 * math.pi * (np.arange(k) + rng.uniform(-0.3, 0.3, k)) / k
+    angles = (
+        rng.uniform(0, 2 * math.pi) + 2 * math.pi * (np.arange(k) + rng.uniform(-0.3, 0.3, k)) / k
+    )
     return centre + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
 
 
@@ -120,8 +129,11 @@ def test_qp7_matches_the_closed_form_after_projecting_out_heading_and_rate(seed,
     qp = build_section_qp(G, F.T @ delta, A, b, mask, s_bounds)
     y, objective, status, _ = OsqpSectionSolver().solve(qp)
     bound = certified_bound(qp, y, A, b, mask, W, delta[:2], s_bounds)
-    exact = swept_min(np.linalg.inv(W), delta[:2], vertices, 1001) if swept else \
-        ellipse_polygon_min(np.linalg.inv(W), np.zeros(2), vertices)
+    exact = (
+        swept_min(np.linalg.inv(W), delta[:2], vertices, 1001)
+        if swept
+        else ellipse_polygon_min(np.linalg.inv(W), np.zeros(2), vertices)
+    )
     # Sound always; tight when OSQP converged.
     assert bound <= exact * (1 + 1e-9) + 1e-9
     if status == "solved":
@@ -141,7 +153,10 @@ def test_the_certificate_is_sound_for_any_multipliers():
     exact = ellipse_polygon_min(np.linalg.inv(W), np.zeros(2), vertices)
     for _ in range(200):
         y = rng.exponential(size=7) * rng.integers(0, 2, size=7)
-        assert certified_bound(qp, y, A, b, np.ones(6, bool), W, np.zeros(2), (0.0, 0.0)) <= exact + 1e-12
+        assert (
+            certified_bound(qp, y, A, b, np.ones(6, bool), W, np.zeros(2), (0.0, 0.0))
+            <= exact + 1e-12
+        )
 
 
 # -- the checker ---------------------------------------------------------------------
@@ -165,8 +180,9 @@ def scene(rng, lib, trees=3, spread=1.2):
 def test_clear_means_clear_at_every_instant_and_hits_at_samples_are_found(lib, sections, seed):
     rng = np.random.default_rng(seed)
     f, funnel, placement, polygons = scene(rng, lib, trees=1)
-    result = CollisionChecker(sections).check([PlacedFunnel(f, placement)],
-                                              TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)))[0]
+    result = CollisionChecker(sections).check(
+        [PlacedFunnel(f, placement)], TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons))
+    )[0]
     dense = funnel_min_ratio(funnel, placement, polygons[0])
     if result.clear:
         assert dense >= 1.0  # sound between samples, not just at them
@@ -179,9 +195,11 @@ def test_clear_means_clear_at_every_instant_and_hits_at_samples_are_found(lib, s
 def test_margins_are_certified_lower_bounds(lib, sections, seed):
     rng = np.random.default_rng(seed)
     f, funnel, placement, polygons = scene(rng, lib, trees=1, spread=2.5)
-    result = CollisionChecker(sections).check([PlacedFunnel(f, placement)],
-                                              TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
-                                              margin_cap=9.0)[0]
+    result = CollisionChecker(sections).check(
+        [PlacedFunnel(f, placement)],
+        TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
+        margin_cap=9.0,
+    )[0]
     if result.clear:
         dense = funnel_min_ratio(funnel, placement, polygons[0])
         assert 1.0 <= result.margin <= min(dense, 9.0) + 1e-9
@@ -195,8 +213,11 @@ def test_verdicts_do_not_depend_on_tree_order_or_a_common_rigid_motion(lib, sect
     checker = CollisionChecker(sections)
 
     def verdict(placement, polygons):
-        r = checker.check([PlacedFunnel(f, placement)], TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
-                          margin_cap=9.0)[0]
+        r = checker.check(
+            [PlacedFunnel(f, placement)],
+            TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
+            margin_cap=9.0,
+        )[0]
         return r.clear, r.margin
 
     base = verdict(placement, polygons)
@@ -207,7 +228,9 @@ def test_verdicts_do_not_depend_on_tree_order_or_a_common_rigid_motion(lib, sect
     R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
     moved_pose_xy = R @ np.array(placement.position) + b
     # Rotating the world counter-clockwise by a turns headings clockwise by -a.
-    moved = place(funnel.x0[0], (*moved_pose_xy, funnel.x0[0, 2] + placement.turn - a), lib.placement)
+    moved = place(
+        funnel.x0[0], (*moved_pose_xy, funnel.x0[0, 2] + placement.turn - a), lib.placement
+    )
     moved_polygons = [v @ R.T + b for v in polygons]
     assert shuffled[0] == base[0] and math.isclose(shuffled[1], base[1], rel_tol=1e-9)
     transformed = verdict(moved, moved_polygons)
@@ -280,8 +303,11 @@ def test_cover_sections_contain_the_funnel_at_every_instant(lib):
 
     for t in rng.uniform(funnel.t[0], funnel.t[-1], 60):
         i = int(np.clip(np.searchsorted(funnel.t, t, side="right") - 1, 0, len(funnel.t) - 2))
-        rows = [m for m in range(len(merged["W"]))
-                if merged["interval"][m] <= i <= merged["interval_end"][m]]
+        rows = [
+            m
+            for m in range(len(merged["W"]))
+            if merged["interval"][m] <= i <= merged["interval_end"][m]
+        ]
         W_t = funnel.interpolate("rho", t) * np.linalg.inv(funnel.interpolate("S", t))[:2, :2]
         L = np.linalg.cholesky(W_t)
         for a in np.linspace(0, 2 * math.pi, 24, endpoint=False):

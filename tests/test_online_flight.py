@@ -17,8 +17,9 @@ from funnelkit.online.simulate import Flight
 from funnelkit.online.wind import WIND_MODES, Bounds, Wind
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
-SHORT_FOREST = ForestSettings(corridor_width_m=24.0, length_m=40.0, density_per_m2=0.01,
-                              clear_zone_m=10.0)
+SHORT_FOREST = ForestSettings(
+    corridor_width_m=24.0, length_m=40.0, density_per_m2=0.01, clear_zone_m=10.0
+)
 SHORT_FLIGHT = FlightSettings(max_time_s=8.0)
 
 
@@ -57,14 +58,16 @@ def test_an_empty_forest_is_flown_straight_and_a_short_clock_times_out(library):
     log = Flight(library, empty, SHORT_FLIGHT, "funnel", "zero", 0).run()
     assert log.outcome == "goal" and set(log.funnels_flown) == {"straight"}
     assert log.min_clearance == math.inf
-    late = Flight(library, empty, dataclasses.replace(SHORT_FLIGHT, max_time_s=0.5), "funnel",
-                  "zero", 0).run()
+    late = Flight(
+        library, empty, dataclasses.replace(SHORT_FLIGHT, max_time_s=0.5), "funnel", "zero", 0
+    ).run()
     assert late.outcome == "timeout" and abs(late.time - 0.5) < 1e-6
 
 
 def test_a_tree_right_ahead_means_no_safe_plan(library):
-    wall = Forest(30.0, (-10, 10, 0, 30),
-                  (np.array([[-60.0, 3.0], [60.0, 3.0], [60.0, 4.0], [-60.0, 4.0]]),))
+    wall = Forest(
+        30.0, (-10, 10, 0, 30), (np.array([[-60.0, 3.0], [60.0, 3.0], [60.0, 4.0], [-60.0, 4.0]]),)
+    )
     log = Flight(library, wall, SHORT_FLIGHT, "funnel", "zero", 0).run()
     assert log.outcome == "no_safe_plan" and log.time == 0.0
 
@@ -74,8 +77,14 @@ def test_the_control_rate_is_the_hold_and_the_fine_step_is_the_plant(library):
     funnels (the measured effect of the hold is small)."""
     forest = generate_forest(SHORT_FOREST, 2)
     slow = Flight(library, forest, SHORT_FLIGHT, "funnel", "adversarial", 2).run()
-    fast = Flight(library, forest, dataclasses.replace(SHORT_FLIGHT, control_rate_hz=1000.0),
-                  "funnel", "adversarial", 2).run()
+    fast = Flight(
+        library,
+        forest,
+        dataclasses.replace(SHORT_FLIGHT, control_rate_hz=1000.0),
+        "funnel",
+        "adversarial",
+        2,
+    ).run()
     assert slow.funnel_exits == fast.funnel_exits == 0
     steps = np.diff([r[0] for r in slow.rows])
     assert np.all(steps <= 0.01 + 1e-12) and np.median(steps) == pytest.approx(0.01)
@@ -115,7 +124,8 @@ def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
         if mode == "random":
             assert np.max(np.abs(np.diff(a[:, 1:], axis=0))) < 0.1  # smooth: small steps at 25 ms
     assert not np.array_equal(
-        [Wind("random", bounds, 3).theta(1.0, x)], [Wind("random", bounds, 4).theta(1.0, x)])
+        [Wind("random", bounds, 3).theta(1.0, x)], [Wind("random", bounds, 4).theta(1.0, x)]
+    )
 
 
 def test_the_adversary_pushes_hardest(library):

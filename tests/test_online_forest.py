@@ -13,10 +13,18 @@ from hypothesis import strategies as st
 from funnelkit.errors import ConfigError, LibraryFormatError
 from funnelkit.online.forest import Forest, generate_forest
 from funnelkit.online.forestio import forest_to_dict, load_forest, save_forest
-from funnelkit.online.geometry import PolygonError, distance_to_polygon, halfplanes, validate_polygon
+from funnelkit.online.geometry import (
+    PolygonError,
+    distance_to_polygon,
+    halfplanes,
+    validate_polygon,
+)
 from funnelkit.online.sensing import Sensor, sees
 from funnelkit.online.settings import (
-    FlightSettings, ForestSettings, parse_flight_settings, parse_forest_settings,
+    FlightSettings,
+    ForestSettings,
+    parse_flight_settings,
+    parse_forest_settings,
     settings_from_config_text,
 )
 
@@ -29,9 +37,13 @@ def write_json(path, data):
 
 
 def forest_dict(trees=(SQUARE,), **over):
-    data = {"format": "funnelkit.forest", "format_version": 1, "goal_y": 50.0,
-            "bounds": [-10.0, 10.0, 0.0, 50.0],
-            "obstacles": [{"vertices": v} for v in trees]}
+    data = {
+        "format": "funnelkit.forest",
+        "format_version": 1,
+        "goal_y": 50.0,
+        "bounds": [-10.0, 10.0, 0.0, 50.0],
+        "obstacles": [{"vertices": v} for v in trees],
+    }
     data.update(over)
     return data
 
@@ -40,12 +52,15 @@ def test_same_seed_same_forest_and_different_seeds_differ():
     s = ForestSettings()
     a, b, c = generate_forest(s, 7), generate_forest(s, 7), generate_forest(s, 8)
     assert len(a) == len(b) and all(np.array_equal(p, q) for p, q in zip(a.obstacles, b.obstacles))
-    assert len(a) != len(c) or not all(np.array_equal(p, q) for p, q in zip(a.obstacles, c.obstacles))
+    assert len(a) != len(c) or not all(
+        np.array_equal(p, q) for p, q in zip(a.obstacles, c.obstacles)
+    )
 
 
 def test_generated_trees_respect_the_settings():
-    s = ForestSettings(density_per_m2=0.02, tree_radius_m=(0.4, 1.1), vertices=(5, 6),
-                       clear_zone_m=15.0)
+    s = ForestSettings(
+        density_per_m2=0.02, tree_radius_m=(0.4, 1.1), vertices=(5, 6), clear_zone_m=15.0
+    )
     forest = generate_forest(s, 3)
     for v in forest.obstacles:
         validate_polygon(v)  # convex, counter-clockwise
@@ -80,18 +95,21 @@ def test_json_round_trip_keeps_the_exact_schema(tmp_path):
     assert forest_to_dict(again) == data
 
 
-@pytest.mark.parametrize("change, message", [
-    (dict(format="something.else"), "not a funnelkit forest"),
-    (dict(format_version=2), "format_version 2"),
-    (dict(goal_y="far"), "goal_y"),
-    (dict(bounds=[0, 1, 2]), "bounds"),
-    (dict(obstacles=[{"vertices": [[0, 0], [1, 0], [0.2, 0.2], [0, 1]]}]), "not convex"),
-    (dict(obstacles=[{"vertices": SQUARE[::-1]}]), "clockwise"),
-    (dict(obstacles=[{"vertices": [[0, 0], [1, 0]]}]), "at least 3"),
-    (dict(obstacles=[{"vertices": [[0, 0], [1, "a"], [0, 1]]}]), "pairs of numbers"),
-    (dict(obstacles=[{"corners": SQUARE}]), "vertices"),
-    (dict(obstacles=[{"vertices": [[0, 0], [1, 0], [1, 1], [1, 1], [0, 1]]}]), "repeated"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(format="something.else"), "not a funnelkit forest"),
+        (dict(format_version=2), "format_version 2"),
+        (dict(goal_y="far"), "goal_y"),
+        (dict(bounds=[0, 1, 2]), "bounds"),
+        (dict(obstacles=[{"vertices": [[0, 0], [1, 0], [0.2, 0.2], [0, 1]]}]), "not convex"),
+        (dict(obstacles=[{"vertices": SQUARE[::-1]}]), "clockwise"),
+        (dict(obstacles=[{"vertices": [[0, 0], [1, 0]]}]), "at least 3"),
+        (dict(obstacles=[{"vertices": [[0, 0], [1, "a"], [0, 1]]}]), "pairs of numbers"),
+        (dict(obstacles=[{"corners": SQUARE}]), "vertices"),
+        (dict(obstacles=[{"vertices": [[0, 0], [1, 0], [1, 1], [1, 1], [0, 1]]}]), "repeated"),
+    ],
+)
 def test_bad_forests_are_refused_with_one_line(tmp_path, change, message):
     path = write_json(tmp_path / "bad.json", forest_dict(**change))
     with pytest.raises(LibraryFormatError) as info:
@@ -107,10 +125,13 @@ def test_nan_malformed_missing_and_non_object_files(tmp_path):
     broken.write_text('{"format": "funnelkit.forest", ')
     missing = forest_dict()
     del missing["goal_y"]
-    cases = {nan: "not a number", broken: "malformed JSON",
-             write_json(tmp_path / "m.json", missing): "missing key",
-             write_json(tmp_path / "list.json", [1, 2]): "JSON object",
-             tmp_path / "absent.json": "no such forest file"}
+    cases = {
+        nan: "not a number",
+        broken: "malformed JSON",
+        write_json(tmp_path / "m.json", missing): "missing key",
+        write_json(tmp_path / "list.json", [1, 2]): "JSON object",
+        tmp_path / "absent.json": "no such forest file",
+    }
     for path, message in cases.items():
         with pytest.raises(LibraryFormatError, match=message):
             load_forest(path)
@@ -128,9 +149,7 @@ def test_polygon_distance_matches_dense_boundary_sampling(points):
     square = np.array(SQUARE) * 2.0 - 1.0
     p = np.array(points)
     d = distance_to_polygon(square, p)
-    boundary = np.concatenate([
-        np.linspace(square[k], square[(k + 1) % 4], 400) for k in range(4)
-    ])
+    boundary = np.concatenate([np.linspace(square[k], square[(k + 1) % 4], 400) for k in range(4)])
     brute = np.min(np.linalg.norm(p[:, None] - boundary[None], axis=2), axis=1)
     inside = np.all(np.abs(p) <= 1.0, axis=1)
     assert np.allclose(np.where(inside, 0.0, brute), d, atol=5e-3)
@@ -140,7 +159,9 @@ def test_polygon_distance_matches_dense_boundary_sampling(points):
 
 def test_sensor_sees_only_the_half_disc_ahead_and_remembers():
     tree = lambda x, y: np.array(SQUARE) * 0.5 + [x, y]  # noqa: E731
-    forest = Forest(100.0, (-50, 50, 0, 100), (tree(0, 10), tree(0, -5), tree(0, 40), tree(19.8, 0)))
+    forest = Forest(
+        100.0, (-50, 50, 0, 100), (tree(0, 10), tree(0, -5), tree(0, 40), tree(19.8, 0))
+    )
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])  # heading +y
     sensor = Sensor(forest, 20.0)
     assert sorted(sensor.update(x)) == [0, 3]  # ahead within 20 m; behind and far are not
@@ -156,7 +177,9 @@ def test_sensor_sees_only_the_half_disc_ahead_and_remembers():
 def test_settings_defaults_and_one_line_errors():
     forest, flight = settings_from_config_text("")
     assert forest == ForestSettings() and flight == FlightSettings()
-    forest, flight = settings_from_config_text("forest: {density_per_m2: 0.02}\nflight: {horizon: 1}")
+    forest, flight = settings_from_config_text(
+        "forest: {density_per_m2: 0.02}\nflight: {horizon: 1}"
+    )
     assert forest.density_per_m2 == 0.02 and flight.horizon == 1
     for section, data, key in [
         (parse_forest_settings, {"density": 1}, "forest.density"),

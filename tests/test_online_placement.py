@@ -56,7 +56,9 @@ def test_a_placed_trajectory_is_a_trajectory_of_the_true_dynamics(pose, amplitud
         return np.array([0.2 * math.cos(t), -0.1])
 
     own = integrate(start, wind_own, u_of)
-    world = integrate(placement.to_world(start), lambda t: placement.vector_to_world(wind_own(t)), u_of)
+    world = integrate(
+        placement.to_world(start), lambda t: placement.vector_to_world(wind_own(t)), u_of
+    )
     assert np.max(np.abs(placement.to_world(own) - world)) < AGREE
     placed = placement.to_world(start)
     assert np.allclose(placed[:2], pose[:2], atol=1e-9)

@@ -40,8 +40,14 @@ def random_forest(rng, x, count):
 
 
 def random_state(rng):
-    return np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), math.pi / 2 + rng.uniform(-0.6, 0.6),
-                     rng.uniform(-0.2, 0.2)])
+    return np.array(
+        [
+            rng.uniform(-5, 5),
+            rng.uniform(-5, 5),
+            math.pi / 2 + rng.uniform(-0.6, 0.6),
+            rng.uniform(-0.2, 0.2),
+        ]
+    )
 
 
 @given(seeds, st.sampled_from(["progress", "margin"]))
@@ -93,13 +99,19 @@ def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections
             checks = []
             for k, node in zip((1, 0), nodes):
                 lv = levels[k]
-                placement = place(lib.funnels[lv["funnel"][node]].x0[0],
-                                  (*lv["position"][node], 0.0), "shift-xy")
-                placement = type(placement)(float(lv["turn"][node]), tuple(lv["start"][node]),
-                                            tuple(lv["position"][node]))
-                checks.append(checker.check(
-                    [PlacedFunnel(int(lv["row"][node]), placement)], trees,
-                    margin_cap=planner.margin_cap if objective == "margin" else None)[0])
+                placement = place(
+                    lib.funnels[lv["funnel"][node]].x0[0], (*lv["position"][node], 0.0), "shift-xy"
+                )
+                placement = type(placement)(
+                    float(lv["turn"][node]), tuple(lv["start"][node]), tuple(lv["position"][node])
+                )
+                checks.append(
+                    checker.check(
+                        [PlacedFunnel(int(lv["row"][node]), placement)],
+                        trees,
+                        margin_cap=planner.margin_cap if objective == "margin" else None,
+                    )[0]
+                )
             if all(c.clear for c in checks):
                 progress = levels[1]["end"][leaf, 1] - x[1]
                 margin = min(c.margin for c in checks)
@@ -109,14 +121,20 @@ def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections
             assert result.plan is None
             continue
         best = max(scored)
-        got = (result.plan.margin, result.plan.progress) if objective == "margin" else (result.plan.progress,)
+        got = (
+            (result.plan.margin, result.plan.progress)
+            if objective == "margin"
+            else (result.plan.progress,)
+        )
         assert np.allclose(got, best)
 
 
 def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, sections):
     planner = FunnelPlanner(lib, sections, CollisionChecker(sections))
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
-    wall = Forest(100.0, (-50, 50, 0, 100), [np.array([[-40.0, 6.0], [40.0, 6.0], [40.0, 7.0], [-40.0, 7.0]])])
+    wall = Forest(
+        100.0, (-50, 50, 0, 100), [np.array([[-40.0, 6.0], [40.0, 6.0], [40.0, 7.0], [-40.0, 7.0]])]
+    )
     assert planner.replan(x, TreeSet.of(wall)).plan is None
     spinning = np.array([0.0, 0.0, math.pi / 2, 5.0])  # yaw rate far outside every inlet
     result = planner.replan(spinning, TreeSet.of(Forest(100.0, (-50, 50, 0, 100), [])))
@@ -129,13 +147,20 @@ def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, sections):
 
 def test_the_margin_objective_steers_away_from_a_tree(lib, sections):
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
-    tree = Forest(100.0, (-50, 50, 0, 100), [random_polygon(np.random.default_rng(3), np.array([1.6, 12.0]), 0.6)])
+    tree = Forest(
+        100.0,
+        (-50, 50, 0, 100),
+        [random_polygon(np.random.default_rng(3), np.array([1.6, 12.0]), 0.6)],
+    )
     checker = CollisionChecker(sections)
     by_progress = FunnelPlanner(lib, sections, checker).replan(x, TreeSet.of(tree)).plan
-    by_margin = FunnelPlanner(lib, sections, checker, objective="margin").replan(x, TreeSet.of(tree)).plan
+    by_margin = (
+        FunnelPlanner(lib, sections, checker, objective="margin").replan(x, TreeSet.of(tree)).plan
+    )
     cap = 9.0
-    progress_margin = min(checker.check([s.placed()], TreeSet.of(tree), cap)[0].margin
-                          for s in by_progress.steps)
+    progress_margin = min(
+        checker.check([s.placed()], TreeSet.of(tree), cap)[0].margin for s in by_progress.steps
+    )
     assert by_margin.margin > progress_margin
     assert by_progress.progress > by_margin.progress
 
@@ -161,6 +186,9 @@ def test_segment_polygon_distance_against_dense_sampling(seed):
     polygon = random_polygon(rng, rng.normal(size=2), rng.uniform(0.3, 1.5))
     a, b = rng.normal(size=(1, 2)) * 3, rng.normal(size=(1, 2)) * 3
     from funnelkit.online.geometry import distance_to_polygon
+
     s = np.linspace(0, 1, 2001)[:, None]
     dense = distance_to_polygon(polygon, a + s * (b - a)).min()
-    assert abs(segment_polygon_distance(a, b, polygon)[0] - dense) < 2e-3 * (1 + np.linalg.norm(b - a))
+    assert abs(segment_polygon_distance(a, b, polygon)[0] - dense) < 2e-3 * (
+        1 + np.linalg.norm(b - a)
+    )

@@ -57,10 +57,12 @@ def _choice(option: str, value: str, options) -> str:
 def forest_command(
     spec: str = typer.Argument(..., help="seedN: generate the forest from seed N."),
     out: Path = typer.Option(..., "-o", "--out", help="The forest JSON file to write."),
-    library: Path = typer.Option(DEFAULT_LIBRARY, "--library",
-                                 help="Read the forest: settings from this library's config."),
-    config: Optional[Path] = typer.Option(None, "--config",
-                                          help="Read the forest: settings from this YAML instead."),
+    library: Path = typer.Option(
+        DEFAULT_LIBRARY, "--library", help="Read the forest: settings from this library's config."
+    ),
+    config: Optional[Path] = typer.Option(
+        None, "--config", help="Read the forest: settings from this YAML instead."
+    ),
 ) -> None:
     """Write the forest that ``fly --forest seedN`` would fly through."""
     with guarded():
@@ -90,17 +92,19 @@ def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
 def fly_command(
     library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
     forest: str = typer.Option("seed42", "--forest", help="seedN or a forest .json file."),
-    wind: str = typer.Option("zero", "--wind",
-                             help="zero, random, right, left or adversarial."),
+    wind: str = typer.Option("zero", "--wind", help="zero, random, right, left or adversarial."),
     planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random wind and speed."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: runs/...)."),
-    objective: Optional[str] = typer.Option(None, "--objective",
-                                            help="progress or margin (default: from config)."),
-    allow_unverified: bool = typer.Option(False, "--allow-unverified",
-                                          help="Fly a library with unverified funnels."),
-    config: Optional[Path] = typer.Option(None, "--config",
-                                          help="Take forest:/flight: from this YAML."),
+    objective: Optional[str] = typer.Option(
+        None, "--objective", help="progress or margin (default: from config)."
+    ),
+    allow_unverified: bool = typer.Option(
+        False, "--allow-unverified", help="Fly a library with unverified funnels."
+    ),
+    config: Optional[Path] = typer.Option(
+        None, "--config", help="Take forest:/flight: from this YAML."
+    ),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw flight.png."),
 ) -> None:
     """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
@@ -109,16 +113,21 @@ def fly_command(
     """
     code = 0
     with guarded():
-        code = _fly(library, forest, wind, planner, seed, out, objective, allow_unverified,
-                    config, plot)
+        code = _fly(
+            library, forest, wind, planner, seed, out, objective, allow_unverified, config, plot
+        )
     raise typer.Exit(code)
 
 
-def _fly(library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified,
-         config, plot) -> int:
+def _fly(
+    library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot
+) -> int:
     from funnelkit.libio import file_sha256, read_library
     from funnelkit.online.report import (
-        EXIT_CODES, flight_metrics, write_flight_csv, write_metrics,
+        EXIT_CODES,
+        flight_metrics,
+        write_flight_csv,
+        write_metrics,
     )
     from funnelkit.online.settings import OBJECTIVES
     from funnelkit.online.simulate import PLANNERS, Flight
@@ -130,8 +139,9 @@ def _fly(library_path, forest_spec, wind, planner, seed, out, objective, allow_u
         _choice("--objective", objective, OBJECTIVES)
     library = read_library(library_path)
     if library.model != "plane2d" or library.state_names != ("x", "y", "psi", "psidot"):
-        raise LibraryFormatError(library_path, f"model {library.model!r} is not the plane2d "
-                                 "model the online stage flies")
+        raise LibraryFormatError(
+            library_path, f"model {library.model!r} is not the plane2d model the online stage flies"
+        )
     unverified = [f.name for f in library.funnels if not f.verified]
     if unverified and not allow_unverified:
         raise LibraryFormatError(
@@ -169,8 +179,9 @@ def _fly(library_path, forest_spec, wind, planner, seed, out, objective, allow_u
         extra["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         extra["traceback"] = traceback.format_exc().splitlines()[-6:]
         failure = exc
-    metrics = flight_metrics(log, forest=forest_label, library_sha256=sha,
-                             trees_total=len(forest), extra=extra)
+    metrics = flight_metrics(
+        log, forest=forest_label, library_sha256=sha, trees_total=len(forest), extra=extra
+    )
     write_metrics(folder / "metrics.json", metrics)
     write_flight_csv(folder / "flight.csv", log)
     if plot:
@@ -180,10 +191,15 @@ def _fly(library_path, forest_spec, wind, planner, seed, out, objective, allow_u
     if failure is not None:
         if isinstance(failure, FunnelkitError):
             raise failure
-        raise NumericalError("flight", f"crashed at t = {log.time:.3f} s ({extra['error']})",
-                             f"metrics in {folder / 'metrics.json'}")
+        raise NumericalError(
+            "flight",
+            f"crashed at t = {log.time:.3f} s ({extra['error']})",
+            f"metrics in {folder / 'metrics.json'}",
+        )
     plan = metrics["plan_time_ms"]
-    timing = f"replan median {plan['median']:.2f} ms, max {plan['max']:.2f} ms" if plan["median"] else ""
+    timing = (
+        f"replan median {plan['median']:.2f} ms, max {plan['max']:.2f} ms" if plan["median"] else ""
+    )
     typer.echo(
         f"{log.outcome}: {planner} planner, wind {wind}, forest {forest_label}, "
         f"t = {log.time:.2f} s, funnel exits {log.funnel_exits}, {log.replans} replans, "

@@ -41,12 +41,25 @@ import numpy as np
 from funnelkit.online.forest import Forest
 from funnelkit.online.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.placement import Placement
-from funnelkit.online.qp import build_section_qp, certified_bound, halfplane_bound
+from funnelkit.online.qp import build_section_qp, certified_bound
 from funnelkit.online.sections import LibrarySections
 
 #: Columns of the packed section table.
-_COLUMNS = ("ox", "oy", "dx", "dy", "w00", "w01", "w11", "i00", "i01", "i11", "grow", "reach",
-            "interval_end")
+_COLUMNS = (
+    "ox",
+    "oy",
+    "dx",
+    "dy",
+    "w00",
+    "w01",
+    "w11",
+    "i00",
+    "i01",
+    "i11",
+    "grow",
+    "reach",
+    "interval_end",
+)
 OX, OY, DX, DY, W00, W01, W11, I00, I01, I11, GROW, REACH, IEND = range(len(_COLUMNS))
 
 #: Upper and lower bounds this close (relative) count as the exact value.
@@ -102,9 +115,11 @@ class TreeSet:
     pack: np.ndarray = None  # (T, K, 5): normal x, normal y, offset, corner x, corner y
 
     def __post_init__(self):
-        pack = np.concatenate(
-            [self.normals, self.offsets[..., None], self.corners], axis=-1
-        ) if len(self.index) else np.zeros((0, self.normals.shape[1], 5))
+        pack = (
+            np.concatenate([self.normals, self.offsets[..., None], self.corners], axis=-1)
+            if len(self.index)
+            else np.zeros((0, self.normals.shape[1], 5))
+        )
         object.__setattr__(self, "pack", pack)
 
     @classmethod
@@ -112,11 +127,23 @@ class TreeSet:
         idx = np.arange(len(forest)) if indices is None else np.asarray(indices, dtype=int)
         idx = np.sort(idx)
         if len(forest) == 0:
-            return cls(idx, np.zeros((0, 3, 2)), np.ones((0, 3)), np.zeros((0, 3), bool),
-                       np.zeros((0, 3, 2)), np.zeros((0, 2)), np.zeros(0))
+            return cls(
+                idx,
+                np.zeros((0, 3, 2)),
+                np.ones((0, 3)),
+                np.zeros((0, 3), bool),
+                np.zeros((0, 3, 2)),
+                np.zeros((0, 2)),
+                np.zeros(0),
+            )
         return cls(
-            idx, forest.normals[idx], forest.offsets[idx], forest.edge_mask[idx],
-            forest.corners[idx], forest.centers[idx], forest.radii[idx],
+            idx,
+            forest.normals[idx],
+            forest.offsets[idx],
+            forest.edge_mask[idx],
+            forest.corners[idx],
+            forest.centers[idx],
+            forest.radii[idx],
         )
 
     def __len__(self) -> int:
@@ -156,9 +183,16 @@ class CollisionChecker:
         pack = np.zeros(sec.valid.shape + (len(_COLUMNS),))
         pack[..., OX], pack[..., OY] = sec.origin[..., 0], sec.origin[..., 1]
         pack[..., DX], pack[..., DY] = sec.delta[..., 0], sec.delta[..., 1]
-        pack[..., W00], pack[..., W01], pack[..., W11] = sec.W[..., 0, 0], sec.W[..., 0, 1], sec.W[..., 1, 1]
+        pack[..., W00], pack[..., W01], pack[..., W11] = (
+            sec.W[..., 0, 0],
+            sec.W[..., 0, 1],
+            sec.W[..., 1, 1],
+        )
         pack[..., I00], pack[..., I01], pack[..., I11] = (
-            sec.Winv[..., 0, 0], sec.Winv[..., 0, 1], sec.Winv[..., 1, 1])
+            sec.Winv[..., 0, 0],
+            sec.Winv[..., 0, 1],
+            sec.Winv[..., 1, 1],
+        )
         pack[..., GROW], pack[..., REACH] = sec.grow, sec.reach
         pack[..., IEND] = np.where(sec.valid, sec.interval_end, -1)
         self._pack = pack
@@ -229,11 +263,17 @@ class CollisionChecker:
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
         cy = sin[:, None] * rx + cos[:, None] * ry + sy[:, None]
-        pad = trees.radii[None, :] + (self._grow_max[f] + batch.shift
-                                      + batch.spin * self._reach_max[f])[:, None]
+        pad = (
+            trees.radii[None, :]
+            + (self._grow_max[f] + batch.shift + batch.spin * self._reach_max[f])[:, None]
+        )
         w = whole[f]
-        near = ((cx >= w[:, 0, None] - pad) & (cx <= w[:, 2, None] + pad)
-                & (cy >= w[:, 1, None] - pad) & (cy <= w[:, 3, None] + pad))
+        near = (
+            (cx >= w[:, 0, None] - pad)
+            & (cx <= w[:, 2, None] + pad)
+            & (cy >= w[:, 1, None] - pad)
+            & (cy <= w[:, 3, None] + pad)
+        )
         qi, ti = np.nonzero(near)
         self.stats.pairs += len(qi)
         if not len(qi):
@@ -245,9 +285,13 @@ class CollisionChecker:
         pad_s = trees.radii[ti][:, None] + eps
         b = box[fq, :M]
         ccx, ccy = cx[qi, ti][:, None], cy[qi, ti][:, None]
-        cand = ((ccx >= b[..., 0] - pad_s) & (ccx <= b[..., 2] + pad_s)
-                & (ccy >= b[..., 1] - pad_s) & (ccy <= b[..., 3] + pad_s)
-                & (sp[..., IEND] >= batch.first_interval[qi][:, None]))
+        cand = (
+            (ccx >= b[..., 0] - pad_s)
+            & (ccx <= b[..., 2] + pad_s)
+            & (ccy >= b[..., 1] - pad_s)
+            & (ccy <= b[..., 3] + pad_s)
+            & (sp[..., IEND] >= batch.first_interval[qi][:, None])
+        )
         pi, mi = np.nonzero(cand)
         self.stats.candidates += len(pi)
         if not len(pi):
@@ -262,7 +306,12 @@ class CollisionChecker:
         ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
         vxo = c_ * ux - s_ * uy + sx[qi, None]
         vyo = s_ * ux + c_ * uy + sy[qi, None]
-        b_pair = tp[..., 2] - (nx * px[qi, None] + ny * py[qi, None]) + nxo * sx[qi, None] + nyo * sy[qi, None]
+        b_pair = (
+            tp[..., 2]
+            - (nx * px[qi, None] + ny * py[qi, None])
+            + nxo * sx[qi, None]
+            + nyo * sy[qi, None]
+        )
         cq, ct = qi[pi], ti[pi]
         sc = sp[pi, mi]  # (C, columns)
         col = [sc[:, k, None] for k in range(len(_COLUMNS))]
@@ -322,12 +371,15 @@ class CollisionChecker:
         step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
         fx = cx_ - step * (w00 * ex + w01 * ey)
         fy = cy_ - step * (w01 * ex + w11 * ey)
-        on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (step[:, 0] >= 0.0)
+        on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
+            step[:, 0] >= 0.0
+        )
         # A corner moved by eps towards the section's centre is a point of the grown tree.
         r_len = np.hypot(rx[rows, k_v], ry[rows, k_v])
         shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
-        upper = np.minimum(shrink**2 * vertex_value[rows, k_v],
-                           np.where(on_tree, lb_edge[rows, k_e], np.inf))
+        upper = np.minimum(
+            shrink**2 * vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf)
+        )
         self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
 
         # Stage D: QPs for the undecided pairs (and, for margins, the pairs that set them).

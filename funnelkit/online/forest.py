@@ -75,8 +75,12 @@ class Forest:
             centers[i] = 0.5 * (lo + hi)
             radii[i] = np.max(np.linalg.norm(v - centers[i], axis=1))
         for name, value in (
-            ("normals", normals), ("offsets", offsets), ("edge_mask", mask), ("corners", corners),
-            ("centers", centers), ("radii", radii),
+            ("normals", normals),
+            ("offsets", offsets),
+            ("edge_mask", mask),
+            ("corners", corners),
+            ("centers", centers),
+            ("radii", radii),
         ):
             value.setflags(write=False)
             set_(self, name, value)
@@ -95,7 +99,9 @@ def generate_forest(settings: ForestSettings, seed: int) -> Forest:
     for _ in range(count):
         radius = rng.uniform(*settings.tree_radius_m)
         k = int(rng.integers(settings.vertices[0], settings.vertices[1] + 1))
-        center = np.array([rng.uniform(-half, half), rng.uniform(y_lo + radius, max(y_hi, y_lo + radius))])
+        center = np.array(
+            [rng.uniform(-half, half), rng.uniform(y_lo + radius, max(y_hi, y_lo + radius))]
+        )
         # Sorted angles on a circle give a convex, counter-clockwise polygon.
         jitter = rng.uniform(-ANGLE_JITTER, ANGLE_JITTER, size=k)
         angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(k) + jitter) / k

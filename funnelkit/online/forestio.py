@@ -38,39 +38,41 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -
     if not isinstance(data, dict):
         raise fail("expected a JSON object")
     if data.get("format") != FORMAT:
-        raise fail(f"not a funnelkit forest (\"format\" is not \"{FORMAT}\")")
+        raise fail(f'not a funnelkit forest ("format" is not "{FORMAT}")')
     version = data.get("format_version")
     if version != FORMAT_VERSION:
         raise fail(f"format_version {version!r} is not supported (expected {FORMAT_VERSION})")
     for key in ("goal_y", "bounds", "obstacles"):
         if key not in data:
-            raise fail(f"missing key \"{key}\"")
+            raise fail(f'missing key "{key}"')
     goal_y = data["goal_y"]
     if not _is_number(goal_y) or not math.isfinite(goal_y):
-        raise fail(f"\"goal_y\": expected a finite number, found {goal_y!r}")
+        raise fail(f'"goal_y": expected a finite number, found {goal_y!r}')
     bounds = data["bounds"]
     if (
         not isinstance(bounds, list)
         or len(bounds) != 4
         or not all(_is_number(b) and math.isfinite(b) for b in bounds)
     ):
-        raise fail(f"\"bounds\": expected [xmin, xmax, ymin, ymax], found {bounds!r}")
+        raise fail(f'"bounds": expected [xmin, xmax, ymin, ymax], found {bounds!r}')
     obstacles = data["obstacles"]
     if not isinstance(obstacles, list):
-        raise fail("\"obstacles\": expected a list")
+        raise fail('"obstacles": expected a list')
     polygons = []
     for i, item in enumerate(obstacles):
         if not isinstance(item, dict) or "vertices" not in item:
-            raise fail(f"obstacles[{i}]: expected an object with \"vertices\"")
+            raise fail(f'obstacles[{i}]: expected an object with "vertices"')
         vertices = item["vertices"]
         if not isinstance(vertices, list) or not all(
             isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p) for p in vertices
         ):
-            raise fail(f"obstacles[{i}]: \"vertices\" must be a list of [x, y] pairs of numbers")
+            raise fail(f'obstacles[{i}]: "vertices" must be a list of [x, y] pairs of numbers')
         polygons.append(vertices)
     try:
         return Forest(
-            goal_y=goal_y, bounds=bounds, obstacles=polygons,
+            goal_y=goal_y,
+            bounds=bounds,
+            obstacles=polygons,
             source=where if source is None else source,
         )
     except (PolygonError, ArrayValidationError) as exc:

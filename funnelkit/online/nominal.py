@@ -52,8 +52,13 @@ def segment_polygon_distance(a: np.ndarray, b: np.ndarray, vertices: np.ndarray)
 class NominalPlanner:
     """Largest-clearance sequences of nominal paths (see the module docstring)."""
 
-    def __init__(self, library: FunnelLibrary, sections: LibrarySections, horizon: int = 2,
-                 clearance_cap: float = 5.0):
+    def __init__(
+        self,
+        library: FunnelLibrary,
+        sections: LibrarySections,
+        horizon: int = 2,
+        clearance_cap: float = 5.0,
+    ):
         self.library = library
         self.sections = sections
         self.horizon = horizon
@@ -61,8 +66,9 @@ class NominalPlanner:
         self._rotate = library.placement == "shift-xy-heading"
         self._paths = [f.x0[:, :2] for f in library.funnels]
 
-    def clearance(self, funnel: int, turn: float, start, position, trees: TreeSet,
-                  first_interval: int = 0) -> float:
+    def clearance(
+        self, funnel: int, turn: float, start, position, trees: TreeSet, first_interval: int = 0
+    ) -> float:
         """Distance (m, capped) from the placed nominal path to the known trees."""
         path = self._paths[funnel][first_interval:]
         c, s = np.cos(turn), np.sin(turn)
@@ -93,14 +99,28 @@ class NominalPlanner:
         levels = []
         for level in range(self.horizon):
             turn, start, position, end = place_batch(self.sections, self._rotate, pose, funnel)
-            clearance = np.array([
-                self.clearance(f, tr, st, po, trees)
-                for f, tr, st, po in zip(funnel, turn, start, position)
-            ])
+            clearance = np.array(
+                [
+                    self.clearance(f, tr, st, po, trees)
+                    for f, tr, st, po in zip(funnel, turn, start, position)
+                ]
+            )
             score = np.minimum(clearance, above)
             zeros = np.zeros(len(funnel))
-            levels.append(dict(funnel=funnel, row=funnel, parent=parent, turn=turn, start=start,
-                               position=position, shift=zeros, spin=zeros, end=end, score=score))
+            levels.append(
+                dict(
+                    funnel=funnel,
+                    row=funnel,
+                    parent=parent,
+                    turn=turn,
+                    start=start,
+                    position=position,
+                    shift=zeros,
+                    spin=zeros,
+                    end=end,
+                    score=score,
+                )
+            )
             if level == self.horizon - 1:
                 break
             ok = np.flatnonzero(score > 0.0)
@@ -114,14 +134,25 @@ class NominalPlanner:
             progress = last["end"][leaves, 1] - x[1]
             order = np.lexsort((-progress, -last["score"][leaves]))
             best = int(leaves[order[0]])
-            plan = Plan(steps_of(levels, best), float(progress[order[0]]), float(last["score"][best]))
-        return ReplanResult(plan, len(last["funnel"]), F, len(leaves), time.perf_counter() - started)
+            plan = Plan(
+                steps_of(levels, best), float(progress[order[0]]), float(last["score"][best])
+            )
+        return ReplanResult(
+            plan, len(last["funnel"]), F, len(leaves), time.perf_counter() - started
+        )
 
-    def check_plan(self, steps: list[PlanStep], trees: TreeSet, first_interval: int = 0) -> list[bool]:
-        """Whether each step's nominal path (the first from ``first_interval`` on) misses the trees."""
+    def check_plan(
+        self, steps: list[PlanStep], trees: TreeSet, first_interval: int = 0
+    ) -> list[bool]:
+        """Whether each step's nominal path (the first from ``first_interval`` on)
+        misses the trees."""
         out = []
         for k, step in enumerate(steps):
             p = step.placement
-            out.append(self.clearance(step.funnel, p.turn, p.start, p.position, trees,
-                                      first_interval if k == 0 else 0) > 0.0)
+            out.append(
+                self.clearance(
+                    step.funnel, p.turn, p.start, p.position, trees, first_interval if k == 0 else 0
+                )
+                > 0.0
+            )
         return out

@@ -36,10 +36,21 @@ class OsqpSectionSolver:
             P, A = pattern(K)
             solver = osqp.OSQP()
             solver.setup(
-                P, np.zeros(5), A, np.full(K + 1, -1.0), np.ones(K + 1),
-                verbose=False, polishing=False, scaling=0, warm_starting=False,
-                eps_abs=OSQP_EPS, eps_rel=OSQP_EPS, max_iter=OSQP_MAX_ITER,
-                rho=OSQP_RHO, adaptive_rho=True, check_termination=5,
+                P,
+                np.zeros(5),
+                A,
+                np.full(K + 1, -1.0),
+                np.ones(K + 1),
+                verbose=False,
+                polishing=False,
+                scaling=0,
+                warm_starting=False,
+                eps_abs=OSQP_EPS,
+                eps_rel=OSQP_EPS,
+                max_iter=OSQP_MAX_ITER,
+                rho=OSQP_RHO,
+                adaptive_rho=True,
+                check_termination=5,
             )
             self._solvers[K] = solver
         return solver

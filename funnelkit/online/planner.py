@@ -114,8 +114,11 @@ def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funne
     c, s = np.cos(turn), np.sin(turn)
     rel = end[:, :2] - start[:, :2]
     end_pose = np.stack(  # R(-turn) (p - start) + position
-        [c * rel[:, 0] + s * rel[:, 1] + pose[:, 0], -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
-         end[:, 2] + turn],
+        [
+            c * rel[:, 0] + s * rel[:, 1] + pose[:, 0],
+            -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
+            end[:, 2] + turn,
+        ],
         axis=1,
     )
     return turn, start[:, :2], pose[:, :2], end_pose
@@ -131,8 +134,15 @@ def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
             start=(float(nodes["start"][k, 0]), float(nodes["start"][k, 1])),
             position=(float(nodes["position"][k, 0]), float(nodes["position"][k, 1])),
         )
-        steps.append(PlanStep(int(nodes["funnel"][k]), placement, int(nodes["row"][k]),
-                              float(nodes["shift"][k]), float(nodes["spin"][k])))
+        steps.append(
+            PlanStep(
+                int(nodes["funnel"][k]),
+                placement,
+                int(nodes["row"][k]),
+                float(nodes["shift"][k]),
+                float(nodes["spin"][k]),
+            )
+        )
         k = int(nodes["parent"][k])
     return tuple(reversed(steps))
 
@@ -140,9 +150,16 @@ def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
 class FunnelPlanner:
     """Algorithm 1's ReplanFunnels over a library and a collision checker."""
 
-    def __init__(self, library: FunnelLibrary, sections: LibrarySections, checker: CollisionChecker,
-                 horizon: int = 2, objective: str = "progress", margin_cap: float = 9.0,
-                 look_ahead: str = "outlet"):
+    def __init__(
+        self,
+        library: FunnelLibrary,
+        sections: LibrarySections,
+        checker: CollisionChecker,
+        horizon: int = 2,
+        objective: str = "progress",
+        margin_cap: float = 9.0,
+        look_ahead: str = "outlet",
+    ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
         self.look_ahead = look_ahead
@@ -184,8 +201,19 @@ class FunnelPlanner:
         levels = []
         for level in range(self.horizon):
             turn, start, position, end = self._children(pose, funnel)
-            levels.append(dict(funnel=funnel, row=row, parent=parent, turn=turn, start=start,
-                               position=position, shift=shift, spin=spin, end=end))
+            levels.append(
+                dict(
+                    funnel=funnel,
+                    row=row,
+                    parent=parent,
+                    turn=turn,
+                    start=start,
+                    position=position,
+                    shift=shift,
+                    spin=spin,
+                    end=end,
+                )
+            )
             if level == self.horizon - 1 or not len(funnel):
                 break
             kid_of, child = np.nonzero(self.library.composable[funnel])
@@ -239,10 +267,16 @@ class FunnelPlanner:
                 else:
                     pick = np.argsort(-progress, kind="stable")[0]
                 best = int(leaves[pick])
-                plan = Plan(steps_of(levels, best), float(progress[pick]),
-                            float(last["margin"][best]))
-        return ReplanResult(plan, int(self._paths[inlet].sum()), int(inlet.sum()), acceptable,
-                            time.perf_counter() - started)
+                plan = Plan(
+                    steps_of(levels, best), float(progress[pick]), float(last["margin"][best])
+                )
+        return ReplanResult(
+            plan,
+            int(self._paths[inlet].sum()),
+            int(inlet.sum()),
+            acceptable,
+            time.perf_counter() - started,
+        )
 
     def _check_level(self, levels, k: int, ids: np.ndarray, trees: TreeSet, cap):
         """Check the unknown nodes ``ids`` of level ``k`` whose parent is clear."""
@@ -254,10 +288,15 @@ class FunnelPlanner:
             ids = ids[parent_state == 1]
         if not len(ids):
             return
-        batch = PlacedBatch(row=lv["row"][ids], turn=lv["turn"][ids], start=lv["start"][ids],
-                            position=lv["position"][ids],
-                            first_interval=np.zeros(len(ids), dtype=int),
-                            shift=lv["shift"][ids], spin=lv["spin"][ids])
+        batch = PlacedBatch(
+            row=lv["row"][ids],
+            turn=lv["turn"][ids],
+            start=lv["start"][ids],
+            position=lv["position"][ids],
+            first_interval=np.zeros(len(ids), dtype=int),
+            shift=lv["shift"][ids],
+            spin=lv["spin"][ids],
+        )
         clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
         lv["state"][ids] = np.where(clear, 1, -1)
         lv["margin"][ids] = margin

@@ -15,8 +15,21 @@ from funnelkit.libio import atomic_writer
 from funnelkit.online.simulate import FlightLog
 
 CSV_COLUMNS = (
-    "t", "x", "y", "psi", "psidot", "u", "v", "wind_x", "wind_y",
-    "funnel", "placement_x", "placement_y", "placement_psi", "funnel_time", "V_over_rho",
+    "t",
+    "x",
+    "y",
+    "psi",
+    "psidot",
+    "u",
+    "v",
+    "wind_x",
+    "wind_y",
+    "funnel",
+    "placement_x",
+    "placement_y",
+    "placement_psi",
+    "funnel_time",
+    "V_over_rho",
 )
 #: Exit codes of ``funnelkit fly`` per outcome (2 and 3: bad input, numerical failure).
 EXIT_CODES = {"goal": 0, "collision": 1, "no_safe_plan": 4, "timeout": 5}
@@ -38,8 +51,9 @@ def plan_time_summary(replan_ms) -> dict:
     }
 
 
-def flight_metrics(log: FlightLog, *, forest: str, library_sha256: str, trees_total: int,
-                   extra: dict | None = None) -> dict:
+def flight_metrics(
+    log: FlightLog, *, forest: str, library_sha256: str, trees_total: int, extra: dict | None = None
+) -> dict:
     """The metrics object: the issue's keys first, then the extras."""
     metrics = {
         "outcome": log.outcome,

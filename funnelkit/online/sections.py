@@ -119,7 +119,11 @@ def _gen_eig_max(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Largest eigenvalue of ``A^-1 B`` for SPD 2x2 ``A``, symmetric ``B`` (broadcast)."""
     detA = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] ** 2
     detB = B[..., 0, 0] * B[..., 1, 1] - B[..., 0, 1] ** 2
-    tr = A[..., 0, 0] * B[..., 1, 1] + A[..., 1, 1] * B[..., 0, 0] - 2.0 * A[..., 0, 1] * B[..., 0, 1]
+    tr = (
+        A[..., 0, 0] * B[..., 1, 1]
+        + A[..., 1, 1] * B[..., 0, 0]
+        - 2.0 * A[..., 0, 1] * B[..., 0, 1]
+    )
     return (tr + np.sqrt(np.maximum(tr * tr - 4.0 * detA * detB, 0.0))) / (2.0 * detA)
 
 
@@ -193,9 +197,15 @@ def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
         chord[:2] = ends[j] - origin[i]
         G, d = shadow_whitening(cover, chord)
         for key, value in (
-            ("interval", sec["interval"][i]), ("interval_end", sec["interval_end"][j]),
-            ("t_end", sec["t_end"][j]), ("origin", origin[i]), ("delta", chord), ("W", cover),
-            ("G", G), ("d", d), ("grow", extra),
+            ("interval", sec["interval"][i]),
+            ("interval_end", sec["interval_end"][j]),
+            ("t_end", sec["t_end"][j]),
+            ("origin", origin[i]),
+            ("delta", chord),
+            ("W", cover),
+            ("G", G),
+            ("d", d),
+            ("grow", extra),
         ):
             out[key].append(value)
         i = j + 1
@@ -224,8 +234,23 @@ def funnel_sections(funnel: Funnel, tol: float = MERGE_TOL) -> dict[str, np.ndar
     return finish_sections(merge_sections(raw_sections(funnel), tol), funnel.x0[0])
 
 
-SECTION_KEYS = ("interval", "interval_end", "t_end", "origin", "delta", "W", "Winv", "G", "d",
-                "seg_lo", "seg_hi", "half", "reach", "valid", "grow")
+SECTION_KEYS = (
+    "interval",
+    "interval_end",
+    "t_end",
+    "origin",
+    "delta",
+    "W",
+    "Winv",
+    "G",
+    "d",
+    "seg_lo",
+    "seg_hi",
+    "half",
+    "reach",
+    "valid",
+    "grow",
+)
 
 
 def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
@@ -258,8 +283,9 @@ def outlet_pose_shape(funnel: Funnel) -> np.ndarray:
     return funnel.rho[-1] * np.linalg.inv(funnel.S[-1])[:3, :3]
 
 
-def grown_sections(sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float,
-                   rotate: bool) -> dict:
+def grown_sections(
+    sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float, rotate: bool
+) -> dict:
     """A funnel's sections ``sec`` grown for every placement its predecessor's outlet allows.
 
     The predecessor ends at pose error ``e = (e_p, e_psi)`` with ``e' Sigma^-1 e <= 1``;
@@ -299,8 +325,9 @@ def grown_sections(sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float,
     return dict(sec, W=Wg, G=G, d=d, grow=sec["grow"] + grow)
 
 
-def library_sections(library: FunnelLibrary, tol: float = MERGE_TOL,
-                     tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD) -> LibrarySections:
+def library_sections(
+    library: FunnelLibrary, tol: float = MERGE_TOL, tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD
+) -> LibrarySections:
     """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
     ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
     funnels = library.funnels

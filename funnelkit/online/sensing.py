@@ -55,9 +55,12 @@ class Sensor:
         if not len(self.forest):
             return np.zeros(0, dtype=int)
         position = np.asarray(x[:2], dtype=float)
-        near = np.linalg.norm(self.forest.centers - position, axis=1) <= self.range + self.forest.radii
+        near = (
+            np.linalg.norm(self.forest.centers - position, axis=1) <= self.range + self.forest.radii
+        )
         fresh = [
-            i for i in np.flatnonzero(near & ~self.known)
+            i
+            for i in np.flatnonzero(near & ~self.known)
             if sees(self.forest.obstacles[i], position, float(x[2]), self.range)
         ]
         self.known[fresh] = True

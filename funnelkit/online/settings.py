@@ -76,7 +76,8 @@ def parse_forest_settings(data) -> ForestSettings:
         ),
         length_m=length,
         goal_y_m=section.number("goal_y_m", length, positive=True)
-        if "goal_y_m" in (data or {}) else None,
+        if "goal_y_m" in (data or {})
+        else None,
         density_per_m2=section.number(
             "density_per_m2", ForestSettings.density_per_m2, nonnegative=True
         ),
@@ -107,14 +108,20 @@ def parse_flight_settings(data) -> FlightSettings:
         nominal_clearance_cap_m=section.number(
             "nominal_clearance_cap_m", d.nominal_clearance_cap_m, positive=True
         ),
-        wind_correlation_s=section.number("wind_correlation_s", d.wind_correlation_s, positive=True),
+        wind_correlation_s=section.number(
+            "wind_correlation_s", d.wind_correlation_s, positive=True
+        ),
         wind_bias=section.number("wind_bias", d.wind_bias, nonnegative=True),
     )
     section.finish()
     if settings.horizon > 4:
-        raise ConfigError("flight.horizon", f"expected at most 4 funnels ahead, found {settings.horizon}")
+        raise ConfigError(
+            "flight.horizon", f"expected at most 4 funnels ahead, found {settings.horizon}"
+        )
     if settings.wind_bias > 1.0:
-        raise ConfigError("flight.wind_bias", f"expected a fraction in [0, 1], found {settings.wind_bias}")
+        raise ConfigError(
+            "flight.wind_bias", f"expected a fraction in [0, 1], found {settings.wind_bias}"
+        )
     if settings.sim_step_s > 1.0 / settings.control_rate_hz:
         raise ConfigError("flight.sim_step_s", "expected a step no longer than the control period")
     return settings

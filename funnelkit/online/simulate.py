@@ -76,9 +76,16 @@ class FlightLog:
 class Flight:
     """One flight of a library through a forest (see the module docstring)."""
 
-    def __init__(self, library: FunnelLibrary, forest: Forest, settings: FlightSettings,
-                 planner: str = "funnel", wind: str = "zero", seed: int = 0,
-                 objective: str | None = None):
+    def __init__(
+        self,
+        library: FunnelLibrary,
+        forest: Forest,
+        settings: FlightSettings,
+        planner: str = "funnel",
+        wind: str = "zero",
+        seed: int = 0,
+        objective: str | None = None,
+    ):
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner {planner!r}")
         self.library = library
@@ -89,13 +96,22 @@ class Flight:
         self.checker = CollisionChecker(self.sections)
         objective = objective or settings.objective
         if planner == "funnel":
-            self.planner = FunnelPlanner(library, self.sections, self.checker, settings.horizon,
-                                         objective, settings.margin_cap, settings.look_ahead)
+            self.planner = FunnelPlanner(
+                library,
+                self.sections,
+                self.checker,
+                settings.horizon,
+                objective,
+                settings.margin_cap,
+                settings.look_ahead,
+            )
         else:
-            self.planner = NominalPlanner(library, self.sections, settings.horizon,
-                                          settings.nominal_clearance_cap_m)
-        self.wind = Wind(wind, Bounds.of(library), seed, settings.wind_correlation_s,
-                         settings.wind_bias)
+            self.planner = NominalPlanner(
+                library, self.sections, settings.horizon, settings.nominal_clearance_cap_m
+            )
+        self.wind = Wind(
+            wind, Bounds.of(library), seed, settings.wind_correlation_s, settings.wind_bias
+        )
         self.sensor = Sensor(forest, settings.sensor_range_m)
         self.log = FlightLog(planner, wind, seed, objective)
         self._current = None
@@ -139,8 +155,9 @@ class Flight:
             funnel = lib.funnels[steps[0].funnel]
             tau = t - t_start
             if self.sensor.update(x).size:
-                interval = int(np.clip(np.searchsorted(funnel.t, tau, side="right") - 1, 0,
-                                       len(funnel.t) - 2))
+                interval = int(
+                    np.clip(np.searchsorted(funnel.t, tau, side="right") - 1, 0, len(funnel.t) - 2)
+                )
                 clear = self.planner.check_plan(steps, self._trees(), interval)
                 if not all(clear):
                     plan = self._replan(x)
@@ -210,8 +227,9 @@ class Flight:
         k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], uu, theta, ops=math)
         k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], uu, theta, ops=math)
         k4 = f([a + h * b for a, b in zip(x, k3)], uu, theta, ops=math)
-        return np.array([a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-                         for a, b, c, d, e in zip(x, k1, k2, k3, k4)])
+        return np.array(
+            [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        )
 
     def _tree_filter(self):
         forest = self.forest
@@ -255,8 +273,19 @@ class Flight:
     def _record(self, t, x, u, theta, step, tau, ratio):
         p = step.placement
         start_pose = p.to_world(self.sections.start[step.funnel])
-        self.log.rows.append((
-            t, *map(float, x), float(u[0]), float(theta[0]), float(theta[1]), float(theta[2]),
-            self.library.funnels[step.funnel].name, float(start_pose[0]), float(start_pose[1]),
-            float(start_pose[2]), tau, ratio,
-        ))
+        self.log.rows.append(
+            (
+                t,
+                *map(float, x),
+                float(u[0]),
+                float(theta[0]),
+                float(theta[1]),
+                float(theta[2]),
+                self.library.funnels[step.funnel].name,
+                float(start_pose[0]),
+                float(start_pose[1]),
+                float(start_pose[2]),
+                tau,
+                ratio,
+            )
+        )

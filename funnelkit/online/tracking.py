@@ -28,9 +28,14 @@ class PlacedTrack:
         """World state -> own frame (see :mod:`placement`)."""
         p = self.placement
         rx, ry = x[0] - p.position[0], x[1] - p.position[1]
-        return np.array([self.cos * rx - self.sin * ry + p.start[0],
-                         self.sin * rx + self.cos * ry + p.start[1],
-                         x[2] - p.turn, x[3]])
+        return np.array(
+            [
+                self.cos * rx - self.sin * ry + p.start[0],
+                self.sin * rx + self.cos * ry + p.start[1],
+                x[2] - p.turn,
+                x[3],
+            ]
+        )
 
     def _weights(self, tau: float):
         t = self.times

@@ -35,8 +35,14 @@ class Bounds:
 
     @classmethod
     def of(cls, library) -> Bounds:
-        return cls(library.v_nominal, library.v_min, library.v_max,
-                   library.wind_min, library.wind_max, library.wind_set)
+        return cls(
+            library.v_nominal,
+            library.v_min,
+            library.v_max,
+            library.wind_min,
+            library.wind_max,
+            library.wind_set,
+        )
 
     @property
     def radius(self) -> float:
@@ -71,8 +77,9 @@ class Wind:
     flown and its internal time (only the adversarial mode uses it).
     """
 
-    def __init__(self, mode: str, bounds: Bounds, seed: int, correlation_s: float = 0.5,
-                 bias: float = 0.6):
+    def __init__(
+        self, mode: str, bounds: Bounds, seed: int, correlation_s: float = 0.5, bias: float = 0.6
+    ):
         if mode not in WIND_MODES:
             raise ValueError(f"unknown wind mode {mode!r}")
         self.mode = mode

@@ -22,8 +22,12 @@ FUNNEL_ALPHA = 0.12
 KNOWN_COLOR = "0.25"
 UNKNOWN_COLOR = "0.8"
 PATH_COLOR = "tab:red"
-OUTCOME_COLORS = {"goal": "tab:green", "collision": "tab:red", "no_safe_plan": "tab:orange",
-                  "timeout": "tab:purple"}
+OUTCOME_COLORS = {
+    "goal": "tab:green",
+    "collision": "tab:red",
+    "no_safe_plan": "tab:orange",
+    "timeout": "tab:purple",
+}
 
 
 def _projected_ellipse(S, rho, center, n=48):
@@ -62,18 +66,27 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     known = np.zeros(len(forest), dtype=bool)
     known[np.asarray(log.known, dtype=int)] = True
     if len(forest):
-        ax.add_collection(PolyCollection(
-            [v for v, k in zip(forest.obstacles, known) if not k],
-            facecolors="none", edgecolors=UNKNOWN_COLOR, linewidths=0.8,
-        ))
-        ax.add_collection(PolyCollection(
-            [v for v, k in zip(forest.obstacles, known) if k],
-            facecolors=KNOWN_COLOR, edgecolors="black", linewidths=0.6,
-        ))
+        ax.add_collection(
+            PolyCollection(
+                [v for v, k in zip(forest.obstacles, known) if not k],
+                facecolors="none",
+                edgecolors=UNKNOWN_COLOR,
+                linewidths=0.8,
+            )
+        )
+        ax.add_collection(
+            PolyCollection(
+                [v for v, k in zip(forest.obstacles, known) if k],
+                facecolors=KNOWN_COLOR,
+                edgecolors="black",
+                linewidths=0.6,
+            )
+        )
     shadows = funnel_shadows(library, log.flown)
     if shadows:
-        ax.add_collection(PolyCollection(shadows, facecolors=FUNNEL_COLOR, edgecolors="none",
-                                         alpha=FUNNEL_ALPHA))
+        ax.add_collection(
+            PolyCollection(shadows, facecolors=FUNNEL_COLOR, edgecolors="none", alpha=FUNNEL_ALPHA)
+        )
     rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
     if len(rows):
         ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
@@ -94,7 +107,9 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
             Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
             Line2D([], [], color=PATH_COLOR, label="true path"),
         ],
-        loc="upper right", fontsize=7, framealpha=0.9,
+        loc="upper right",
+        fontsize=7,
+        framealpha=0.9,
     )
     try:
         fig.savefig(Path(path))
