@@ -1,5 +1,7 @@
 """The executor gives the same results inline, in processes and on Dask."""
 
+import logging
+
 import numpy as np
 import pytest
 
@@ -32,10 +34,11 @@ def test_dask_build_matches_local_build():
     config = load_config(Path(__file__).resolve().parents[1] / "configs" / "small.yaml")
     local, _ = build_library(config, jobs=1)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=None, silence_logs=logging.WARNING) as cluster:
         remote, _ = build_library(config, scheduler=cluster.scheduler_address)
     assert remote.names == local.names
     for a, b in zip(local.funnels, remote.funnels):
-        np.testing.assert_allclose(a.rho, b.rho, rtol=1e-9)
+        # Clarabel is reproducible to ~1e-9 across processes; the build promises 1e-6.
+        np.testing.assert_allclose(a.rho, b.rho, rtol=1e-6)
         assert a.verified == b.verified
     np.testing.assert_array_equal(local.composable, remote.composable)
