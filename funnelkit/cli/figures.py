@@ -1,3 +1,41 @@
 """``funnelkit figures``: the paper's Figures 3-5 into docs/figures/."""
 
 from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from funnelkit.cli.common import app, guarded
+from funnelkit.errors import OutputError
+
+DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+DEFAULT_SCENARIOS = Path("configs/scenarios")
+DEFAULT_OUT = Path("docs/figures")
+
+
+@app.command("figures")
+def figures_command(
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
+    scenarios: Path = typer.Option(DEFAULT_SCENARIOS, "--scenarios",
+                                   help="Folder holding fig4.json and fig5.json."),
+    out: Path = typer.Option(DEFAULT_OUT, "-o", "--out", help="Output folder."),
+) -> None:
+    """Fly the Figure 4 and 5 scenarios and draw Figures 3, 4 and 5 (PNG)."""
+    with guarded():
+        from funnelkit.figures import make_figures
+
+        if not out.is_dir():
+            try:
+                out.mkdir(parents=True)
+            except OSError as exc:
+                raise OutputError(f"{out}: cannot create the folder ({exc.strerror})") from None
+        report = make_figures(out, library, scenarios)
+        for name, facts in report.facts.items():
+            for label, f in facts.items():
+                offsets = ", ".join("-" if o is None else f"{o:+.2f} m" for o in f.marked_offsets)
+                typer.echo(f"{name} {label}: {f.outcome}; offset from marked trees {offsets}; "
+                           f"{'between' if f.between_marked else 'not between'} them; "
+                           f"{sum(f.certified)}/{len(f.certified)} funnels certified; "
+                           f"min clearance {f.min_clearance_m:.2f} m; exits {f.funnel_exits}")
+        typer.echo("wrote " + ", ".join(str(p) for p in report.paths))

@@ -162,3 +162,16 @@ def fly_once(job: FlightJob) -> dict:
         "replan_ms": [float(v) for v in log.replan_ms],
         "wall_s": time.perf_counter() - started,
     }
+
+
+def certify_flown(library, forest, flown) -> list[bool]:
+    """For each funnel a flight entered (``log.flown``: index, placement, ...), whether
+    the funnel checker certifies it, as placed, to miss every tree of the forest."""
+    from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
+    from funnelkit.online.sections import library_sections
+
+    if not flown:
+        return []
+    checker = CollisionChecker(library_sections(library))
+    placed = [PlacedFunnel(int(entry[0]), entry[1]) for entry in flown]
+    return [r.clear for r in checker.check(placed, TreeSet.of(forest))]
