@@ -155,3 +155,15 @@ def test_the_adversary_pushes_hardest(library):
         for theta in model.theta_vertices():
             if math.hypot(theta[1], theta[2]) <= Bounds.of(library).radius + 1e-9:
                 assert worst >= vdot(theta) - 1e-9
+
+
+def test_a_translation_only_library_with_an_x_interval_wind():
+    """Placement shift-xy: funnels are translated only, the wind is the paper's
+    x-interval; the inlet test is then what keeps turns from being chained."""
+    lib = make_library(placement="shift-xy", wind_set="x-interval", samples=11)
+    forest = generate_forest(SHORT_FOREST, 2)
+    for wind in ("right", "adversarial"):
+        log = Flight(lib, forest, SHORT_FLIGHT, "funnel", wind, 2).run()
+        assert log.outcome in ("goal", "no_safe_plan")
+        assert log.funnel_exits == 0
+        assert all(step[1].turn == 0.0 for step in log.flown)

@@ -1,22 +1,27 @@
 """Does a placed funnel intersect a known tree?  QP (7) behind an exact prune.
 
-Every decision is exact or conservative, never a guess:
+Every decision is exact or conservative, never a guess (``V*`` is the least
+``V`` over the tree, QP (7); a pair is clear iff ``V*/rho >= 1``):
 
 1. *Boxes.*  A tree's bounding disc, moved into the funnel's own frame, is
    tested against the bounding box of the whole funnel and then of each swept
    section (:mod:`sections`).  Pairs whose boxes miss are clear (for the
    margin objective, boxes are scaled by ``sqrt(margin_cap)``, so a miss means
    ``V*/rho >= margin_cap``).
-2. *Separating half-planes.*  For the remaining (section, tree) pairs, the tree's
-   edge normals and one direction per vertex give half-planes containing the
-   tree; :func:`qp.halfplane_bound` turns each into a lower bound on
+2. *Separating half-planes.*  Each edge of the tree gives a half-plane that
+   contains it; :func:`qp.halfplane_bound` turns it into a lower bound on
    ``V*/rho``.  Bound ``>= 1``: clear.
-3. *Witnesses.*  A tree vertex, the section's centre, or the foot of an edge
-   inside the section is a common point: hit.  The values at these points are
-   upper bounds on ``V*/rho``; when one meets the lower bound of step 2, that
-   is the exact optimum and no QP is needed.
-4. *QP (7)* with OSQP for the pairs still undecided; the multipliers certify
-   a lower bound (:mod:`qp`), and the pair is clear only if it is ``>= 1``.
+3. *Common points.*  The section's centre segment crossing the tree is a hit.
+4. *Nearest vertex and best edge.*  The half-plane through the vertex nearest
+   in the section's metric, normal to that metric, is another lower bound;
+   the vertex itself (moved by ``eps`` towards the section, see below) and the
+   foot of the best edge, when on the tree, are points of the tree whose
+   values bound ``V*/rho`` from above.  Upper bound ``< 1``: hit; bounds that
+   meet: the exact optimum.
+5. *QP (7)* with OSQP (one set-up per polygon size, then ``update`` and
+   ``solve``: :mod:`osqp_adapter`) for the pairs still undecided; the
+   multipliers certify a lower bound (:mod:`qp`), and the pair is clear only
+   if it is ``>= 1``.  An optimum clearly below 1 is a hit without more ado.
 
 Look-ahead funnels are checked at the nominal end pose of their predecessor,
 with sections grown for the pose errors the predecessor's outlet allows

@@ -20,13 +20,16 @@ funnel whose swept sections miss a tree misses it at every instant, not just
 at the samples.
 
 *Merging.*  Where the funnel changes slowly (and in the finely sampled tail of
-the library's time grid), a run of intervals ``i..j`` is covered by one
-section: the chord ``[x0_i, x0_j]`` (+) an ellipse ``W_c`` containing every
-member's shadow (+) a disc of radius ``grow``, the largest distance of the
-centres from the chord.  Every member's swept section lies inside, so the
-cover is sound; it is used only while ``W_c`` exceeds each member's shadow by
-at most ``1 + MERGE_TOL`` in every direction (:func:`merge_intervals`).  A
-cover is checked by its position shadow (:func:`shadow_whitening`).
+the library's time grid), a run of consecutive swept sections is covered by
+one: the chord from the first origin to the last end (+) an ellipse ``W_c``
+containing every member's shadow (+) a disc of radius ``grow``, the largest
+distance of the members' segment ends from the chord.  Every member lies
+inside, so the cover is sound; it is used only while ``W_c`` exceeds each
+member's shadow by at most ``1 + MERGE_TOL`` in every direction and the chord
+offset stays below ``MERGE_TOL`` times its smallest semi-axis
+(:func:`merge_sections`).  A cover is checked by its position shadow
+(:func:`shadow_whitening`).  Look-ahead rows (:func:`grown_sections`) are
+merged with the looser ``MERGE_TOL_LOOK_AHEAD``.
 
 A single interval ``i`` gives two sections, end shapes ``k = i`` and ``i + 1``.
 Their data in the funnel's own frame, relative to ``x0_i``:
@@ -48,8 +51,8 @@ import numpy as np
 from funnelkit.arrays import wrap_angle
 from funnelkit.library import Funnel, FunnelLibrary
 
-#: Consecutive intervals are merged into one cover section while the cover is
-#: at most 1 + MERGE_TOL times each member's shape (see :func:`merge_intervals`).
+#: Consecutive sections are merged into one cover while the cover is at most
+#: 1 + MERGE_TOL times each member's shape (see :func:`merge_sections`).
 MERGE_TOL = 0.1
 #: The same for look-ahead rows (already grown by the outlet's pose errors).
 MERGE_TOL_LOOK_AHEAD = 0.5
