@@ -60,7 +60,7 @@ def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
 
 def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> None:
     """Draw a flight (a :class:`funnelkit.online.simulate.FlightLog`) to ``path`` (PNG)."""
-    fig = Figure(figsize=(6.0, 8.0), dpi=DPI)
+    fig = Figure(figsize=(6.4, 9.0), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     known = np.zeros(len(forest), dtype=bool)
@@ -92,7 +92,11 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
         ax.plot(rows[-1, 0], rows[-1, 1], marker="o", color=OUTCOME_COLORS.get(log.outcome, "k"))
     xmin, xmax, ymin, ymax = forest.bounds
+    if len(rows):  # the corridor, widened to show all of the path
+        xmin, xmax = min(xmin, rows[:, 0].min() - 2.0), max(xmax, rows[:, 0].max() + 2.0)
     ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
+    ax.axvline(forest.bounds[0], color="0.85", linewidth=0.8, zorder=0)
+    ax.axvline(forest.bounds[1], color="0.85", linewidth=0.8, zorder=0)
     ax.plot(0.0, 0.0, marker="^", color="black")
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
@@ -100,17 +104,19 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
-    ax.legend(
+    fig.legend(
         handles=[
             Patch(facecolor=KNOWN_COLOR, edgecolor="black", label="sensed tree"),
             Patch(facecolor="none", edgecolor=UNKNOWN_COLOR, label="unsensed tree"),
             Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
             Line2D([], [], color=PATH_COLOR, label="true path"),
+            Line2D([], [], color="tab:green", linestyle="--", label="goal line"),
         ],
-        loc="upper right",
-        fontsize=7,
+        loc="center right",
+        fontsize=8,
         framealpha=0.9,
     )
+    fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
     try:
         fig.savefig(Path(path))
     except OSError as exc:
