@@ -21,6 +21,8 @@ MARK_COLOR = "tab:red"
 FUNNEL_COLOR = "tab:blue"
 FUNNEL_ALPHA = 0.12
 PATH_COLOR = "black"
+#: Narrowest figure (inches): room for the title and legend.
+MIN_WIDTH_IN = 7.5
 #: Margin (m) around a path that leaves the corridor.
 WINDOW_PAD_M = 1.0
 OUTCOME_COLORS = {"goal": "tab:green", "collision": "tab:red", "no_safe_plan": "tab:orange",
@@ -69,8 +71,8 @@ def plot_scenario(path, library, flown, titles: dict, window=None, suptitle: str
                 xmin, xmax = min(xmin, min(xs) - WINDOW_PAD_M), max(xmax, max(xs) + WINDOW_PAD_M)
         window = (xmin, xmax, min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
     width = (window[1] - window[0]) / (window[3] - window[2])
-    fig = Figure(figsize=(max(2.2, 5.2 * width) * len(labels) + 0.6, 5.6), dpi=DPI,
-                 layout="constrained")
+    inches = max(MIN_WIDTH_IN, max(2.2, 5.2 * width) * len(labels) + 0.6)
+    fig = Figure(figsize=(inches, 5.6), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(labels), squeeze=False, sharey=True)[0]
     marked = set(scenario.marked)
