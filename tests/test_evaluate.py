@@ -155,3 +155,18 @@ def test_dask_cluster_gives_the_rows_of_one_process(library, tmp_path):
     assert len(rows_local) == 4
     assert deterministic(rows_dask) == deterministic(rows_local)
     assert Path(tmp_path / "dask" / "run.json").exists()
+
+
+def test_journal_rows_are_on_disk_before_the_run_ends(library, tmp_path):
+    from funnelkit.online.results import ResultsJournal
+    from funnelkit.online.runner import fly_once
+
+    plan = make_plan([library], [0.03], 2, ["random"], ["funnel"], seed=1)
+    rows = [fly_once(job) for job in plan.jobs()]
+    path = tmp_path / RESULTS_NAME
+    journal = ResultsJournal(path)
+    journal.append(rows[1])
+    assert deterministic(read_results(path)) == deterministic(rows[1:])  # flushed, not closed
+    journal.append(rows[0])
+    journal.close()
+    assert deterministic(read_results(path)) == deterministic(rows)  # sorted at the end
