@@ -51,6 +51,7 @@ def test_the_nominal_baseline_flies_the_same_controllers(library):
     log = Flight(library, forest, SHORT_FLIGHT, "nominal", "right", 1).run()
     assert log.outcome in ("goal", "collision", "no_safe_plan")
     assert log.replans >= 1 and log.funnels_flown
+    assert 0 <= log.uncertified <= len(log.funnels_flown)
 
 
 def test_an_empty_forest_is_flown_straight_and_a_short_clock_times_out(library):

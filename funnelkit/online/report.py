@@ -74,6 +74,7 @@ def flight_metrics(
         "max_V_over_rho": float(log.max_ratio),
         "fallbacks": int(log.fallbacks),
         "qps": int(log.qps),
+        "funnels_flown_not_clear": int(log.uncertified),
         "trees_known": int(len(log.known)),
         "trees_total": int(trees_total),
         "warnings": list(log.warnings),

@@ -26,7 +26,7 @@ import numpy as np
 
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
-from funnelkit.online.collision import CollisionChecker, TreeSet
+from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
 from funnelkit.online.geometry import distance_to_polygon
 from funnelkit.online.nominal import NominalPlanner
@@ -71,6 +71,7 @@ class FlightLog:
     fallbacks: int = 0
     warnings: list = field(default_factory=list)
     qps: int = 0
+    uncertified: int = 0  # funnels entered that meet a known tree (the nominal planner's gambles)
 
 
 class Flight:
@@ -265,6 +266,11 @@ class Flight:
         self._leave(t)
         self.log.funnels_flown.append(self.library.funnels[step.funnel].name)
         self.log.flown.append([step.funnel, step.placement, t, None])
+        if isinstance(self.planner, NominalPlanner):
+            # What ignoring uncertainty costs: is the funnel about to be flown
+            # (exactly where it is flown) certified clear of the known trees?
+            placed = PlacedFunnel(step.funnel, step.placement)
+            self.log.uncertified += not self.checker.check([placed], self._trees())[0].clear
 
     def _leave(self, t: float):
         if self.log.flown and self.log.flown[-1][3] is None:
