@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 LIBRARY := libraries/plane2d.h5
 FUNNELKIT := $(BIN)/python -m funnelkit
 
-.PHONY: demo test library bench verify plot lint clean
+.PHONY: demo test library bench verify figures lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,9 +23,7 @@ demo: $(STAMP)
 	$(FUNNELKIT) inspect $(LIBRARY)
 	mkdir -p runs
 	$(FUNNELKIT) plot $(LIBRARY) -o runs/plane2d_library.png
-	@if $(FUNNELKIT) fly --help >/dev/null 2>&1; then \
-		$(FUNNELKIT) fly --library $(LIBRARY) --forest seed42 --out runs/demo; \
-	fi
+	$(FUNNELKIT) fly --library $(LIBRARY) --forest seed42 --out runs/demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
@@ -39,7 +37,12 @@ verify: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_build.py
-	@if [ -f benchmarks/bench_online.py ]; then $(BIN)/python benchmarks/bench_online.py; fi
+	$(BIN)/python benchmarks/bench_online.py
+	$(BIN)/python benchmarks/bench_evaluate.py
+
+# The paper's Figures 3, 4 and 5 into docs/figures/.
+figures: $(STAMP)
+	$(FUNNELKIT) figures --library $(LIBRARY) -o docs/figures
 
 lint: $(STAMP)
 	$(BIN)/ruff check funnelkit tests benchmarks
