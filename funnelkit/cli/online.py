@@ -196,6 +196,8 @@ def _fly(
             f"crashed at t = {log.time:.3f} s ({extra['error']})",
             f"metrics in {folder / 'metrics.json'}",
         )
+    for warning in log.warnings:
+        typer.echo(f"warning: {warning}", err=True)
     plan = metrics["plan_time_ms"]
     timing = (
         f"replan median {plan['median']:.2f} ms, max {plan['max']:.2f} ms" if plan["median"] else ""

@@ -116,6 +116,12 @@ class Flight:
         self.sensor = Sensor(forest, settings.sensor_range_m)
         self.log = FlightLog(planner, wind, seed, objective)
         self._current = None
+        reach = float(self.sections.reach[: self.sections.count].max())
+        if settings.sensor_range_m < reach:
+            self.log.warnings.append(
+                f"sensor range {settings.sensor_range_m:g} m is shorter than the longest "
+                f"funnel reaches ({reach:.1f} m): a tree may meet a funnel before it is sensed"
+            )
 
     # -- planning -------------------------------------------------------------
     def _trees(self) -> TreeSet:
