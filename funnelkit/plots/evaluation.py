@@ -37,7 +37,7 @@ def plot_success_vs_density(summary: list[SummaryRow], path) -> Path:
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, panels, squeeze=False, sharey=True)[0]
     lines = list(dict.fromkeys((s.library, s.planner) for s in summary))
-    colors = {lib: f"C{k}" for k, lib in enumerate(dict.fromkeys(s.library for s in summary))}
+    colors = {line: f"C{k}" for k, line in enumerate(lines)}
     for ax, wind in zip(axes, winds):
         for library, planner in lines:
             group = sorted((s for s in summary if (s.wind, s.library, s.planner)
@@ -48,7 +48,7 @@ def plot_success_vs_density(summary: list[SummaryRow], path) -> Path:
             rate = np.array([s.rates["goal"].value for s in group])
             lo = np.array([s.rates["goal"].lo for s in group])
             hi = np.array([s.rates["goal"].hi for s in group])
-            color = colors[library]
+            color = colors[(library, planner)]
             n = sorted({s.flights for s in group})
             label = f"{library}, {planner} (n = {'/'.join(map(str, n))})"
             ax.plot(density, rate, PLANNER_STYLES.get(planner, ":"), marker="o", markersize=3,
@@ -72,14 +72,14 @@ def plot_latency(rows, path) -> Path:
     groups: dict[tuple, list] = {}
     for row in rows:
         groups.setdefault((row["library"], row["planner"]), []).extend(row["replan_ms"])
-    colors = {lib: f"C{k}" for k, lib in enumerate(dict.fromkeys(k[0] for k in groups))}
+    colors = {line: f"C{k}" for k, line in enumerate(sorted(groups))}
     for (library, planner), values in sorted(groups.items()):
         ms = np.sort(np.maximum(np.asarray(values, dtype=float), LATENCY_FLOOR_MS))
         if not ms.size:
             continue
         p50, p99 = np.percentile(ms, [50, 99])
         cdf = np.arange(1, ms.size + 1) / ms.size
-        ax.step(ms, cdf, where="post", color=colors[library],
+        ax.step(ms, cdf, where="post", color=colors[(library, planner)],
                 linestyle=PLANNER_STYLES.get(planner, ":"),
                 label=f"{library}, {planner}: p50 {p50:.3g} ms, p99 {p99:.3g} ms ({ms.size})")
     ax.set_xscale("log")
