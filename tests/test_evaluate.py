@@ -170,3 +170,26 @@ def test_journal_rows_are_on_disk_before_the_run_ends(library, tmp_path):
     journal.append(rows[0])
     journal.close()
     assert deterministic(read_results(path)) == deterministic(rows)  # sorted at the end
+
+
+def test_a_folder_being_written_is_refused_and_a_stale_lock_taken_over(library, tmp_path):
+    import subprocess
+
+    from funnelkit.online.results import LOCK_NAME
+
+    out = tmp_path / "run"
+    out.mkdir()
+    args = ["--library", library, "--forests", 1, "--density", "0.01", "--planner", "funnel",
+            "--no-plot", "--jobs", 1, "-o", out, "--resume"]
+    other = subprocess.Popen(["sleep", "30"])
+    try:
+        (out / LOCK_NAME).write_text(f"{other.pid}\n")
+        busy = evaluate(*args)
+        assert busy.exit_code == 2 and f"pid {other.pid}" in busy.stderr, busy.output
+    finally:
+        other.kill()
+        other.wait()
+    done = evaluate(*args)  # the lock's process is gone: take it over
+    assert done.exit_code == 0, done.output
+    assert not (out / LOCK_NAME).exists()
+    assert len(read_results(out / RESULTS_NAME)) == 1

@@ -17,12 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from funnelkit.errors import ConfigError, LibraryFormatError
+from funnelkit.errors import ConfigError, LibraryFormatError, OutputError
 from funnelkit.online.results import (
     MANIFEST_NAME,
     RESULTS_NAME,
     SUMMARY_NAME,
     ResultsJournal,
+    folder_lock,
     read_manifest,
     read_results,
     row_key,
@@ -203,23 +204,22 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        from funnelkit.errors import OutputError
-
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
-    manifest = read_manifest(folder / MANIFEST_NAME) if resume else None
-    rows = read_results(results_path) if resume else []
-    check_resumable(plan, manifest, rows, folder)
-    write_manifest(folder / MANIFEST_NAME, _manifest(plan, manifest, jobs, scheduler))
-    todo = pending_jobs(plan, rows)
-    if on_start is not None:
-        on_start(len(todo), len(plan.jobs()) - len(todo))
-    with ResultsJournal(results_path, rows) as journal:
-        for _, row in run_jobs(fly_once, todo, jobs=jobs, scheduler=scheduler):
-            journal.append(row)
-            if on_row is not None:
-                on_row(row)
-        all_rows = sorted(journal.rows, key=row_order)
-    summary = tuple(summarize(all_rows))
-    write_summary(folder / SUMMARY_NAME, [s.as_record() for s in summary])
+    with folder_lock(folder):
+        manifest = read_manifest(folder / MANIFEST_NAME) if resume else None
+        rows = read_results(results_path) if resume else []
+        check_resumable(plan, manifest, rows, folder)
+        write_manifest(folder / MANIFEST_NAME, _manifest(plan, manifest, jobs, scheduler))
+        todo = pending_jobs(plan, rows)
+        if on_start is not None:
+            on_start(len(todo), len(plan.jobs()) - len(todo))
+        with ResultsJournal(results_path, rows) as journal:
+            for _, row in run_jobs(fly_once, todo, jobs=jobs, scheduler=scheduler):
+                journal.append(row)
+                if on_row is not None:
+                    on_row(row)
+            all_rows = sorted(journal.rows, key=row_order)
+        summary = tuple(summarize(all_rows))
+        write_summary(folder / SUMMARY_NAME, [s.as_record() for s in summary])
     return EvaluationResult(tuple(all_rows), summary, len(todo),
                             len(plan.jobs()) - len(todo), time.perf_counter() - started)

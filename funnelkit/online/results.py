@@ -13,17 +13,20 @@ the flight, ``;``-separated.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
+import os
 from pathlib import Path
 
-from funnelkit.errors import LibraryFormatError, OutputError
+from funnelkit.errors import ConfigError, LibraryFormatError, OutputError
 from funnelkit.libio import atomic_writer
 from funnelkit.online.runner import KEY_COLUMNS, RESULT_COLUMNS
 
 RESULTS_NAME = "results.csv"
+LOCK_NAME = ".evaluate.lock"
 SUMMARY_NAME = "summary.csv"
 MANIFEST_NAME = "run.json"
 MANIFEST_FORMAT = "funnelkit.evaluation"
@@ -176,3 +179,43 @@ def write_manifest(path, data: dict) -> None:
     text = json.dumps({"format": MANIFEST_FORMAT, "format_version": MANIFEST_VERSION, **data},
                       indent=2, allow_nan=False)
     atomic_writer(Path(path), lambda tmp: Path(tmp).write_text(text + "\n"))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def folder_lock(folder):
+    """Hold ``folder/.evaluate.lock`` (this process's pid) while an evaluation writes
+    there: a second evaluation of the same folder is refused, a stale lock is taken over."""
+    path = Path(folder) / LOCK_NAME
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            break
+        except FileExistsError:
+            try:
+                pid = int(path.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _alive(pid):
+                raise ConfigError("-o", f"{folder} is being written by another evaluation (pid "
+                                  f"{pid}); wait for it, or choose another -o folder") from None
+            path.unlink(missing_ok=True)  # left by an evaluation that died
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot create the lock ({exc.strerror})") from None
+    else:
+        raise OutputError(f"{path}: cannot take the lock")
+    try:
+        os.write(fd, f"{os.getpid()}\n".encode())
+        os.close(fd)
+        yield
+    finally:
+        path.unlink(missing_ok=True)
