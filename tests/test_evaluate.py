@@ -113,6 +113,12 @@ def test_resume_skips_done_flights_and_drops_a_cut_line(library, tmp_path):
     assert more.exit_code == 0 and "4 flown, 12 skipped" in more.output, more.output
     wrong_seed = evaluate(*[a if a != 7 else 8 for a in args], "--resume")
     assert wrong_seed.exit_code == 2 and "--seed 7" in wrong_seed.output
+    # A run that died before its first flight (say, the scheduler was unreachable)
+    # leaves only the header: nothing to protect, so no --resume is needed.
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / RESULTS_NAME).write_text(",".join(RESULT_COLUMNS) + "\n")
+    assert evaluate(*base_args(library, fresh, "--jobs", 1, "--no-plot")).exit_code == 0
 
 
 @pytest.mark.parametrize("args, words", [

@@ -67,11 +67,11 @@ def print_table(summary, title: str) -> None:
 def evaluate_command(
     library: Optional[List[Path]] = typer.Option(
         None, "--library", help="A funnel library (HDF5); repeat to compare libraries "
-        "[default: libraries/plane2d.h5]."),
+        "(default: libraries/plane2d.h5)."),
     forests: int = typer.Option(20, "--forests", help="Seeded forests per density."),
     density: Optional[str] = typer.Option(
         None, "--density", help="Tree densities (trees/m^2), comma-separated "
-        "[default: the first library's config]."),
+        "(default: the first library's config)."),
     wind: str = typer.Option("random", "--wind",
                              help="Wind modes, comma-separated: zero, random, right, left, "
                                   "adversarial."),
@@ -79,7 +79,7 @@ def evaluate_command(
                                 help="Planners, comma-separated: funnel, nominal."),
     seed: int = typer.Option(0, "--seed", help="Seed of the forests and winds."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j",
-                                       help="Local worker processes [default: all cores]."),
+                                       help="Local worker processes (default: all cores)."),
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Dask scheduler address (tcp://host:8786): fly there instead."),
     resume: bool = typer.Option(False, "--resume",

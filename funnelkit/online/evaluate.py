@@ -198,7 +198,7 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
     started = time.perf_counter()
     folder = Path(folder)
     results_path = folder / RESULTS_NAME
-    if results_path.exists() and not resume:
+    if not resume and read_results(results_path):  # a header alone holds nothing to lose
         raise ConfigError("--resume", f"{results_path} exists: pass --resume to continue that "
                           "evaluation, or choose another -o folder")
     try:
