@@ -117,14 +117,21 @@ class TreeSet:
     corners: np.ndarray
     centers: np.ndarray
     radii: np.ndarray
-    pack: np.ndarray = None  # (T, K, 5): normal x, normal y, offset, corner x, corner y
+    #: (T, K, 7): normal x, y, offset, corner x, y, and the direction ``b_k`` a
+    #: corner moves in when every edge is pushed out by 1 (``v_k + eps b_k``).
+    pack: np.ndarray = None
 
     def __post_init__(self):
-        pack = (
-            np.concatenate([self.normals, self.offsets[..., None], self.corners], axis=-1)
-            if len(self.index)
-            else np.zeros((0, self.normals.shape[1], 5))
-        )
+        n = self.normals
+        count = self.edge_mask.sum(axis=1) if len(self.index) else np.zeros(0, dtype=int)
+        K = n.shape[1]
+        prev = (np.arange(K)[None, :] - 1) % np.maximum(count, 1)[:, None]  # edge before corner k
+        prev = np.where(np.arange(K)[None, :] < count[:, None], prev, count[:, None] - 1)
+        here = np.where(np.arange(K)[None, :] < count[:, None], np.arange(K)[None, :], 0)
+        n_prev = np.take_along_axis(n, prev[..., None], axis=1)
+        n_here = np.take_along_axis(n, here[..., None], axis=1)
+        push = (n_prev + n_here) / (1.0 + np.sum(n_prev * n_here, axis=-1, keepdims=True))
+        pack = np.concatenate([n, self.offsets[..., None], self.corners, push], axis=-1)
         object.__setattr__(self, "pack", pack)
 
     @classmethod
@@ -304,13 +311,15 @@ class CollisionChecker:
 
         # 2. the tree's half-planes and corners in the own frame (per pair), then
         # relative to each section's origin x0_i, pushed out by eps (per candidate).
-        tp = trees.pack[ti]  # (P, K, 5): nx, ny, b, corner x, corner y
+        tp = trees.pack[ti]  # (P, K, 7): nx, ny, b, corner x, corner y, push x, push y
         c_, s_ = cos[qi][:, None], sin[qi][:, None]
         nx, ny = tp[..., 0], tp[..., 1]
         nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
         ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
         vxo = c_ * ux - s_ * uy + sx[qi, None]
         vyo = s_ * ux + c_ * uy + sy[qi, None]
+        bxo = c_ * tp[..., 5] - s_ * tp[..., 6]
+        byo = s_ * tp[..., 5] + c_ * tp[..., 6]
         b_pair = (
             tp[..., 2]
             - (nx * px[qi, None] + ny * py[qi, None])
@@ -379,11 +388,18 @@ class CollisionChecker:
         on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
             step[:, 0] >= 0.0
         )
-        # A corner moved by eps towards the section's centre is a point of the grown tree.
+        # A corner moved by eps towards the section's centre is a point of the grown
+        # tree; a corner of the pushed-out polygon is a point of the QP's tree.
         r_len = np.hypot(rx[rows, k_v], ry[rows, k_v])
         shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
+        qx = vx + e_c[:, None] * bxo[cp]
+        qy = vy + e_c[:, None] * byo[cp]
+        s_q = np.clip(np.where(dWd > 0, (qx * wdx + qy * wdy) / dWd, 0.0), 0.0, 1.0)
+        qx, qy = qx - s_q * dx, qy - s_q * dy
+        pushed_value = np.min(qx * (i00 * qx + i01 * qy) + qy * (i01 * qx + i11 * qy), axis=1)
         upper = np.minimum(
-            shrink**2 * vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf)
+            np.minimum(shrink**2 * vertex_value[rows, k_v], pushed_value),
+            np.where(on_tree, lb_edge[rows, k_e], np.inf),
         )
         self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
 
