@@ -14,10 +14,10 @@ Every decision is exact or conservative, never a guess (``V*`` is the least
 3. *Common points.*  The section's centre segment crossing the tree is a hit.
 4. *Nearest vertex and best edge.*  The half-plane through the vertex nearest
    in the section's metric, normal to that metric, is another lower bound;
-   the vertex itself (moved by ``eps`` towards the section, see below) and the
-   foot of the best edge, when on the tree, are points of the tree whose
-   values bound ``V*/rho`` from above.  Upper bound ``< 1``: hit; bounds that
-   meet: the exact optimum.
+   the vertex itself (moved by ``eps`` towards the section, see below), the
+   corners of the pushed-out polygon QP (7) is solved over, and the foot of
+   the best edge, when on the tree, are points whose values bound ``V*/rho``
+   from above.  Upper bound ``< 1``: hit; bounds that meet: the exact optimum.
 5. *QP (7)* with OSQP (one set-up per polygon size, then ``update`` and
    ``solve``: :mod:`osqp_adapter`) for the pairs still undecided; the
    multipliers certify a lower bound (:mod:`qp`), and the pair is clear only
