@@ -11,6 +11,8 @@ included), into temporary folders.
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import sys
 import tempfile
 import time
@@ -23,11 +25,24 @@ from funnelkit.executor import default_jobs  # noqa: E402
 from funnelkit.online.evaluate import make_plan, run_evaluation  # noqa: E402
 
 
-def measure(plan, jobs: int) -> tuple[float, int]:
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the pool's workers)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def measure(plan, jobs: int) -> tuple[float, float, int]:
+    """Wall seconds, CPU seconds and flights of one evaluation of ``plan``."""
     with tempfile.TemporaryDirectory() as folder:
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), _cpu()
         result = run_evaluation(plan, Path(folder) / "run", jobs=jobs)
-        return time.perf_counter() - started, result.flown
+        return time.perf_counter() - started, _cpu() - cpu, result.flown
+
+
+def report(jobs: int, wall: float, cpu: float, n: int) -> None:
+    print(f"  --jobs {jobs}: {wall:6.1f} s wall  {n / wall:6.2f} flights/s  "
+          f"({cpu / n:.2f} CPU s per flight)")
 
 
 def main() -> None:
@@ -38,14 +53,16 @@ def main() -> None:
     args = parser.parse_args()
     plan = make_plan([args.library], None, args.forests, ["random"], ["funnel", "nominal"], 0)
     print(f"evaluate: {len(plan.jobs())} flights (funnel + nominal, random wind, "
-          f"density {plan.densities[0]:g} /m^2, {args.forests} forests)")
-    serial, n = measure(plan, 1)
-    print(f"  --jobs 1: {serial:6.1f} s  {n / serial:6.2f} flights/s")
+          f"density {plan.densities[0]:g} /m^2, {args.forests} forests); load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    serial, cpu, n = measure(plan, 1)
+    report(1, serial, cpu, n)
     if args.jobs > 1:
-        parallel, n = measure(plan, args.jobs)
-        print(f"  --jobs {args.jobs}: {parallel:6.1f} s  {n / parallel:6.2f} flights/s")
+        parallel, cpu, n = measure(plan, args.jobs)
+        report(args.jobs, parallel, cpu, n)
         print(f"  speed-up {serial / parallel:.2f}x on {args.jobs} processes "
-              f"(efficiency {serial / parallel / args.jobs:.0%})")
+              f"(efficiency {serial / parallel / args.jobs:.0%}); a load average above 0 "
+              "means other work shared the cores")
     else:
         print("  one core only: no parallel run")
 
