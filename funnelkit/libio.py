@@ -51,6 +51,11 @@ def atomic_writer(path, write):
         raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
     try:
         write(tmp)
+        # mkstemp creates the file 0600; give it the permissions of a file
+        # the user's umask would have made.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
