@@ -8,6 +8,6 @@ from funnelkit.cli.common import app
 
 
 def main() -> None:
-    from funnelkit.cli import evaluate, offline, online  # noqa: F401  (register commands)
+    from funnelkit.cli import evaluate, figures, offline, online  # noqa: F401  (register)
 
     app()
