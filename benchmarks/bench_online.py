@@ -87,22 +87,24 @@ def main() -> None:
         f"from {args.seeds} flights x {args.repeat} repeats, {trees:.1f} known trees on average, "
         f"{os.cpu_count()} cores"
     )
-    for objective in ("progress", "margin"):
+    for objective, mode in (("progress", "prune"), ("margin", "prune"), ("progress", "qp")):
+        checker = CollisionChecker(sections, mode=mode)
         planner = FunnelPlanner(
             library,
             sections,
-            CollisionChecker(sections),
+            checker,
             flight_settings.horizon,
             objective,
             flight_settings.margin_cap,
             flight_settings.look_ahead,
         )
         ms, sequences, acceptable = time_replans(planner, cases, args.repeat)
-        qps = planner.checker.stats.qps / max(1, len(ms) + 1)
+        qps = checker.stats.qps / max(1, len(ms) + 1)
+        label = f"objective {objective}, check {mode}"
         print(
-            f"  full replan, objective {objective:<8s} median {np.median(ms):6.2f} ms   "
+            f"  full replan, {label:<28s} median {np.median(ms):6.2f} ms   "
             f"p99 {np.percentile(ms, 99):6.2f} ms   max {ms.max():6.2f} ms   "
-            f"({sequences:.0f} sequences, {acceptable:.0f} acceptable, {qps:.2f} QPs per replan)"
+            f"({sequences:.0f} sequences, {acceptable:.0f} acceptable, {qps:.1f} QPs per replan)"
         )
 
 

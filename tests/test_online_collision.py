@@ -313,3 +313,24 @@ def test_cover_sections_contain_the_funnel_at_every_instant(lib):
         for a in np.linspace(0, 2 * math.pi, 24, endpoint=False):
             p = funnel.interpolate("x0", t)[:2] + L @ np.array([math.cos(a), math.sin(a)])
             assert min(metric_distance(m, p) for m in rows) <= 1.0 + 1e-9
+
+
+@given(seeds)
+@settings(max_examples=25, deadline=None)
+def test_the_prune_agrees_with_qp7_solved_for_every_pair(lib, sections, seed):
+    """Mode ``qp`` runs OSQP on every pair the boxes leave; the exact prune must
+    reach the same verdicts (and margins within MARGIN_GAP)."""
+    from funnelkit.online.collision import MARGIN_GAP
+
+    rng = np.random.default_rng(seed)
+    f, funnel, placement, polygons = scene(rng, lib, trees=3)
+    row = int(rng.integers(len(lib.funnels) ** 2)) + len(lib.funnels) if rng.random() < 0.5 else f
+    trees = TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons))
+    placed = [PlacedFunnel(row, placement)]
+    pruned = CollisionChecker(sections).check(placed, trees, margin_cap=9.0)[0]
+    solved_checker = CollisionChecker(sections, mode="qp")
+    solved = solved_checker.check(placed, trees, margin_cap=9.0)[0]
+    assert pruned.clear == solved.clear
+    if pruned.clear:
+        assert pruned.margin <= solved.margin * (1 + 1e-6) + 1e-9
+        assert pruned.margin >= solved.margin * (1 - MARGIN_GAP) - QP_REL

@@ -49,6 +49,9 @@ from funnelkit.online.placement import Placement
 from funnelkit.online.qp import build_section_qp, certified_bound
 from funnelkit.online.sections import LibrarySections
 
+#: ``prune``: the exact prune, then QP (7) for what it leaves undecided;
+#: ``qp``: QP (7) for every pair that the bounding boxes leave.
+CHECK_MODES = ("prune", "qp")
 #: Columns of the packed section table.
 _COLUMNS = (
     "ox",
@@ -185,7 +188,15 @@ class CheckStats:
 class CollisionChecker:
     """Checks batches of placed funnels against a TreeSet."""
 
-    def __init__(self, sections: LibrarySections, solver: OsqpSectionSolver | None = None):
+    def __init__(
+        self,
+        sections: LibrarySections,
+        solver: OsqpSectionSolver | None = None,
+        mode: str = "prune",
+    ):
+        if mode not in CHECK_MODES:
+            raise ValueError(f"unknown collision-check mode {mode!r}")
+        self.mode = mode
         self.sections = sections
         self.solver = solver or OsqpSectionSolver()
         sec = sections
@@ -335,6 +346,11 @@ class CollisionChecker:
         nxc, nyc, mask = nxo[pi], nyo[pi], trees.edge_mask[ct]
         beta = b_pair[pi] - (nxc * ox + nyc * oy) + e_c
         along = nxc * dx + nyc * dy
+        if self.mode == "qp":
+            self._solve_all(
+                pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst
+            )
+            return
 
         # Stage B: edge half-planes.
         spread = w00 * nxc * nxc + 2.0 * w01 * nxc * nyc + w11 * nyc * nyc
@@ -424,6 +440,32 @@ class CollisionChecker:
                 margin[q] = value
                 worst[q] = (ct[c], mi[c])
 
+    def _solve_all(
+        self, pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst
+    ):
+        """Mode ``qp``: QP (7) with OSQP for every pair the boxes leave (no other
+        shortcut), each verdict from its certificate."""
+        for c in range(len(pi)):
+            q = cq[c]
+            if hit[q]:
+                continue
+            normals = np.stack([nxc[c], nyc[c]], axis=-1)
+            value = self._solve(
+                fq[pi[c]],
+                mi[c],
+                normals,
+                beta[c],
+                mask[c],
+                np.array([dx[c, 0], dy[c, 0]]),
+                certify=True,
+            )
+            if value < 1.0:
+                hit[q] = True
+                worst[q] = (ct[c], mi[c])
+            elif margin_cap is not None and value < margin[q]:
+                margin[q] = value
+                worst[q] = (ct[c], mi[c])
+
     @staticmethod
     def _mark_hits(idx, cq, ct, mi, hit, worst):
         q, first = np.unique(cq[idx], return_index=True)
@@ -433,11 +475,11 @@ class CollisionChecker:
         worst[q, 0] = ct[first]
         worst[q, 1] = mi[first]
 
-    def _solve(self, f, m, normals, offsets, mask, dpos) -> float:
+    def _solve(self, f, m, normals, offsets, mask, dpos, certify: bool = False) -> float:
         sec = self.sections
         qp = build_section_qp(sec.G[f, m], sec.d[f, m], normals, offsets, mask)
         y, objective, status, _ = self.solver.solve(qp)
         self.stats.qps += 1
-        if status == "solved" and objective < 1.0 - HIT_MARGIN:
+        if not certify and status == "solved" and objective < 1.0 - HIT_MARGIN:
             return objective  # a hit; declaring it needs no certificate
         return certified_bound(qp, y, normals, offsets, mask, sec.W[f, m], dpos)

@@ -16,6 +16,7 @@ from funnelkit.errors import ConfigError
 
 OBJECTIVES = ("progress", "margin")
 LOOK_AHEAD = ("outlet", "nominal")
+CHECK_MODES = ("prune", "qp")
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class FlightSettings:
     max_time_s: float = 30.0
     objective: str = "progress"
     look_ahead: str = "outlet"
+    collision_check: str = "prune"
     margin_cap: float = 9.0
     nominal_clearance_cap_m: float = 5.0
     wind_correlation_s: float = 0.5
@@ -104,6 +106,7 @@ def parse_flight_settings(data) -> FlightSettings:
         max_time_s=section.number("max_time_s", d.max_time_s, positive=True),
         objective=section.choice("objective", OBJECTIVES, d.objective),
         look_ahead=section.choice("look_ahead", LOOK_AHEAD, d.look_ahead),
+        collision_check=section.choice("collision_check", CHECK_MODES, d.collision_check),
         margin_cap=section.number("margin_cap", d.margin_cap, positive=True),
         nominal_clearance_cap_m=section.number(
             "nominal_clearance_cap_m", d.nominal_clearance_cap_m, positive=True

@@ -94,7 +94,7 @@ class Flight:
         self.settings = settings
         self.model = model_for_library(library)
         self.sections = library_sections(library)
-        self.checker = CollisionChecker(self.sections)
+        self.checker = CollisionChecker(self.sections, mode=settings.collision_check)
         objective = objective or settings.objective
         if planner == "funnel":
             self.planner = FunnelPlanner(
