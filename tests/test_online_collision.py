@@ -332,5 +332,7 @@ def test_the_prune_agrees_with_qp7_solved_for_every_pair(lib, sections, seed):
     solved = solved_checker.check(placed, trees, margin_cap=9.0)[0]
     assert pruned.clear == solved.clear
     if pruned.clear:
-        assert pruned.margin <= solved.margin * (1 + 1e-6) + 1e-9
-        assert pruned.margin >= solved.margin * (1 - MARGIN_GAP) - QP_REL
+        # Both are certified lower bounds of the same optimum; OSQP's is within
+        # QP_REL of it, the prune's within MARGIN_GAP.
+        assert pruned.margin <= solved.margin * (1 + QP_REL) + QP_ABS
+        assert pruned.margin >= solved.margin * (1 - MARGIN_GAP) - QP_ABS
