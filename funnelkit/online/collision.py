@@ -14,10 +14,9 @@ Every decision is exact or conservative, never a guess (``V*`` is the least
 3. *Common points.*  The section's centre segment crossing the tree is a hit.
 4. *Nearest vertex and best edge.*  The half-plane through the vertex nearest
    in the section's metric, normal to that metric, is another lower bound;
-   the vertex itself (moved by ``eps`` towards the section, see below), the
-   corners of the pushed-out polygon QP (7) is solved over, and the foot of
-   the best edge, when on the tree, are points whose values bound ``V*/rho``
-   from above.  Upper bound ``< 1``: hit; bounds that meet: the exact optimum.
+   the vertex itself and the foot of the best edge, when on the tree, are
+   points whose values bound ``V*/rho`` from above.  Upper bound ``< 1``: hit;
+   bounds that meet: the exact optimum.
 5. *QP (7)* with OSQP (one set-up per polygon size, then ``update`` and
    ``solve``: :mod:`osqp_adapter`) for the pairs still undecided; the
    multipliers certify a lower bound (:mod:`qp`), and the pair is clear only
@@ -32,8 +31,9 @@ the row (``PlacedFunnel.shift/turn``, from funnels further back),
 funnel's start (a rotation by ``turn`` about the start moves a point at
 distance ``r`` by ``2 r sin(turn / 2) <= r turn``).  If the grown section
 misses ``tree (+) disc(eps)``, every placement within those errors misses the
-tree.  Half-planes are pushed out by ``eps`` (a superset of the grown tree);
-support functions get ``+ eps |n|`` (exact for the grown tree).
+tree.  Every stage works on one and the same polygon, the tree with its
+edges pushed out by ``eps`` (a superset of the grown tree; its corners move
+to ``v_k + eps b_k``), so the prune and QP (7) answer the same question.
 """
 
 from __future__ import annotations
@@ -379,7 +379,10 @@ class CollisionChecker:
         spread, lb_edge, e_c, lower = spread[keep], lb_edge[keep], e_c[keep, 0], lower[keep]
         ox, oy, dx, dy = ox[keep], oy[keep], dx[keep], dy[keep]
         w00, w01, w11, i00, i01, i11 = (v[keep] for v in (w00, w01, w11, i00, i01, i11))
-        vx, vy = vxo[cp] - ox, vyo[cp] - oy  # (C, K), relative to x0_i
+        # Corners of the tree with its edges pushed out by eps (the polygon QP (7)
+        # is solved over), relative to x0_i.
+        vx = vxo[cp] - ox + e_c[:, None] * bxo[cp]  # (C, K)
+        vy = vyo[cp] - oy + e_c[:, None] * byo[cp]
         wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
         dWd = dx * wdx + dy * wdy
         s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
@@ -389,7 +392,7 @@ class CollisionChecker:
         rows = np.arange(len(cq))
         k_v = np.argmin(vertex_value, axis=1)
         mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
-        support = np.max(mx * vx + my * vy, axis=1) + e_c * np.hypot(mx[:, 0], my[:, 0])
+        support = np.max(mx * vx + my * vy, axis=1)
         spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
         gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
         lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
@@ -404,19 +407,7 @@ class CollisionChecker:
         on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
             step[:, 0] >= 0.0
         )
-        # A corner moved by eps towards the section's centre is a point of the grown
-        # tree; a corner of the pushed-out polygon is a point of the QP's tree.
-        r_len = np.hypot(rx[rows, k_v], ry[rows, k_v])
-        shrink = np.where(r_len > 0, np.maximum(1.0 - e_c / r_len, 0.0), 0.0)
-        qx = vx + e_c[:, None] * bxo[cp]
-        qy = vy + e_c[:, None] * byo[cp]
-        s_q = np.clip(np.where(dWd > 0, (qx * wdx + qy * wdy) / dWd, 0.0), 0.0, 1.0)
-        qx, qy = qx - s_q * dx, qy - s_q * dy
-        pushed_value = np.min(qx * (i00 * qx + i01 * qy) + qy * (i01 * qx + i11 * qy), axis=1)
-        upper = np.minimum(
-            np.minimum(shrink**2 * vertex_value[rows, k_v], pushed_value),
-            np.where(on_tree, lb_edge[rows, k_e], np.inf),
-        )
+        upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
         self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
 
         # Stage D: QPs for the undecided pairs (and, for margins, the pairs that set them).
