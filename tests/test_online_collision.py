@@ -61,8 +61,19 @@ def ellipse_polygon_min(Winv: np.ndarray, centre: np.ndarray, vertices: np.ndarr
 
 
 def swept_min(Winv, delta, vertices, n=801) -> float:
-    """Dense sampling of the centre along the segment: min over s of the closed form."""
-    return min(ellipse_polygon_min(Winv, s * delta, vertices) for s in np.linspace(0.0, 1.0, n))
+    """Min over the centre's position s on the segment of the closed form: a
+    dense grid, then refined (the metric distance from a point moving on a line
+    to a convex set is convex in s)."""
+    from scipy.optimize import minimize_scalar
+
+    def f(s):
+        return ellipse_polygon_min(Winv, s * delta, vertices)
+
+    grid = np.linspace(0.0, 1.0, n)
+    k = int(np.argmin([f(s) for s in grid]))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, n - 1)]
+    refined = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+    return min(f(grid[k]), float(refined.fun))
 
 
 def funnel_min_ratio(funnel, placement, vertices, t_from=0.0) -> float:

@@ -43,16 +43,6 @@ class SectionQP:
     row_scale: np.ndarray  # (K,) the factor each polygon row was divided by
 
 
-@dataclass(frozen=True)
-class SectionBound:
-    """A certified lower bound on ``V*/rho`` with the solver's own answer."""
-
-    bound: float  # certified: V*/rho >= bound
-    solver_value: float  # the solver's objective (not certified)
-    status: str
-    iterations: int
-
-
 def pattern(K: int):
     """Sparsity of P (upper triangle) and A for ``K`` polygon rows, as CSC matrices."""
     import scipy.sparse as sp

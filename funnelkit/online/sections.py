@@ -232,11 +232,6 @@ def finish_sections(sec: dict, start: np.ndarray) -> dict:
     )
 
 
-def funnel_sections(funnel: Funnel, tol: float = MERGE_TOL) -> dict[str, np.ndarray]:
-    """The (merged) swept-section arrays of one funnel placed exactly."""
-    return finish_sections(merge_sections(raw_sections(funnel), tol), funnel.x0[0])
-
-
 SECTION_KEYS = (
     "interval",
     "interval_end",
