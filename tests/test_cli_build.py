@@ -1,35 +1,14 @@
 """The offline CLI end to end, and every bad input as one line with its exit code."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+from cli_helpers import assert_one_line_error, funnelkit
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "configs" / "small.yaml"
-
-
-def funnelkit(*args, cwd=ROOT):
-    return subprocess.run(
-        [sys.executable, "-m", "funnelkit", *map(str, args)],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-
-
-def assert_one_line_error(result, code, *words):
-    assert result.returncode == code, result.stderr + result.stdout
-    lines = [line for line in result.stderr.strip().splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:")
-    assert "Traceback" not in result.stderr
-    for word in words:
-        assert word in lines[0]
 
 
 @pytest.fixture(scope="module")

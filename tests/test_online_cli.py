@@ -13,6 +13,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from cli_helpers import assert_one_line_error, funnelkit
 from conftest_online import write_synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,24 +36,6 @@ METRIC_KEYS = {
     "plan_time_ms",
     "funnels_flown",
 }
-
-
-def funnelkit(*args, cwd=ROOT):
-    return subprocess.run(
-        [sys.executable, "-m", "funnelkit", *map(str, args)],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-
-
-def assert_one_line_error(result, code, *words):
-    assert result.returncode == code, result.stderr + result.stdout
-    lines = [line for line in result.stderr.strip().splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), result.stderr
-    for word in words:
-        assert word in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")

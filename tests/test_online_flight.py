@@ -11,10 +11,11 @@ import pytest
 from conftest_online import DEFAULT_TURNS, make_library
 
 from funnelkit.libio import read_library
+from funnelkit.models import model_for_library
 from funnelkit.online.forest import Forest, generate_forest
 from funnelkit.online.settings import FlightSettings, ForestSettings
 from funnelkit.online.simulate import Flight
-from funnelkit.online.wind import WIND_MODES, Bounds, Wind
+from funnelkit.online.wind import WIND_MODES, Wind
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
 SHORT_FOREST = ForestSettings(
@@ -110,7 +111,7 @@ def test_the_fast_track_agrees_with_the_library_funnel(library):
 
 
 def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
-    bounds = Bounds.of(library)
+    bounds = model_for_library(library).bounds
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     times = np.linspace(0, 20, 801)
     for mode in ("zero", "random", "right", "left"):
@@ -138,7 +139,7 @@ def test_the_adversary_pushes_hardest(library):
     model = model_for_library(library)
     funnel = library.funnels[3]
     placement = place(funnel.x0[0], (2.0, 5.0, 1.9), library.placement)
-    wind = Wind("adversarial", Bounds.of(library), 0)
+    wind = Wind("adversarial", model.bounds, 0)
     rng = np.random.default_rng(0)
     for _ in range(20):
         tau = rng.uniform(0, funnel.duration)
@@ -154,7 +155,7 @@ def test_the_adversary_pushes_hardest(library):
 
         worst = vdot(wind.theta(0.0, x, (PlacedTrack(funnel, placement), tau)))
         for theta in model.theta_vertices():
-            if math.hypot(theta[1], theta[2]) <= Bounds.of(library).radius + 1e-9:
+            if math.hypot(theta[1], theta[2]) <= model.bounds.wind_radius + 1e-9:
                 assert worst >= vdot(theta) - 1e-9
 
 

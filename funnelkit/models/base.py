@@ -12,6 +12,7 @@ treatment of the uncertainty exact.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -33,6 +34,15 @@ class UncertaintyBounds:
     @property
     def wind_radius(self) -> float:
         return max(abs(self.wind_min), abs(self.wind_max))
+
+    def contains(self, theta, tol: float = 1e-9) -> bool:
+        """Is ``theta = (v, w_x, w_y)`` in the set (the true set, not a polygon)?"""
+        v, wx, wy = theta
+        if not self.v_min - tol <= v <= self.v_max + tol:
+            return False
+        if self.wind_set == "disc":
+            return math.hypot(wx, wy) <= self.wind_radius + tol
+        return self.wind_min - tol <= wx <= self.wind_max + tol and abs(wy) <= tol
 
 
 class Model(ABC):

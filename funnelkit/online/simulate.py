@@ -36,7 +36,7 @@ from funnelkit.online.sections import library_sections
 from funnelkit.online.sensing import Sensor
 from funnelkit.online.settings import FlightSettings
 from funnelkit.online.tracking import PlacedTrack
-from funnelkit.online.wind import Bounds, Wind
+from funnelkit.online.wind import Wind
 
 OUTCOMES = ("goal", "collision", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")
@@ -111,7 +111,7 @@ class Flight:
                 library, self.sections, settings.horizon, settings.nominal_clearance_cap_m
             )
         self.wind = Wind(
-            wind, Bounds.of(library), seed, settings.wind_correlation_s, settings.wind_bias
+            wind, self.model.bounds, seed, settings.wind_correlation_s, settings.wind_bias
         )
         self.sensor = Sensor(forest, settings.sensor_range_m)
         self.log = FlightLog(planner, wind, seed, objective)

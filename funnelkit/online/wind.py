@@ -13,48 +13,14 @@ sinusoids with random phases and weights summing to one, so they stay in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from funnelkit.models import UncertaintyBounds
 
 WIND_MODES = ("zero", "random", "right", "left", "adversarial")
 #: Sinusoids per smooth random signal.
 COMPONENTS = 6
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """The uncertainty set the library was verified for."""
-
-    v_nominal: float
-    v_min: float
-    v_max: float
-    wind_min: float
-    wind_max: float
-    wind_set: str
-
-    @classmethod
-    def of(cls, library) -> Bounds:
-        return cls(
-            library.v_nominal,
-            library.v_min,
-            library.v_max,
-            library.wind_min,
-            library.wind_max,
-            library.wind_set,
-        )
-
-    @property
-    def radius(self) -> float:
-        return max(abs(self.wind_min), abs(self.wind_max))
-
-    def contains(self, theta, tol: float = 1e-9) -> bool:
-        v, wx, wy = theta
-        if not self.v_min - tol <= v <= self.v_max + tol:
-            return False
-        if self.wind_set == "disc":
-            return math.hypot(wx, wy) <= self.radius + tol
-        return self.wind_min - tol <= wx <= self.wind_max + tol and abs(wy) <= tol
 
 
 class SmoothSignal:
@@ -78,7 +44,12 @@ class Wind:
     """
 
     def __init__(
-        self, mode: str, bounds: Bounds, seed: int, correlation_s: float = 0.5, bias: float = 0.6
+        self,
+        mode: str,
+        bounds: UncertaintyBounds,
+        seed: int,
+        correlation_s: float = 0.5,
+        bias: float = 0.6,
     ):
         if mode not in WIND_MODES:
             raise ValueError(f"unknown wind mode {mode!r}")
@@ -98,13 +69,13 @@ class Wind:
         v = 0.5 * (b.v_min + b.v_max) + 0.5 * (b.v_max - b.v_min) * s_v
         if self.mode == "random":
             if b.wind_set == "disc":  # (s_1, s_2) / sqrt(2) lies in the unit disc
-                return v, b.radius * s_1 / math.sqrt(2.0), b.radius * s_2 / math.sqrt(2.0)
+                return v, b.wind_radius * s_1 / math.sqrt(2.0), b.wind_radius * s_2 / math.sqrt(2.0)
             return v, 0.5 * (b.wind_min + b.wind_max) + 0.5 * (b.wind_max - b.wind_min) * s_1, 0.0
         side = 1.0 if self.mode == "right" else -1.0
         push = self.bias + (1.0 - self.bias) * s_1  # in [2 bias - 1, 1]
         if b.wind_set == "disc":  # |w| <= |w_x| + (radius - |w_x|) = radius
-            wx = side * b.radius * push
-            return v, wx, (b.radius - abs(wx)) * s_2
+            wx = side * b.wind_radius * push
+            return v, wx, (b.wind_radius - abs(wx)) * s_2
         edge = b.wind_max if side > 0 else b.wind_min
         return v, edge * push, 0.0
 
@@ -123,5 +94,5 @@ class Wind:
             norm = math.hypot(g_w[0], g_w[1])
             if norm == 0.0:
                 return v, 0.0, 0.0
-            return v, b.radius * g_w[0] / norm, b.radius * g_w[1] / norm
+            return v, b.wind_radius * g_w[0] / norm, b.wind_radius * g_w[1] / norm
         return v, (b.wind_max if g_w[0] > 0 else b.wind_min), 0.0

@@ -9,8 +9,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from funnelkit.errors import OutputError
 from funnelkit.online.stats import SummaryRow
+from funnelkit.plots.common import save_figure
 
 DPI = 130
 BAND_ALPHA = 0.18
@@ -20,12 +20,7 @@ LATENCY_FLOOR_MS = 1e-2
 
 
 def _save(fig: Figure, path) -> Path:
-    path = Path(path)
-    try:
-        fig.savefig(path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
-    return path
+    return save_figure(fig, path)
 
 
 def plot_success_vs_density(summary: list[SummaryRow], path) -> Path:

@@ -4,8 +4,6 @@ the true path."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
@@ -13,8 +11,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from funnelkit.errors import OutputError
 from funnelkit.library import FunnelLibrary
+from funnelkit.plots.common import save_figure
 
 DPI = 130
 FUNNEL_COLOR = "tab:blue"
@@ -117,7 +115,4 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         framealpha=0.9,
     )
     fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
-    try:
-        fig.savefig(Path(path))
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
+    save_figure(fig, path)

@@ -18,8 +18,9 @@ from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 from scipy.spatial import ConvexHull
 
-from funnelkit.errors import ConfigError, OutputError
+from funnelkit.errors import ConfigError
 from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.plots.common import save_figure
 
 DPI = 130
 FILL_ALPHA = 0.25
@@ -81,18 +82,17 @@ def _swept_path(outlines: np.ndarray) -> MplPath:
     return MplPath(np.array(vertices), codes)
 
 
+def _draw_path(ax, funnel, color: str, linewidth: float) -> None:
+    """The nominal x-y path, its name at the end."""
+    ax.plot(funnel.x0[:, 0], funnel.x0[:, 1], color=color, linewidth=linewidth)
+    ax.annotate(funnel.name, funnel.x0[-1, :2], xytext=(3, 3), textcoords="offset points",
+                fontsize=8, color=color)
+
+
 def _draw_trajectories(ax, library: FunnelLibrary) -> None:
     for k, funnel in enumerate(library.funnels):
         color = f"C{k % 10}"
-        ax.plot(funnel.x0[:, 0], funnel.x0[:, 1], color=color, linewidth=1.5)
-        ax.annotate(
-            funnel.name,
-            funnel.x0[-1, :2],
-            xytext=(3, 3),
-            textcoords="offset points",
-            fontsize=8,
-            color=color,
-        )
+        _draw_path(ax, funnel, color, linewidth=1.5)
     starts = np.array([funnel.x0[0, :2] for funnel in library.funnels]).reshape(-1, 2)
     ax.plot(starts[:, 0], starts[:, 1], "ko", markersize=5, label="start")
     ax.legend(loc="lower right", fontsize=8)
@@ -122,15 +122,7 @@ def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
         ax.add_patch(patch)
         closed = np.concatenate([outlines, outlines[:, :1]], axis=1)
         ax.add_collection(LineCollection(closed, colors=color, linewidths=0.4, alpha=OUTLINE_ALPHA))
-        ax.plot(funnel.x0[:, 0], funnel.x0[:, 1], color=color, linewidth=1.0)
-        ax.annotate(
-            funnel.name,
-            funnel.x0[-1, :2],
-            xytext=(3, 3),
-            textcoords="offset points",
-            fontsize=8,
-            color=color,
-        )
+        _draw_path(ax, funnel, color, linewidth=1.0)
     handles = [Patch(facecolor="C0", alpha=FILL_ALPHA, label="funnel (x-y projection)")]
     if any_unverified:
         handles.append(
@@ -178,11 +170,4 @@ def plot_library(
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, linewidth=0.3, alpha=0.5)
-    try:
-        fig.savefig(path, dpi=DPI, format="png")
-    except OSError as exc:
-        raise OutputError(
-            f"cannot write the library plot to {path}: {exc.strerror or exc}; "
-            "choose a path in an existing, writable directory"
-        ) from exc
-    return path
+    return save_figure(fig, path, dpi=DPI, format="png")

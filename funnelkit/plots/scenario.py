@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from funnelkit.errors import OutputError
+from funnelkit.plots.common import save_figure
 from funnelkit.plots.flight import funnel_shadows
 
 DPI = 130
@@ -90,9 +90,4 @@ def plot_scenario(path, library, flown, titles: dict, window=None, suptitle: str
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
-    path = Path(path)
-    try:
-        fig.savefig(path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
-    return path
+    return save_figure(fig, path)
