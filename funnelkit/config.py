@@ -341,6 +341,10 @@ def load_config(path) -> BuildConfig:
 
 
 def make_model(config: BuildConfig):
+    """The config's model, with input limits ``[-input_bound, input_bound]`` on every input."""
     from funnelkit.models.plane2d import Plane2D
 
-    return {"plane2d": Plane2D}[config.model](config.bounds)
+    cls = {"plane2d": Plane2D}[config.model]
+    bound = config.trajectories.input_bound
+    inputs = len(cls.input_names)
+    return cls(config.bounds, input_min=(-bound,) * inputs, input_max=(bound,) * inputs)

@@ -1,4 +1,8 @@
-"""Reading and writing the HDF5 funnel library (format ``funnelkit.library`` v1).
+"""Reading and writing the HDF5 funnel library (format ``funnelkit.library`` v2).
+
+Version 2 (funnels certified within the plant's input limits, stored as the
+``/model`` attributes ``input_min`` and ``input_max``) replaced version 1,
+whose files are refused: they must be rebuilt.
 
 The only module that touches HDF5.  Writes are atomic: a temporary file in the
 same folder, then a rename, so an interrupted write never leaves a truncated
@@ -19,7 +23,7 @@ from funnelkit.errors import LibraryFormatError, OutputError
 from funnelkit.library import Funnel, FunnelLibrary
 
 FORMAT = "funnelkit.library"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
 DIAGNOSTIC_DATASETS = (
     "solve_time_s",
@@ -80,6 +84,8 @@ def write_library(library: FunnelLibrary, path) -> None:
                 model.attrs[key] = float(getattr(library, key))
             model.attrs["state_names"] = np.array(library.state_names, dtype=h5py.string_dtype())
             model.attrs["wind_set"] = library.wind_set
+            model.attrs["input_min"] = np.array(library.input_min, dtype=float)
+            model.attrs["input_max"] = np.array(library.input_max, dtype=float)
             h5.create_dataset(
                 "funnel_names", data=np.array(library.names, dtype=h5py.string_dtype())
             )
@@ -160,13 +166,21 @@ def read_library(path) -> FunnelLibrary:
                 )
             version = int(h5.attrs.get("format_version", -1))
             if version != FORMAT_VERSION:
+                hint = ""
+                if 0 < version < FORMAT_VERSION:
+                    hint = "; rebuild it with `funnelkit build CONFIG.yaml`"
                 raise LibraryFormatError(
-                    path, f"format_version {version} is not supported (expected {FORMAT_VERSION})"
+                    path,
+                    f"format_version {version} is not supported "
+                    f"(expected {FORMAT_VERSION}){hint}",
                 )
             for key in ("model", "funnel_names", "funnels", "composable"):
                 if key not in h5:
                     raise LibraryFormatError(path, f"missing '/{key}'")
             model = h5["model"]
+            for key in ("input_min", "input_max"):
+                if key not in model.attrs:
+                    raise LibraryFormatError(path, f"missing '/model' attribute '{key}'")
             names = [_text(n) for n in h5["funnel_names"][()]]
             funnels = []
             for name in names:
@@ -188,6 +202,8 @@ def read_library(path) -> FunnelLibrary:
                 funnels=tuple(funnels),
                 composable=np.asarray(h5["composable"][()]),
                 placement=_text(h5["composable"].attrs.get("placement", "")),
+                input_min=np.atleast_1d(np.asarray(model.attrs["input_min"], dtype=float)),
+                input_max=np.atleast_1d(np.asarray(model.attrs["input_max"], dtype=float)),
                 config_yaml=_text(h5.attrs.get("config_yaml", "")),
                 config_sha256=_text(h5.attrs.get("config_sha256", "")),
                 funnelkit_version=_text(h5.attrs.get("funnelkit_version", "")),

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import checked_array, wrap_angle
+from funnelkit.arrays import ArrayValidationError, checked_array, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -127,6 +127,24 @@ class Funnel:
         """Half-widths of the ellipsoid at sample ``index`` along each coordinate."""
         return np.sqrt(self.rho[index] * np.diag(np.linalg.inv(self.S[index])))
 
+    def input_demand(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)``, each ``(N, m)``: the extremes of the control
+        ``u0_i - K_i xbar`` over the section ``xbar' S_i xbar <= rho_i`` at each sample.
+
+        Row ``r`` of ``K_i xbar`` ranges over ``+-sqrt(rho_i K_r S_i^-1 K_r')`` on
+        the ellipsoid (Cauchy-Schwarz in the ``S_i`` inner product).
+        """
+        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))  # (N, n, m)
+        spread = np.einsum("irk,ikr->ir", self.K, S_inv_Kt)  # K_r S^-1 K_r'
+        radius = np.sqrt(self.rho[:, None] * np.maximum(spread, 0.0))
+        return self.u0 - radius, self.u0 + radius
+
+    def max_input_demand(self) -> np.ndarray:
+        """``(m,)``: the largest ``|u|`` the controller may demand inside the funnel,
+        ``max_i |u0_i| + sqrt(rho_i K_i S_i^-1 K_i')`` per input (at the samples)."""
+        lower, upper = self.input_demand()
+        return np.max(np.maximum(-lower, upper), axis=0)
+
 
 @dataclass(frozen=True)
 class FunnelLibrary:
@@ -143,6 +161,9 @@ class FunnelLibrary:
     funnels: tuple[Funnel, ...]
     composable: np.ndarray
     placement: str
+    #: The plant's input limits, one entry per input (the model's input units).
+    input_min: tuple[float, ...]
+    input_max: tuple[float, ...]
     config_yaml: str = ""
     config_sha256: str = ""
     funnelkit_version: str = ""
@@ -152,14 +173,27 @@ class FunnelLibrary:
         F = len(self.funnels)
         comp = np.asarray(self.composable)
         if comp.shape != (F, F):
-            from funnelkit.arrays import ArrayValidationError
-
             raise ArrayValidationError(f"composable: expected shape ({F}, {F}), found {comp.shape}")
         comp = comp.astype(bool)
         comp.setflags(write=False)
         object.__setattr__(self, "composable", comp)
         object.__setattr__(self, "funnels", tuple(self.funnels))
         object.__setattr__(self, "state_names", tuple(self.state_names))
+        lower = checked_array("input_min", self.input_min, (None,))
+        upper = checked_array("input_max", self.input_max, (len(lower),))
+        if not np.all(lower < upper):
+            raise ArrayValidationError(
+                f"input limits: expected input_min < input_max, found {lower.tolist()} "
+                f"and {upper.tolist()}"
+            )
+        for f in self.funnels:
+            if f.u0.shape[1] != len(lower):
+                raise ArrayValidationError(
+                    f"input_min: expected {f.u0.shape[1]} entries (the inputs of funnel "
+                    f"'{f.name}'), found {len(lower)}"
+                )
+        object.__setattr__(self, "input_min", tuple(float(v) for v in lower))
+        object.__setattr__(self, "input_max", tuple(float(v) for v in upper))
 
     @property
     def names(self) -> list[str]:

@@ -18,7 +18,10 @@ Three disturbance strategies share the samples:
 
 The uncertainty is held constant over each integration step (a zero-order
 hold), so every simulated trajectory is, up to the RK4 error, an exact
-solution for an admissible piecewise-constant disturbance signal.
+solution for an admissible piecewise-constant disturbance signal.  The plant
+gets the controller's input clipped to the model's input limits (the plane
+that exists saturates); how often and how far the controller asked for more
+is recorded.
 """
 
 from __future__ import annotations
@@ -55,6 +58,11 @@ class FunnelCheck:
     enters strictly has ``max_ratio < 1``.  A trajectory escapes when its
     ratio exceeds ``1 + ESCAPE_SLACK``.
     ``first_escape_time`` is in the funnel's time (s), NaN without escapes.
+    ``saturated_steps`` counts the (trajectory, integration step) pairs at
+    which the controller's input was clipped at some RK4 stage, out of
+    ``samples * steps``; ``saturated_samples`` the trajectories clipped at least
+    once; ``max_abs_input`` is the largest ``|u|`` demanded, per input, before
+    clipping.
     """
 
     name: str
@@ -66,6 +74,10 @@ class FunnelCheck:
     strategy_max_ratio: dict[str, float]
     strategy_escapes: dict[str, int]
     dt: float
+    steps: int
+    saturated_steps: int
+    saturated_samples: int
+    max_abs_input: tuple[float, ...]
     worst_initial_state: np.ndarray = field(compare=False, repr=False)
 
     @property
@@ -181,7 +193,8 @@ def verify_funnel(
     m/s, wind in m/s) the funnel must hold for; ``dt`` is the fixed RK4 step
     (s), shortened so that it divides the funnel's duration.  The controller is
     the funnel's continuous-time ``u = u0(t) - K(t) (x - x0(t))``, evaluated
-    at every RK4 stage.  ``V <= rho`` is checked after every step.
+    at every RK4 stage and clipped to ``model.input_min``/``input_max``.
+    ``V <= rho`` is checked after every step.
     """
     if int(samples) < 1:
         raise ConfigError("samples", f"expected a positive integer, found {samples}")
@@ -203,9 +216,16 @@ def verify_funnel(
         xbar[:, angular] = wrap_angle(xbar[:, angular])
         return xbar
 
+    max_abs_input = np.zeros(funnel.u0.shape[1])
+    saturated = np.zeros(samples, dtype=bool)  # this step, per trajectory
+
     def f(x: np.ndarray, j: int, theta: np.ndarray) -> np.ndarray:
-        u = plan.u0[j] - deviation(x, j) @ plan.K[j].T
-        return model.dynamics_array(x, u, theta)
+        demand = plan.u0[j] - deviation(x, j) @ plan.K[j].T
+        outside = (demand < model.input_min) | (demand > model.input_max)
+        saturated[:] |= outside.any(axis=1)
+        # fmax: a blown-up trajectory (NaN) has escaped already; it sets no input record.
+        np.fmax(max_abs_input, np.fmax.reduce(np.abs(demand), axis=0), out=max_abs_input)
+        return model.dynamics_array(x, model.saturate(demand), theta)
 
     x = sample_boundary(funnel, samples, rng)
     initial = x.copy()
@@ -215,6 +235,7 @@ def verify_funnel(
     switch_probability = -np.expm1(-rates * h)
     max_ratio = np.full(samples, -np.inf)
     first_escape = np.full(samples, np.nan)
+    saturated_steps = np.zeros(samples, dtype=int)
 
     for k in range(steps + 1):
         j = 2 * k
@@ -231,11 +252,13 @@ def verify_funnel(
         theta[worst] = worst_case_uncertainty(bounds, x[worst], 2.0 * Sxbar[worst])
         flips = np.flatnonzero(rng.random(n_switch) < switch_probability) + switching.start
         theta[flips] = random_extreme_uncertainty(bounds, len(flips), rng)
+        saturated[:] = False
         k1 = f(x, j, theta)
         k2 = f(x + 0.5 * h * k1, j + 1, theta)
         k3 = f(x + 0.5 * h * k2, j + 1, theta)
         k4 = f(x + h * k3, j + 2, theta)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        saturated_steps += saturated
 
     escaped = max_ratio > 1.0 + ESCAPE_SLACK
     used = {name: s for name, s in slices.items() if s.stop > s.start}
@@ -253,6 +276,10 @@ def verify_funnel(
         strategy_max_ratio=strategy_max,
         strategy_escapes=strategy_escapes,
         dt=h,
+        steps=steps,
+        saturated_steps=int(saturated_steps.sum()),
+        saturated_samples=int(np.count_nonzero(saturated_steps)),
+        max_abs_input=tuple(float(v) for v in max_abs_input),
         worst_initial_state=initial[worst_index],
     )
 

@@ -21,6 +21,10 @@ class FunnelRow:
     verified: bool
     successors: int
     seconds: float
+    #: Per input: the largest |u| the controller may demand inside the funnel, and the limits.
+    max_input: tuple[float, ...]
+    input_min: tuple[float, ...]
+    input_max: tuple[float, ...]
 
 
 def summary_rows(library: FunnelLibrary) -> list[FunnelRow]:
@@ -39,6 +43,9 @@ def summary_rows(library: FunnelLibrary) -> list[FunnelRow]:
                 verified=f.verified,
                 successors=len(library.successors(i)),
                 seconds=float(f.diagnostics.get("seconds", np.nan)),
+                max_input=tuple(float(v) for v in f.max_input_demand()),
+                input_min=library.input_min,
+                input_max=library.input_max,
             )
         )
     return rows
@@ -55,7 +62,16 @@ HEADERS = (
     "verified",
     "successors",
     "seconds",
+    "max |u|",
+    "u limit",
 )
+
+
+def format_limits(lower, upper) -> str:
+    """Input limits, one per input: ``±b`` when symmetric, else ``[lo, hi]``."""
+    return ", ".join(
+        f"±{hi:.4g}" if lo == -hi else f"[{lo:.4g}, {hi:.4g}]" for lo, hi in zip(lower, upper)
+    )
 
 
 def format_row(row: FunnelRow) -> tuple[str, ...]:
@@ -70,4 +86,6 @@ def format_row(row: FunnelRow) -> tuple[str, ...]:
         "yes" if row.verified else "NO",
         str(row.successors),
         f"{row.seconds:.1f}",
+        ", ".join(f"{v:.3g}" for v in row.max_input),
+        format_limits(row.input_min, row.input_max),
     )

@@ -99,6 +99,7 @@ def make_library(
     placement: str = "shift-xy-heading",
     wind_set: str = "disc",
     config_yaml: str = FLIGHT_YAML,
+    input_bound: float = 20.0,
 ) -> FunnelLibrary:
     turns = SMALL_TURNS if turns is None else turns
     bounds = UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, wind_set=wind_set)
@@ -129,6 +130,8 @@ def make_library(
         funnels=tuple(funnels),
         composable=comp,
         placement=placement,
+        input_min=(-input_bound,),
+        input_max=(input_bound,),
         config_yaml=config_yaml,
         funnelkit_version="test",
     )

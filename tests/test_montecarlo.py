@@ -29,6 +29,8 @@ GRID_TOL = 1e-3
 SOLVER_TOL = 1e-6
 SAMPLES = 150
 DURATION = 0.5  # s
+#: Input limit (rad/s^2) of the synthetic libraries: far above these funnels' demands.
+INPUT_BOUND = 1e3
 
 
 def straight_funnel(name: str, rho0: float, growth: float, duration: float = DURATION) -> Funnel:
@@ -59,7 +61,9 @@ def straight_funnel(name: str, rho0: float, growth: float, duration: float = DUR
     )
 
 
-def library_of(funnels: list[Funnel], wind_set: str = "x-interval") -> FunnelLibrary:
+def library_of(
+    funnels: list[Funnel], wind_set: str = "x-interval", input_bound: float = INPUT_BOUND
+) -> FunnelLibrary:
     return FunnelLibrary(
         "plane2d",
         ("x", "y", "psi", "psidot"),
@@ -72,6 +76,8 @@ def library_of(funnels: list[Funnel], wind_set: str = "x-interval") -> FunnelLib
         tuple(funnels),
         np.zeros((len(funnels), len(funnels))),
         "end",
+        input_min=(-input_bound,),
+        input_max=(input_bound,),
     )
 
 

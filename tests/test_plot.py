@@ -102,7 +102,7 @@ def small_library() -> FunnelLibrary:
         )  # fmt: skip
     return FunnelLibrary(
         "plane2d", ("x", "y", "psi", "psidot"), 10.0, 9.5, 10.5, -0.3, 0.3, "x-interval",
-        tuple(funnels), np.zeros((3, 3)), "end",
+        tuple(funnels), np.zeros((3, 3)), "end", input_min=(-20.0,), input_max=(20.0,),
     )  # fmt: skip
 
 

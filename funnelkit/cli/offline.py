@@ -41,16 +41,17 @@ def _progress():
 
 def print_summary(library, title: str) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from funnelkit.summary import HEADERS, format_row, summary_rows
 
     table = Table(title=title)
-    for header in HEADERS:
-        table.add_column(header, justify="left" if header == "funnel" else "right")
+    for header in HEADERS:  # escaped: rich would take the units "[s]" for markup
+        table.add_column(escape(header), justify="left" if header == "funnel" else "right")
     for row in summary_rows(library):
         table.add_row(*format_row(row), style=None if row.verified else "red")
-    console = Console(width=None if Console().is_terminal else 140)
+    console = Console(width=None if Console().is_terminal else 160)
     console.print(table)
     n = len(library.funnels)
     console.print(
@@ -152,6 +153,7 @@ def verify(
 
         from funnelkit.libio import read_library
         from funnelkit.montecarlo import verify_library
+        from funnelkit.summary import format_limits
 
         lib = read_library(library)
         with _progress() as progress:
@@ -162,7 +164,8 @@ def verify(
         table = Table(
             title=f"Monte Carlo check of {library} ({samples} samples per funnel, seed {seed})"
         )
-        for header in ("funnel", "escapes", "max V/rho", "worst strategy"):
+        for header in ("funnel", "escapes", "max V/rho", "worst strategy", "saturated steps",
+                       "max |u|"):
             table.add_column(header)
         for c in checks:
             table.add_row(
@@ -170,9 +173,14 @@ def verify(
                 str(c.escapes),
                 f"{c.max_ratio:.4f}",
                 str(c.worst_strategy),
+                f"{c.saturated_steps} ({100.0 * c.saturated_steps / (c.samples * c.steps):.2g}%)",
+                ", ".join(f"{v:.3g}" for v in c.max_abs_input),
                 style="red" if c.escapes else None,
             )
-        Console().print(table)
+        console = Console()
+        console.print(table)
+        console.print(f"input limits {format_limits(lib.input_min, lib.input_max)}; the plant's "
+                      "input is clipped to them")
         escapes = sum(c.escapes for c in checks)
         if escapes:
             fail(f"{escapes} simulated trajectories left their funnel", EXIT_ESCAPES)

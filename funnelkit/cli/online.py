@@ -166,6 +166,8 @@ def _fly(
         "horizon": flight_settings.horizon,
         "sensor_range_m": flight_settings.sensor_range_m,
         "goal_y": forest.goal_y,
+        "input_min": list(library.input_min),
+        "input_max": list(library.input_max),
         "unverified_funnels": unverified,
     }
     sha = file_sha256(library_path)

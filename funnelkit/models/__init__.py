@@ -1,5 +1,6 @@
 """Models of the plant.  ``model_for_library`` rebuilds a library's model from
-the bounds stored in the file (the online side needs nothing else)."""
+the bounds and input limits stored in the file (the online side needs nothing
+else)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,9 @@ def model_for_library(library) -> Model:
         wind_max=library.wind_max,
         wind_set=library.wind_set,
     )
-    return MODELS[library.model](bounds)
+    return MODELS[library.model](
+        bounds, input_min=library.input_min, input_max=library.input_max
+    )
 
 
 __all__ = ["Model", "UncertaintyBounds", "Plane2D", "model_for_library", "MODELS"]

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funnelkit.arrays import ArrayValidationError
+
 
 @dataclass(frozen=True)
 class UncertaintyBounds:
@@ -56,8 +58,32 @@ class Model(ABC):
     #: True for angle coordinates whose differences are wrapped to (-pi, pi].
     angular: tuple[bool, ...]
 
-    def __init__(self, bounds: UncertaintyBounds):
+    def __init__(self, bounds: UncertaintyBounds, input_min=None, input_max=None):
+        """``input_min``/``input_max``: the plant's input limits, one entry per
+        input; ``None`` leaves that side unlimited (stored as -inf / +inf)."""
         self.bounds = bounds
+        m = self.n_inputs
+        lower = np.full(m, -np.inf) if input_min is None else np.array(input_min, dtype=float)
+        upper = np.full(m, np.inf) if input_max is None else np.array(input_max, dtype=float)
+        for name, limit in (("input_min", lower), ("input_max", upper)):
+            if limit.shape != (m,) or np.isnan(limit).any():
+                raise ArrayValidationError(
+                    f"{name}: expected {m} numbers (one per input), found {limit.tolist()}"
+                )
+        if not np.all(lower < upper):
+            raise ArrayValidationError(
+                f"input limits: expected input_min < input_max, found {lower.tolist()} "
+                f"and {upper.tolist()}"
+            )
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+        self.input_min = lower
+        self.input_max = upper
+
+    def saturate(self, u):
+        """The input the plant receives when the controller asks for ``u`` (..., n_inputs):
+        ``u`` clipped to ``[input_min, input_max]``."""
+        return np.clip(u, self.input_min, self.input_max)
 
     @property
     def n_states(self) -> int:

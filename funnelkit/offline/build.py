@@ -195,9 +195,10 @@ def build_library(
     fixed, _ = composability_matrix(ordered, config.placement, rule=composable_fixed)
     timings["composability"] = time.perf_counter() - start
     b = config.bounds
+    model = make_model(config)
     library = FunnelLibrary(
         model=config.model,
-        state_names=make_model(config).state_names,
+        state_names=model.state_names,
         v_nominal=b.v_nominal,
         v_min=b.v_min,
         v_max=b.v_max,
@@ -207,6 +208,8 @@ def build_library(
         funnels=tuple(ordered),
         composable=composable,
         placement=config.placement,
+        input_min=tuple(model.input_min),
+        input_max=tuple(model.input_max),
         config_yaml=config.text,
         config_sha256=config.sha256,
         funnelkit_version=__version__,

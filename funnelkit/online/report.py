@@ -30,6 +30,7 @@ CSV_COLUMNS = (
     "placement_psi",
     "funnel_time",
     "V_over_rho",
+    "u_demand",
 )
 #: Exit codes of ``funnelkit fly`` per outcome (2 and 3: bad input, numerical failure).
 EXIT_CODES = {"goal": 0, "collision": 1, "no_safe_plan": 4, "timeout": 5}
@@ -75,6 +76,8 @@ def flight_metrics(
         "fallbacks": int(log.fallbacks),
         "qps": int(log.qps),
         "funnels_flown_not_clear": int(log.uncertified),
+        "saturated_steps": int(log.saturated_steps),
+        "max_abs_input": [float(v) for v in log.max_abs_input],
         "trees_known": int(len(log.known)),
         "trees_total": int(trees_total),
         "warnings": list(log.warnings),

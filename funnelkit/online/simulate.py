@@ -2,11 +2,13 @@
 
 The plant (eq. 9) is integrated with fixed-step RK4 at ``sim_step_s``; the
 controller ``u = u0 - K (x - x0)`` of the funnel being flown is evaluated at
-the control rate and held in between (zero-order hold).  The funnels are
-certified for *continuous* feedback, so the flight counts the control steps
-at which the true state is outside the funnel it flies in (``funnel_exits``)
-and, separately, the fine steps (``funnel_exits_fine``): the hold's effect is
-measured, not assumed away.
+the control rate, clipped to the library's input limits (the plant saturates;
+``saturated_steps`` counts the control steps where it did) and held in
+between (zero-order hold).  The funnels are certified for *continuous*
+feedback, so the flight counts the control steps at which the true state is
+outside the funnel it flies in (``funnel_exits``) and, separately, the fine
+steps (``funnel_exits_fine``): the hold's effect is measured, not assumed
+away.
 
 Each control step: sense; if new trees make the plan collide, replan (keep
 flying the current funnel if no sequence is acceptable but its remaining part
@@ -62,6 +64,8 @@ class FlightLog:
     funnel_exits: int = 0
     funnel_exits_fine: int = 0
     max_ratio: float = 0.0
+    saturated_steps: int = 0  # control steps at which the demanded input was clipped
+    max_abs_input: list = field(default_factory=list)  # per input, the largest |u| demanded
     replans: int = 0
     replan_ms: list = field(default_factory=list)
     funnels_flown: list = field(default_factory=list)
@@ -115,6 +119,7 @@ class Flight:
         )
         self.sensor = Sensor(forest, settings.sensor_range_m)
         self.log = FlightLog(planner, wind, seed, objective)
+        self.log.max_abs_input = [0.0] * self.model.n_inputs
         self._current = None
         reach = float(self.sections.reach[: self.sections.count].max())
         if settings.sensor_range_m < reach:
@@ -192,17 +197,18 @@ class Flight:
             step = steps[0]
             funnel = lib.funnels[step.funnel]
             track = self._track(step)
-            ratio, u, _, _ = track.evaluate(x, tau)
+            ratio, demand, _, _ = track.evaluate(x, tau)
+            u = self._saturate(demand)
             log.max_ratio = max(log.max_ratio, ratio)
             log.funnel_exits += ratio > 1.0 + EXIT_TOL
             h = min(dt, funnel.duration - tau)
             n = max(1, math.ceil(h / s.sim_step_s - 1e-9))
             theta = self.wind.theta(t, x, (track, tau))
-            self._record(t, x, u, theta, step, tau, ratio)
+            self._record(t, x, u, demand, theta, step, tau, ratio)
             # Trees that can set the clearance (or be hit) during this control step.
             close = nearby(x[:2], log.min_clearance + 1.5 * h * lib.v_max)
             outcome = None
-            u_hold = float(u[0])
+            u_hold = tuple(float(v) for v in u)
             for k in range(n):
                 theta = self.wind.theta(t, x, (track, tau + k * h / n))
                 x_new = self._rk4(x, u_hold, theta, h / n)
@@ -225,15 +231,24 @@ class Flight:
         return log
 
     # -- plant and bookkeeping ---------------------------------------------------
-    def _rk4(self, x, u: float, theta, h: float) -> np.ndarray:
-        """One RK4 step of the true plant (eq. 9), input and disturbance held."""
+    def _saturate(self, demand: np.ndarray) -> np.ndarray:
+        """The input the plant gets for the controller's ``demand``; logs the clipping."""
+        model, log = self.model, self.log
+        log.saturated_steps += bool(
+            np.any((demand < model.input_min) | (demand > model.input_max))
+        )
+        log.max_abs_input = [max(a, abs(float(d))) for a, d in zip(log.max_abs_input, demand)]
+        return model.saturate(demand)
+
+    def _rk4(self, x, u: tuple, theta, h: float) -> np.ndarray:
+        """One RK4 step of the true plant (eq. 9), input ``u`` (already saturated)
+        and disturbance held."""
         f = self.model.dynamics
-        uu = (u,)
         x = [float(v) for v in x]
-        k1 = f(x, uu, theta, ops=math)
-        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], uu, theta, ops=math)
-        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], uu, theta, ops=math)
-        k4 = f([a + h * b for a, b in zip(x, k3)], uu, theta, ops=math)
+        k1 = f(x, u, theta, ops=math)
+        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], u, theta, ops=math)
+        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], u, theta, ops=math)
+        k4 = f([a + h * b for a, b in zip(x, k3)], u, theta, ops=math)
         return np.array(
             [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
         )
@@ -282,7 +297,7 @@ class Flight:
         if self.log.flown and self.log.flown[-1][3] is None:
             self.log.flown[-1][3] = t
 
-    def _record(self, t, x, u, theta, step, tau, ratio):
+    def _record(self, t, x, u, demand, theta, step, tau, ratio):
         p = step.placement
         start_pose = p.to_world(self.sections.start[step.funnel])
         self.log.rows.append(
@@ -299,5 +314,6 @@ class Flight:
                 float(start_pose[2]),
                 tau,
                 ratio,
+                float(demand[0]),
             )
         )
