@@ -20,6 +20,8 @@ MODELS = ("plane2d",)
 WIND_SETS = ("x-interval", "disc")
 PLACEMENTS = ("shift-xy-heading", "shift-xy")
 UNCERTAINTY_METHODS = ("vertices", "s-procedure")
+CERTIFICATES = ("interval", "samples")
+SHAPES = ("free", "riccati")
 
 
 @dataclass(frozen=True)
@@ -45,7 +47,8 @@ class ControllerConfig:
     Q: np.ndarray
     R: np.ndarray
     gamma: float
-    S_T: np.ndarray
+    S_T: np.ndarray | None  # None: the steady state of the Riccati equation at the end
+    steady_horizon: float = 5.0  # s, the backward integration that gives the steady state
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,13 @@ class FunnelConfig:
     derivatives: str = "interpolant"  # or "riccati" (the paper's and the reference's choice)
     tail_samples: int = 0  # extra samples, geometrically spaced, in the last tail_fraction of T
     tail_fraction: float = 0.1
+    certificate: str = "samples"  # the paper's condition at the time samples; or "interval"
+    shape: str = "riccati"  # M = S_riccati / rho; or "free" (needs certificate: interval)
+    shape_weights: tuple[float, ...] = (1.0, 1.0, 100.0, 1.0)  # path frame, for tr(W M^-1)
+    max_step_change: float = 0.05  # shell half-thickness: M changes by at most this per step
+    input_limits: bool = True  # every funnel lies where its controller is unsaturated
+    mirror: bool = True  # compute one side of a mirror-symmetric library, mirror the other
+    chain_margin: float = 0.0  # > 0: non-cyclic extent <= inlet, tapering to this fraction at T
 
 
 @dataclass(frozen=True)
@@ -260,7 +270,10 @@ def parse_config(text: str) -> BuildConfig:
         Q=co.matrix("Q", n, [10.0, 0.1, 10.0, 1.0]),
         R=co.matrix("R", 1, [0.1]),
         gamma=co.number("gamma", 5.0, positive=True),
-        S_T=co.matrix("S_T", n, [100.0, 0.5, 100.0, 300.0]),
+        S_T=None
+        if co.get("S_T", None) == "steady"
+        else co.matrix("S_T", n, [100.0, 0.5, 100.0, 300.0]),
+        steady_horizon=co.number("steady_horizon", 5.0, positive=True),
     )
     co.finish()
 
@@ -292,7 +305,24 @@ def parse_config(text: str) -> BuildConfig:
         derivatives=fu.choice("derivatives", ("interpolant", "riccati"), "interpolant"),
         tail_samples=fu.integer("tail_samples", 20, minimum=0),
         tail_fraction=fu.number("tail_fraction", 0.1, positive=True),
+        certificate=fu.choice("certificate", CERTIFICATES, "samples"),
+        shape=fu.choice("shape", SHAPES, "riccati"),
+        shape_weights=fu.vector("shape_weights", n, [1.0, 1.0, 100.0, 1.0]),
+        max_step_change=fu.number("max_step_change", 0.05, positive=True),
+        input_limits=fu.boolean("input_limits", True),
+        chain_margin=fu.number("chain_margin", 0.0, nonnegative=True),
+        mirror=fu.boolean("mirror", True),
     )
+    if min(funnel.shape_weights) <= 0:
+        raise ConfigError("funnel.shape_weights", "expected positive weights")
+    if not funnel.max_step_change < 1.0:
+        raise ConfigError("funnel.max_step_change", "expected a fraction below 1")
+    if funnel.certificate == "samples" and funnel.shape == "free":
+        raise ConfigError(
+            "funnel.shape",
+            "the free shape needs funnel.certificate: interval (the sample-only sweep "
+            "decides rho alone)",
+        )
     if not funnel.tail_fraction < 1.0:
         raise ConfigError("funnel.tail_fraction", "expected a fraction below 1")
     fu.finish()

@@ -226,3 +226,21 @@ def lift(p: Polynomial, n_vars: int, offset: int = 0) -> Polynomial:
         full[offset : offset + len(e)] = e
         terms[tuple(full)] = c
     return Polynomial(terms, n_vars)
+
+
+def residual_gram(n_vars: int, half_degree: int, residual: np.ndarray) -> np.ndarray:
+    """A symmetric ``R`` with ``m' R m`` equal to the polynomial ``residual``.
+
+    ``residual`` holds coefficients in the basis of degree ``2 * half_degree``
+    and ``m`` the monomials of degree <= ``half_degree``.  Each coefficient is
+    spread evenly over the Gram entries that produce it, so ``G - R >= 0``
+    (checked as ``eig_min(G) >= ||R||_2``) makes an SOS identity with residual
+    ``residual`` exact, with no rounding assumption.
+    """
+    rows, cols = gram_map(n_vars, half_degree)
+    full = len(MonomialBasis(n_vars, 2 * half_degree))
+    counts = np.bincount(rows, minlength=full)
+    m = len(MonomialBasis(n_vars, half_degree))
+    R = np.zeros(m * m)
+    R[cols] = residual[rows] / counts[rows]
+    return R.reshape(m, m)

@@ -47,6 +47,20 @@ class UncertaintyBounds:
         return self.wind_min - tol <= wx <= self.wind_max + tol and abs(wy) <= tol
 
 
+@dataclass(frozen=True)
+class Mirror:
+    """``x_m = state_scale * x + state_offset``, ``u_m = input_scale * u``,
+    ``theta_m = theta_scale * theta``; deviations map by ``state_scale``."""
+
+    state_scale: np.ndarray
+    state_offset: np.ndarray
+    input_scale: np.ndarray
+    theta_scale: np.ndarray
+
+    def state(self, x: np.ndarray) -> np.ndarray:
+        return self.state_scale * np.asarray(x, float) + self.state_offset
+
+
 class Model(ABC):
     """A control-affine model with additive polytopic uncertainty."""
 
@@ -145,3 +159,27 @@ class Model(ABC):
     def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
         """Bound on the additive disturbance that the Taylor remainder of
         ``G(x) theta`` causes on the sublevel set ``xbar' S xbar <= rho``."""
+
+    def interval_disturbance(self, M_a, r_out: float, x0_a, x0_b, order: int) -> float:
+        """Bound on the additive disturbance that makes the deviation dynamics
+        affine in time over an interval (see :mod:`funnelkit.offline.interval`).
+
+        It covers the Taylor remainder on the shell ``|zeta|^2 <= r_out`` of the
+        scaled deviation ``xbar = M_a^(-1/2) zeta``, and the error of
+        interpolating the nonlinear terms linearly between the ends ``x0_a``
+        and ``x0_b``.  Models that do not support interval certificates raise.
+        """
+        raise NotImplementedError(f"{self.name} has no interval disturbance bound")
+
+    def uncertainty_parts(self, extra_disturbance: float = 0.0) -> list[np.ndarray]:
+        """The uncertainty polytope as a Minkowski sum of parts (vertex arrays).
+
+        The default is one part, :meth:`theta_vertices`.  A product set such as
+        the plane's speed interval plus wind polygon is cheaper as two parts.
+        """
+        return [self.theta_vertices(extra_disturbance)]
+
+    def mirror(self):
+        """The model's mirror symmetry (:class:`funnelkit.offline.mirror.Mirror`),
+        or ``None`` if it has none."""
+        return None

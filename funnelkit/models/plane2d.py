@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from funnelkit.models.base import Model
+from funnelkit.models.base import Mirror, Model
 from funnelkit.polynomial import Polynomial
 
 
@@ -63,6 +63,26 @@ class Plane2D(Model):
             angles = 2.0 * math.pi * np.arange(n) / n
             return radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
         raise ValueError(f"unknown wind set {b.wind_set!r}")
+
+    def mirror(self):
+        # Reflection in the y axis: x -> -x, psi -> pi - psi, psidot -> -psidot,
+        # u -> -u, wind (d_x, d_y) -> (-d_x, d_y).  The dynamics commute with it
+        # and the disc (and its regular polygon, vertex 0 on the x axis) is
+        # symmetric, so a funnel's image is a funnel of the mirrored trajectory.
+        if self.bounds.wind_set != "disc" and self.bounds.wind_min != -self.bounds.wind_max:
+            return None
+        return Mirror(
+            state_scale=np.array([-1.0, 1.0, -1.0, -1.0]),
+            state_offset=np.array([0.0, 0.0, math.pi, 0.0]),
+            input_scale=np.array([-1.0]),
+            theta_scale=np.array([1.0, -1.0, 1.0]),
+        )
+
+    def uncertainty_parts(self, extra_disturbance: float = 0.0) -> list[np.ndarray]:
+        # theta = (v, d): the speed interval plus the disturbance polygon.
+        polygon = self.disturbance_polygon(extra_disturbance)
+        speeds = np.array([[v, 0.0, 0.0] for v in (self.bounds.v_min, self.bounds.v_max)])
+        return [speeds, np.column_stack([np.zeros(len(polygon)), polygon])]
 
     def theta_vertices(self, extra_disturbance: float = 0.0) -> np.ndarray:
         polygon = self.disturbance_polygon(extra_disturbance)
@@ -127,6 +147,18 @@ class Plane2D(Model):
         # velocity scaled by v <= v_max.
         psi_max = math.sqrt(rho * np.linalg.inv(S)[2, 2])
         return self.bounds.v_max * psi_max ** (order + 1) / math.factorial(order + 1)
+
+    def interval_disturbance(self, M_a, r_out, x0_a, x0_b, order: int) -> float:
+        # Over an interval the level sets lie in |zeta|^2 <= r_out (zeta the
+        # scaled deviation at t_a), so |p| <= sqrt(r_out (M_a^-1)[2, 2]) bounds
+        # the Taylor remainder as in remainder_bound.  The unit vector
+        # (-cos, sin)(psi0(tau) + p) differs from its linear interpolation
+        # between the two ends' headings by at most dpsi^2 / 8 (its second
+        # derivative has norm 1).  Both enter the velocity scaled by v <= v_max.
+        psi_max = math.sqrt(r_out * np.linalg.inv(M_a)[2, 2])
+        dpsi = float(x0_b[2] - x0_a[2])
+        taylor = psi_max ** (order + 1) / math.factorial(order + 1)
+        return self.bounds.v_max * (taylor + dpsi**2 / 8.0)
 
 
 def plane_uncertainty_description(model: Plane2D, extra: float = 0.0):

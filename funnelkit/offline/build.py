@@ -23,6 +23,7 @@ from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.offline.composability import composability_matrix, composable_fixed
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
+from funnelkit.offline.sweep import fit_funnel_intervals
 from funnelkit.offline.trajectory import optimize_trajectory
 
 
@@ -40,12 +41,49 @@ class NullReporter:
 class FunnelJob:
     config_text: str
     index: int
+    mirror_index: int | None = None  # the entry to make as this one's mirror image
 
 
 @dataclass(frozen=True)
 class FunnelResult:
     funnel: Funnel
     seconds: dict  # per stage
+    mirrored: Funnel | None = None
+
+    @property
+    def funnels(self) -> list[Funnel]:
+        return [self.funnel] + ([self.mirrored] if self.mirrored is not None else [])
+
+
+#: Two trajectory ends are mirror images when they agree to this (m, rad).
+MIRROR_END_TOL = 1e-6
+
+
+def mirror_pairs(config: BuildConfig) -> dict[int, int]:
+    """``{i: j}``: library entry ``j`` is the mirror image of entry ``i < j``.
+
+    Only with the interval certificate (whose certificates can be mirrored)
+    and a model that declares a mirror that maps the common start to itself.
+    """
+    model = make_model(config)
+    mirror = model.mirror()
+    if mirror is None or config.funnel.certificate != "interval" or not config.funnel.mirror:
+        return {}
+    start = np.asarray(config.trajectories.start)
+    if np.max(np.abs(mirror.state(start) - start)) > MIRROR_END_TOL:
+        return {}
+    specs = config.trajectories.library
+    pairs, taken = {}, set()
+    for i, spec in enumerate(specs):
+        if i in taken:
+            continue
+        image = mirror.state(spec.end)
+        for j in range(i + 1, len(specs)):
+            if j not in taken and np.max(np.abs(np.asarray(specs[j].end) - image)) <= 1e-3:
+                pairs[i] = j
+                taken.update((i, j))
+                break
+    return pairs
 
 
 def build_one(job: FunnelJob) -> FunnelResult:
@@ -63,8 +101,19 @@ def build_one(job: FunnelJob) -> FunnelResult:
     controller = solve_riccati(model, trajectory, config.controller)
     seconds["controller"] = time.perf_counter() - start
     start = time.perf_counter()
-    funnel = fit_funnel(model, trajectory, controller, config.funnel, name=spec.name)
+    if config.funnel.certificate == "interval":
+        funnel = fit_funnel_intervals(model, trajectory, controller, config.funnel, name=spec.name)
+    else:
+        funnel = fit_funnel(model, trajectory, controller, config.funnel, name=spec.name)
     seconds["funnel"] = time.perf_counter() - start
+    mirrored = None
+    if job.mirror_index is not None:
+        from funnelkit.offline.mirror import mirror_funnel
+
+        start = time.perf_counter()
+        name = config.trajectories.library[job.mirror_index].name
+        mirrored = mirror_funnel(model, funnel, name, config.funnel)
+        seconds["mirror"] = time.perf_counter() - start
     funnel.diagnostics.update(
         trajectory_cost=trajectory.cost,
         trajectory_max_defect=trajectory.max_defect,
@@ -72,7 +121,10 @@ def build_one(job: FunnelJob) -> FunnelResult:
         seconds_controller=seconds["controller"],
         seconds_funnel=seconds["funnel"],
     )
-    return FunnelResult(funnel=funnel, seconds=seconds)
+    for made in (funnel, mirrored):
+        if made is not None:
+            made.diagnostics.pop("certificates", None)  # in memory only, for the mirror
+    return FunnelResult(funnel=funnel, seconds=seconds, mirrored=mirrored)
 
 
 #: The geometric tail ends this fraction of the tail before T.
@@ -169,21 +221,29 @@ def build_library(
     done = _load_checkpoint(folder, config) if (resume and folder) else {}
     if done:
         reporter.log(f"resuming: {len(done)} funnel(s) taken from {folder}")
-    todo = [k for k, spec in enumerate(specs) if spec.name not in done]
+    pairs = mirror_pairs(config)
+    images = set(pairs.values())
+    todo = [
+        k
+        for k, spec in enumerate(specs)
+        if k not in images
+        and (spec.name not in done or (k in pairs and specs[pairs[k]].name not in done))
+    ]
     timings = {"trajectory": 0.0, "controller": 0.0, "funnel": 0.0}
     wall = time.perf_counter()
     advance = reporter.stage("funnels (trajectory, controller, SOS)", len(specs))
     if done:
         advance(len(done))
     funnels = dict(done)
-    jobs_list = [FunnelJob(config.text, k) for k in todo]
+    jobs_list = [FunnelJob(config.text, k, pairs.get(k)) for k in todo]
     for _, result in run_jobs(build_one, jobs_list, jobs, scheduler=scheduler):
-        funnels[result.funnel.name] = result.funnel
+        for funnel in result.funnels:
+            funnels[funnel.name] = funnel
+            if folder is not None:
+                _save_checkpoint(folder, config, funnel)
+            advance()
         for key, value in result.seconds.items():
-            timings[key] += value
-        if folder is not None:
-            _save_checkpoint(folder, config, result.funnel)
-        advance()
+            timings[key] = timings.get(key, 0.0) + value
     timings["funnels_wall"] = time.perf_counter() - wall
     ordered = [funnels[spec.name] for spec in specs]
 

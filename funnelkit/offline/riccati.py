@@ -61,7 +61,33 @@ def riccati_rhs(
 
 
 def _scale(config: ControllerConfig, duration: float) -> float:
-    return max(float(np.linalg.norm(config.S_T)), float(np.linalg.norm(config.Q)) * duration, 1.0)
+    S_T = config.Q if config.S_T is None else config.S_T
+    horizon = duration + (config.steady_horizon if config.S_T is None else 0.0)
+    return max(float(np.linalg.norm(S_T)), float(np.linalg.norm(config.Q)) * horizon, 1.0)
+
+
+def steady_terminal(model: Model, trajectory: Trajectory, config: ControllerConfig, weights):
+    """``S_T`` as the Riccati solution of the end's frozen linearisation, integrated
+    backward from ``Q`` over ``config.steady_horizon`` seconds.
+
+    With it the gains do not change character near ``T`` (a terminal weight
+    ``Q`` would leave only yaw-rate feedback at ``T``).  Coordinates the input
+    cannot reach (the plane's along-track error) keep growing like ``Q t``,
+    but they do not enter the gain.
+    """
+    A, B, D = model.linearize(trajectory.x[-1], trajectory.u[-1])
+    Q = weights(trajectory.x[-1], np.asarray(config.Q, dtype=float))
+    R = np.asarray(config.R, dtype=float)
+    times = np.linspace(0.0, config.steady_horizon, 11)
+    S, failure = _integrate_backward(
+        lambda time, S: riccati_rhs(S, A, B, D, Q, R, float(config.gamma)),
+        Q,
+        times,
+        ESCAPE_FACTOR * _scale(config, 0.0),
+    )
+    if failure is not None:
+        raise _escape(trajectory.name, float(config.gamma), *failure)
+    return S[0]
 
 
 def _escape(name: str, gamma: float, t: float, problem: str) -> NumericalError:
@@ -142,7 +168,10 @@ def solve_riccati(model: Model, trajectory: Trajectory, config: ControllerConfig
         A, B, D = linearization(time)
         return riccati_rhs(S, A, B, D, weights(spline(time), Q), R, gamma)
 
-    S_T = weights(trajectory.x[-1], np.asarray(config.S_T, dtype=float))
+    if config.S_T is None:
+        S_T = steady_terminal(model, trajectory, config, weights)
+    else:
+        S_T = weights(trajectory.x[-1], np.asarray(config.S_T, dtype=float))
     limit = ESCAPE_FACTOR * _scale(config, trajectory.duration)
     S, failure = _integrate_backward(rhs, S_T, t, limit)
     if failure is not None:

@@ -25,10 +25,10 @@ import numpy as np
 from funnelkit.polynomial import (
     MonomialBasis,
     Polynomial,
-    gram_map,
     gram_matrix_operator,
     multiplier_operator,
 )
+from funnelkit.polynomial import residual_gram as polynomial_residual_gram
 
 #: Smallest accepted (Gram eigenvalue - residual bound) for a certificate.
 CERTIFICATE_TOL = 0.0
@@ -110,18 +110,8 @@ class CertificateCheck:
 
 
 def residual_gram(structure: StepStructure, residual: np.ndarray) -> np.ndarray:
-    """A symmetric ``R`` with ``m' R m`` equal to the residual polynomial.
-
-    Each coefficient is spread evenly over the Gram entries that produce it, so
-    ``G - R >= 0`` (checked as ``eig_min(G) >= ||R||_2``) makes the identity
-    exact: the certificate then holds without any rounding assumption.
-    """
-    rows, cols = gram_map(structure.n_vars, structure.half_degree)
-    counts = np.bincount(rows, minlength=structure.P.shape[0])
-    m = structure.n_monomials
-    R = np.zeros(m * m)
-    R[cols] = residual[rows] / counts[rows]
-    return R.reshape(m, m)
+    """See :func:`funnelkit.polynomial.residual_gram`."""
+    return polynomial_residual_gram(structure.n_vars, structure.half_degree, residual)
 
 
 def check_step(program: StepProgram, solution: StepSolution) -> CertificateCheck:

@@ -1,0 +1,298 @@
+"""The forward sweep with interval certificates (:mod:`interval`).
+
+From the inlet ``M_0`` the sweep decides, interval by interval, the next
+sample's shape ``M_{i+1}`` (the funnel is ``xbar' M(t) xbar <= 1``, linear in
+``t`` between samples).  Steps adapt: an interval whose SDP is infeasible, or
+whose certificate fails its re-check, is halved; after a success the next
+step may double, up to the trajectory's knot spacing.  Samples that fall
+between knots take the state from the collocation's own cubic, the input,
+gain and Riccati shape from the linear interpolants of the knot values.
+
+``shape = "free"``: the inlet is ``X0_des`` itself (placement makes the
+start's cyclic errors zero), the stored ``S`` is ``M`` and ``rho = 1``.
+``shape = "riccati"``: the inlet is program (10)'s level of ``S_0`` and each
+``M_i = S_i / rho_i`` keeps the Riccati shape.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from funnelkit.errors import NumericalError
+from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.offline.inlet import solve_inlet
+from funnelkit.offline.interval import (
+    EndPoint,
+    build_interval,
+    check_interval,
+    interval_structure,
+    solve_interval,
+)
+from funnelkit.offline.trajectory import trajectory_state
+
+#: An interval is not halved below this fraction of the knot spacing.
+MIN_STEP_FRACTION = 1.0 / 256
+#: Room given to an input without limits.
+UNLIMITED = 1e6
+#: After a certified interval the next may be this much longer; after a
+#: failure it is this much shorter.
+STEP_GROWTH = 1.25
+STEP_SHRINK = 0.6
+
+
+class _Nominal:
+    """Trajectory, gains and Riccati shape at any time (knot data interpolated)."""
+
+    def __init__(self, model, trajectory: Trajectory, controller: Controller):
+        self.model, self.trajectory, self.controller = model, trajectory, controller
+        self.t = trajectory.t
+
+    def _lerp(self, data, t):
+        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
+        a = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        return (1.0 - a) * data[i] + a * data[i + 1]
+
+    def end(self, t: float) -> EndPoint:
+        k = np.flatnonzero(np.isclose(self.t, t, rtol=0.0, atol=1e-12))
+        if len(k):
+            x0 = self.trajectory.x[k[0]]
+        else:
+            x0 = trajectory_state(self.trajectory, self.model, np.array([t]))[0]
+        return EndPoint(
+            x0=np.asarray(x0, float),
+            u0=self._lerp(self.trajectory.u, t),
+            K=self._lerp(self.controller.K, t),
+        )
+
+    def riccati_shape(self, t: float) -> np.ndarray:
+        return self._lerp(self.controller.S, t)
+
+    def input_range(self, t_lo: float, t_hi: float) -> tuple[np.ndarray, np.ndarray]:
+        """Smallest and largest ``u0`` on ``[t_lo, t_hi]`` (piecewise linear)."""
+        inside = self.trajectory.u[(self.t > t_lo) & (self.t < t_hi)]
+        ends = np.array([self._lerp(self.trajectory.u, t_lo), self._lerp(self.trajectory.u, t_hi)])
+        values = np.concatenate([ends, inside]) if len(inside) else ends
+        return values.min(axis=0), values.max(axis=0)
+
+
+def input_room(nominal, t_lo, t_hi, input_min, input_max) -> np.ndarray:
+    """Largest half-width of ``K xbar`` each input may use on ``[t_lo, t_hi]``."""
+    lo, hi = nominal.input_range(t_lo, t_hi)
+    return np.minimum(input_max - hi, lo - input_min)
+
+
+def input_half_width(K: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``max |K xbar|`` per input over ``xbar' M xbar <= 1``."""
+    return np.sqrt(np.einsum("ri,ij,rj->r", K, np.linalg.inv(M), K))
+
+
+def fit_funnel_intervals(
+    model,
+    trajectory: Trajectory,
+    controller: Controller,
+    config,
+    name: str | None = None,
+    progress=None,
+) -> Funnel:
+    """The funnel of one trajectory, certified on every interval.
+
+    ``config`` is a :class:`funnelkit.config.FunnelConfig`.  Raises
+    NumericalError when an interval cannot be certified even at the smallest
+    step.
+    """
+    name = name or trajectory.name
+    where = f"funnel '{name}'"
+    start_clock = time.perf_counter()
+    nominal = _Nominal(model, trajectory, controller)
+    knots = trajectory.t
+    n = model.n_states
+    delta = config.max_step_change
+    st = interval_structure(n, 1.0 / (1.0 + delta) ** 2, (1.0 + delta) ** 2)
+    input_min = np.asarray(model.input_min, float) if config.input_limits else None
+    input_max = np.asarray(model.input_max, float) if config.input_limits else None
+    if config.shape == "free":
+        M = [np.asarray(config.x0_des, float)]
+        rho0 = 1.0
+    else:
+        inlet = solve_inlet(controller.S[0], config.x0_des, where)
+        rho0 = inlet.rho0
+        M = [controller.S[0] / rho0]
+    # Keep the non-cyclic coordinates inside the inlet's slice at zero cyclic
+    # deviation at every sample, so that every funnel can follow every other.
+    non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
+    if not config.chain_margin > 0.0:  # 0 turns the constraint off
+        non_cyclic = non_cyclic[:0]
+    chain_rows = np.eye(n)[non_cyclic]
+    chain_room = 1.0 / np.sqrt(np.diag(M[0])[non_cyclic])
+    times = [float(knots[0])]
+    ends = [nominal.end(knots[0])]
+    diag = {k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
+    statuses = []
+    certificates = []  # (T, solution) per interval, kept in memory for mirroring
+    knot_step = float(np.max(np.diff(knots)))
+    h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
+    h_next = float(knots[1] - knots[0]) / 8.0
+    attempts = 0
+    while times[-1] < knots[-1] - 1e-12:
+        t_a = times[-1]
+        following = knots[knots > t_a + 1e-12][0]
+        h = min(h_next, following - t_a)
+        if following - (t_a + h) < 0.25 * h:  # no sliver before the knot
+            h = following - t_a
+        t_b = t_a + h
+        a, b = ends[-1], nominal.end(t_b)
+        if input_max is not None:
+            room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
+            room = np.where(np.isfinite(room), room, UNLIMITED)
+            if np.any(room <= 0.0) or np.any(input_half_width(a.K, M[-1]) > room + 1e-9):
+                raise NumericalError(
+                    where,
+                    f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
+                    hint="raise trajectories.input_bound or lower the controller's gains",
+                )
+        else:
+            room = np.full(model.n_inputs, UNLIMITED)
+        rows = np.vstack([b.K, chain_rows])
+        # The allowance tapers from the inlet's extent to chain_margin of it at T.
+        taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
+        room = np.concatenate([room, taper * chain_room])
+        target = (
+            _path_weight(model, b.x0, config.shape_weights)
+            if config.shape == "free"
+            else nominal.riccati_shape(t_b)
+        )
+        program = build_interval(
+            model,
+            a,
+            b,
+            M[-1],
+            h,
+            order=config.taylor_order,
+            remainder=config.remainder,
+            structure=st,
+            margin=config.gram_margin,
+            target=target,
+            limit_rows=rows,
+            limit_room=room,
+            shape=config.shape,
+        )
+        solution = solve_interval(program, config.shape)
+        attempts += 1
+        check = None
+        if solution.found:
+            T = program.T
+            M_b = T_inv_sandwich(T, solution.Y)
+            check = check_interval(
+                model,
+                a,
+                b,
+                M[-1],
+                M_b,
+                h,
+                solution,
+                order=config.taylor_order,
+                remainder=config.remainder,
+                structure=st,
+                T=T,
+            )
+        if check is None or not check.verified:
+            if STEP_SHRINK * h < h_min:
+                raise NumericalError(
+                    where,
+                    f"no certificate on [{t_a:.4f}, {t_b:.4f}] s even at the smallest step "
+                    f"({solution.status})",
+                    hint="the funnel may grow faster than funnel.max_step_change allows: "
+                    "raise it, or relax x0_des",
+                )
+            h_next = STEP_SHRINK * h
+            continue
+        M.append(M_b)
+        certificates.append((program.T, solution))
+        times.append(t_b)
+        ends.append(b)
+        statuses.append(solution.status)
+        for key, value in (
+            ("solve_time_s", solution.solve_time_s),
+            ("gram_min_eig", check.min_gram_eig),
+            ("residual", check.max_residual),
+            ("remainder", program.eps),
+            ("slack", check.slack),
+        ):
+            diag[key].append(value)
+        h_next = min(STEP_GROWTH * h, knot_step)
+        if progress is not None:
+            progress(float(t_b / knots[-1]))
+    t = np.array(times)
+    M = np.array(M)
+    if config.shape == "free":
+        S, rho = M, np.ones(len(t))
+    else:
+        S = np.array([nominal.riccati_shape(tt) for tt in t])
+        # M = S / rho: rho_i from the (Riccati) shape's scale.
+        rho = np.array([float(np.trace(Si) / np.trace(Mi)) for Si, Mi in zip(S, M)])
+        S = np.array([rho_i * Mi for rho_i, Mi in zip(rho, M)])
+    slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
+    Sdot = np.concatenate([slopes, slopes[-1:]])
+    Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
+    x0 = np.array([e.x0 for e in ends])
+    u0 = np.array([e.u0 for e in ends])
+    K = np.array([e.K for e in ends])
+    demand = max_input_demand(u0, K, M)
+    within = True
+    if input_max is not None:
+        within = bool(np.all(demand <= input_max + 1e-9))
+    diagnostics = {k: np.array(v) for k, v in diag.items()}
+    diagnostics.update(
+        solve_status=statuses,
+        seconds=time.perf_counter() - start_clock,
+        remainder_bound=bool(config.remainder),
+        uncertainty_method=config.uncertainty_method,
+        taylor_order=int(config.taylor_order),
+        certificate="interval",
+        shape=config.shape,
+        max_step_change=float(delta),
+        sdp_attempts=int(attempts),
+        inlet_rho0=float(rho0),
+        certificates=certificates,
+    )
+    verified = bool(np.all(diagnostics["slack"] >= 0)) and within
+    return Funnel(
+        name=name,
+        t=t,
+        x0=x0,
+        u0=u0,
+        K=K,
+        S=S,
+        Sdot=Sdot,
+        rho=rho,
+        verified=verified,
+        min_gram_eig=float(np.min(diagnostics["gram_min_eig"])),
+        max_residual=float(np.max(diagnostics["residual"])),
+        angular=model.angular,
+        diagnostics=diagnostics,
+    )
+
+
+def T_inv_sandwich(T: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """``M = T^-1 Y T^-1``: the shape in ``xbar`` of ``Y`` in ``zeta = T^-1 xbar``."""
+    T_inv = np.linalg.inv(T)
+    M = T_inv @ Y @ T_inv
+    return 0.5 * (M + M.T)
+
+
+def max_input_demand(u0: np.ndarray, K: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Largest ``|u0 - K xbar|`` per input over the funnel, interval by interval.
+
+    On an interval the input's half-width is at most the larger of its ends'
+    (``k' Y^-1 k`` is jointly convex), and ``u0`` is linear.
+    """
+    hw = np.array([input_half_width(Ki, Mi) for Ki, Mi in zip(K, M)])
+    top = np.maximum(hw[:-1], hw[1:]) + np.maximum(np.abs(u0[:-1]), np.abs(u0[1:]))
+    return top.max(axis=0)
+
+
+def _path_weight(model, x0: np.ndarray, weights) -> np.ndarray:
+    E = model.path_frame(x0)
+    return E @ np.diag(np.asarray(weights, float)) @ E.T
