@@ -141,9 +141,21 @@ class Funnel:
 
     def max_input_demand(self) -> np.ndarray:
         """``(m,)``: the largest ``|u|`` the controller may demand inside the funnel,
-        ``max_i |u0_i| + sqrt(rho_i K_i S_i^-1 K_i')`` per input (at the samples)."""
-        lower, upper = self.input_demand()
-        return np.max(np.maximum(-lower, upper), axis=0)
+        at the samples and between them.
+
+        On an interval ``u0`` is linear, ``K S^-1 K'`` is jointly convex in the
+        linearly interpolated ``(K, S)`` and so at most its larger end value,
+        and ``rho`` is at most its larger end: per interval, the bound is
+        ``max |u0| + sqrt(max rho * max K S^-1 K')`` over the two ends.
+        """
+        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))
+        spread = np.maximum(np.einsum("irk,ikr->ir", self.K, S_inv_Kt), 0.0)  # (N, m)
+        if len(self.t) == 1:
+            return np.abs(self.u0[0]) + np.sqrt(self.rho[0] * spread[0])
+        u = np.maximum(np.abs(self.u0[:-1]), np.abs(self.u0[1:]))
+        rho = np.maximum(self.rho[:-1], self.rho[1:])[:, None]
+        radius = np.sqrt(rho * np.maximum(spread[:-1], spread[1:]))
+        return np.max(u + radius, axis=0)
 
 
 @dataclass(frozen=True)

@@ -145,9 +145,17 @@ def test_max_input_demand_matches_a_conic_solver():
         low.solve(solver=cp.CLARABEL)
         assert upper[i, 0] == pytest.approx(high.value, rel=SOLVER_REL_TOL)
         assert lower[i, 0] == pytest.approx(low.value, rel=SOLVER_REL_TOL)
-    expected = np.max(np.maximum(-lower, upper), axis=0)
-    np.testing.assert_array_equal(funnel.max_input_demand(), expected)
-    assert funnel.max_input_demand()[0] >= np.abs(funnel.u0).max()
+    at_samples = np.max(np.maximum(-lower, upper), axis=0)
+    demand = funnel.max_input_demand()
+    assert np.all(demand >= at_samples)
+    # Between samples too: the bound covers a dense sweep of the interpolated funnel.
+    dense = 0.0
+    for t in np.linspace(funnel.t[0], funnel.t[-1], 2001):
+        S, K = funnel.interpolate("S", t), funnel.interpolate("K", t)
+        radius = np.sqrt(funnel.interpolate("rho", t) * K[0] @ np.linalg.solve(S, K[0]))
+        dense = max(dense, abs(funnel.interpolate("u0", t)[0]) + radius)
+    assert demand[0] >= dense
+    assert demand[0] <= 1.05 * dense  # and is not loose on a smooth funnel
 
 
 # -- saturation in the Monte Carlo check and in flight ---------------------------

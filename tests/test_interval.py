@@ -18,7 +18,7 @@ from funnelkit.montecarlo import verify_funnel
 from funnelkit.offline.interval import EndPoint, check_interval, interval_structure
 from funnelkit.offline.mirror import mirror_funnel
 from funnelkit.offline.riccati import solve_riccati
-from funnelkit.offline.sweep import fit_funnel_intervals, max_input_demand
+from funnelkit.offline.sweep import fit_funnel_intervals
 from funnelkit.offline.trajectory import optimize_trajectory
 
 CONFIG = """
@@ -72,7 +72,7 @@ def test_free_funnel_is_verified_and_within_input_limits(setup):
     assert np.allclose(funnel.rho, 1.0)
     # the inlet is X0_des itself
     assert np.allclose(funnel.S[0], config.funnel.x0_des)
-    demand = max_input_demand(funnel.u0, funnel.K, funnel.S)
+    demand = funnel.max_input_demand()
     assert np.all(demand <= model.input_max)
 
 

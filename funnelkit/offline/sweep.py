@@ -226,23 +226,19 @@ def fit_funnel_intervals(
             progress(float(t_b / knots[-1]))
     t = np.array(times)
     M = np.array(M)
-    if config.shape == "free":
-        S, rho = M, np.ones(len(t))
-    else:
-        S = np.array([nominal.riccati_shape(tt) for tt in t])
-        # M = S / rho: rho_i from the (Riccati) shape's scale.
-        rho = np.array([float(np.trace(Si) / np.trace(Mi)) for Si, Mi in zip(S, M)])
-        S = np.array([rho_i * Mi for rho_i, Mi in zip(rho, M)])
+    # What is certified is M(t), linear between samples; S = M and rho = 1
+    # store exactly that (S and rho both linear with S / rho = M would not be).
+    S, rho = M, np.ones(len(t))
     slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
     Sdot = np.concatenate([slopes, slopes[-1:]])
     Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
     x0 = np.array([e.x0 for e in ends])
     u0 = np.array([e.u0 for e in ends])
     K = np.array([e.K for e in ends])
-    demand = max_input_demand(u0, K, M)
     within = True
     if input_max is not None:
-        within = bool(np.all(demand <= input_max + 1e-9))
+        demand = Funnel(name, t, x0, u0, K, S, Sdot, rho).max_input_demand()
+        within = bool(np.all(demand <= np.minimum(input_max, -input_min) + 1e-9))
     diagnostics = {k: np.array(v) for k, v in diag.items()}
     diagnostics.update(
         solve_status=statuses,
@@ -280,17 +276,6 @@ def T_inv_sandwich(T: np.ndarray, Y: np.ndarray) -> np.ndarray:
     T_inv = np.linalg.inv(T)
     M = T_inv @ Y @ T_inv
     return 0.5 * (M + M.T)
-
-
-def max_input_demand(u0: np.ndarray, K: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """Largest ``|u0 - K xbar|`` per input over the funnel, interval by interval.
-
-    On an interval the input's half-width is at most the larger of its ends'
-    (``k' Y^-1 k`` is jointly convex), and ``u0`` is linear.
-    """
-    hw = np.array([input_half_width(Ki, Mi) for Ki, Mi in zip(K, M)])
-    top = np.maximum(hw[:-1], hw[1:]) + np.maximum(np.abs(u0[:-1]), np.abs(u0[1:]))
-    return top.max(axis=0)
 
 
 def _path_weight(model, x0: np.ndarray, weights) -> np.ndarray:
