@@ -41,25 +41,39 @@ trajectories:
     - {name: right60,  end: [5.0000,    8.6603, 2.617994, 0.0]}   # turn +60 deg
 
 controller:              # H-infinity: generalized Riccati equation of section 5
-  Q: [10.0, 0.1, 10.0, 1.0]      # diagonal
+  Q: [10.0, 0.1, 10.0, 10.0]     # diagonal, path frame (cross, along, heading, yaw rate)
   R: [0.1]
   gamma: 5.0
-  S_T: [100.0, 0.5, 100.0, 300.0]
+  # A gentle controller.  The funnel's shape is decided by the SOS program
+  # (funnel.shape: free), so no stiff terminal weight is needed to make funnels
+  # compose.  S_T is the steady state of the Riccati equation at the end, so
+  # the gains keep their character up to T (S_T = Q would leave only yaw-rate
+  # feedback there).  The input demanded inside every funnel stays within
+  # trajectories.input_bound (funnel.input_limits, checked).
+  S_T: steady
 
 funnel:
-  # Desired initial set X0_des = {sum (xbar_k / h_k)^2 <= 1}, half-widths h.
-  x0_des: [0.02, 0.02, 0.02, 0.4]
+  # The inlet X0_des = {sum (xbar_k / h_k)^2 <= 1}, half-widths h.  A funnel is
+  # placed at the plane's actual pose, so the start's x, y, psi errors are
+  # zero; the yaw-rate half-width is what the next funnel's inlet accepts, so
+  # it must exceed every outlet's yaw-rate half-width (0.15-0.27 rad/s).
+  x0_des: [0.02, 0.02, 0.02, 0.3]
+  # Certified on every whole interval between samples (not only at samples),
+  # with the shape of every sample a decision of the SOS program.
+  certificate: interval
+  shape: free
+  # Minimise tr(W M^-1) per step: W weighs squared half-widths in the path
+  # frame (cross-track m^2, along-track m^2, heading rad^2 x (10 m)^2, yaw rate).
+  shape_weights: [20.0, 8.0, 100.0, 100.0]
+  max_step_change: 0.1   # shape change per step; the interval certificate's shell
+  input_limits: true     # |u0 - K xbar| <= input_bound on the whole funnel
+  mirror: true           # left turns are the mirror images of right turns
   taylor_order: 3
   remainder: true        # bound the Taylor remainder (certificate for the true dynamics)
   multiplier_degree: 2
-  uncertainty_method: vertices   # exact for this affine uncertainty; or s-procedure
+  uncertainty_method: vertices
   gram_margin: 1.0e-6    # every Gram matrix >= this (scaled problem); certificates re-checked
-  # Certify V and rho as stored (linear between samples): see README.
-  derivatives: interpolant
-  # S rises like R / (T - t) to the stiff S_T at the end; 20 extra samples,
-  # geometrically spaced in the last 10% of T, follow it.
-  tail_samples: 20
-  tail_fraction: 0.1
+  tail_samples: 0        # steps adapt instead (see README)
 
 composability:
   placement: shift-xy-heading
