@@ -27,9 +27,10 @@ def main() -> None:
         print(f"  {stage:<14s} {timings[stage]:7.2f} s summed over funnels")
     print(f"  composability  {timings['composability']:7.2f} s")
     for f in library.funnels:
+        x, y, psi, _ = f.half_widths(len(f.t) - 1)
         print(
-            f"  {f.name:<10s} {f.diagnostics['seconds']:5.1f} s  rho(T)/rho(0) = "
-            f"{f.rho[-1] / f.rho[0]:6.2f}  verified={f.verified}"
+            f"  {f.name:<10s} {f.diagnostics['seconds']:5.1f} s  {len(f.t):4d} samples  "
+            f"outlet x/y/psi {x:.3f} m / {y:.3f} m / {psi:.3f} rad  verified={f.verified}"
         )
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "lib.h5"

@@ -1,6 +1,7 @@
-"""What the design choices cost: the default library against variants with
-the Taylor-only program and with the x-interval wind / translation-only
-placement.  Prints a table; asserts nothing."""
+"""What the design choices of the sample-based sweep cost
+(``configs/plane2d_riccati.yaml``, the paper's program): the library against
+variants with the Taylor-only program and with the x-interval wind /
+translation-only placement.  Prints a table; asserts nothing."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 from funnelkit.config import parse_config  # noqa: E402
 from funnelkit.offline.build import build_library  # noqa: E402
 
-BASE = (ROOT / "configs" / "plane2d.yaml").read_text()
+BASE = (ROOT / "configs" / "plane2d_riccati.yaml").read_text()
 VARIANTS = {
     "default (disc, remainder, shift-xy-heading)": BASE,
     "Taylor only (remainder: false)": BASE.replace("remainder: true", "remainder: false"),
@@ -34,7 +35,9 @@ def main() -> None:
         seconds = time.perf_counter() - start
         results[label] = library
         rhoT = np.array([f.rho[-1] for f in library.funnels])
-        lateral = max(max(f.half_widths(i)[0] for i in range(len(f.t) // 2)) for f in library.funnels)
+        lateral = max(
+            max(f.half_widths(i)[0] for i in range(len(f.t) // 2)) for f in library.funnels
+        )
         print(f"{label}: {seconds:.1f} s, composable {int(library.composable.sum())}/"
               f"{library.composable.size}, funnels with a successor "
               f"{int(library.composable.any(axis=1).sum())}/{len(library.funnels)}, "

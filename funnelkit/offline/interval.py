@@ -243,8 +243,8 @@ class IntervalProgram:
     h: float
     margin: float
     target: np.ndarray  # free: C with T W T = C C'; riccati: T S_b T
-    input_rows: np.ndarray  # (m, n): K_b T
-    input_room: np.ndarray  # (m,): largest input half-width allowed at t_b
+    limit_rows: np.ndarray  # (r, n): the limited rows in zeta (K_b T, non-cyclic unit rows T)
+    limit_room: np.ndarray  # (r,): the largest half-width each row may take at t_b
     eps: float  # disturbance added for the Taylor remainder and interpolation
     thetas: np.ndarray  # the uncertainty vertex of each condition
     signs: np.ndarray  # each condition's sign of lambda (0: no split)
@@ -309,8 +309,8 @@ def build_interval(
         h=float(h),
         margin=float(margin),
         target=target,
-        input_rows=np.asarray(limit_rows, float) @ T,
-        input_room=np.asarray(limit_room, dtype=float),
+        limit_rows=np.asarray(limit_rows, float) @ T,
+        limit_room=np.asarray(limit_room, dtype=float),
         eps=float(eps),
         thetas=thetas,
         signs=np.array([sign for _, _, sign in conditions]),
@@ -411,8 +411,8 @@ class IntervalSolver:
                 rows = self.st.kinds[self.kinds[k]].rows
                 self.L[j][k].value = program.L[j, k][rows]
                 self.c[j][k].value = program.c[j, k][rows]
-        self.rows.value = program.input_rows
-        self.room2.value = np.square(np.maximum(program.input_room, 0.0))
+        self.rows.value = program.limit_rows
+        self.room2.value = np.square(np.maximum(program.limit_room, 0.0))
         self.margin.value = program.margin
         if self.shape == "free":
             self.C.value = program.target
@@ -460,9 +460,9 @@ _SOLVERS: dict[tuple, IntervalSolver] = {}
 def solve_interval(program: IntervalProgram, shape: str) -> IntervalSolution:
     st = program.structure
     signs = tuple(float(v) for v in program.signs)
-    key = (st.n, st.r_in, st.r_out, signs, program.kinds, program.input_rows.shape[0], shape)
+    key = (st.n, st.r_in, st.r_out, signs, program.kinds, program.limit_rows.shape[0], shape)
     if key not in _SOLVERS:
-        _SOLVERS[key] = IntervalSolver(st, signs, program.kinds, program.input_rows.shape[0], shape)
+        _SOLVERS[key] = IntervalSolver(st, signs, program.kinds, program.limit_rows.shape[0], shape)
     return _SOLVERS[key].solve(program)
 
 
