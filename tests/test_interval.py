@@ -118,3 +118,21 @@ def test_mirror_of_a_tampered_funnel_fails_its_check(setup):
     S[-1] = 1.05 * S[-1]  # a narrower outlet than the certificate proves
     tampered = dataclasses.replace(original, S=S, diagnostics=dict(original.diagnostics))
     assert not mirror_funnel(model, tampered, "right10", config.funnel).verified
+
+
+def test_riccati_shape_keeps_the_riccati_shape_and_certifies(setup):
+    """``shape: riccati`` scales the Riccati S at every sample (only the level is free)."""
+    from funnelkit.offline.sweep import _Nominal
+
+    config, model, _ = setup
+    funnel_config = dataclasses.replace(config.funnel, shape="riccati", mirror=False)
+    spec = config.trajectories.library[0]
+    trajectory = optimize_trajectory(model, spec, config.trajectories)
+    controller = solve_riccati(model, trajectory, config.controller)
+    funnel = fit_funnel_intervals(model, trajectory, controller, funnel_config, name="ric")
+    assert funnel.verified
+    nominal = _Nominal(model, trajectory, controller)
+    for t, S in zip(funnel.t, funnel.S):
+        S_ric = nominal.riccati_shape(t)
+        scale = np.trace(S) / np.trace(S_ric)
+        np.testing.assert_allclose(S, scale * S_ric, atol=1e-6 * np.abs(S).max())
