@@ -40,14 +40,13 @@ polynomial from the stored data and proves the returned certificate exactly
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
 from funnelkit.offline.closed_loop import scaling_matrix
-from funnelkit.offline.sos import CLARABEL_ATTEMPTS
+from funnelkit.offline.sos import clarabel_status, solve_with_attempts
 from funnelkit.polynomial import (
     MonomialBasis,
     Polynomial,
@@ -419,25 +418,13 @@ class IntervalSolver:
         else:
             self.S_b.value = 0.5 * (program.target + program.target.T)
         start = time.perf_counter()
-        solution = None
-        for settings in CLARABEL_ATTEMPTS:
-            solution = self._attempt(program, settings, start)
-            if solution.status == "optimal":
-                break
-            if solution.found and check_interval_solution(program, solution).verified:
-                break
-        return solution
+        return solve_with_attempts(
+            lambda settings: self._attempt(program, settings, start),
+            lambda solution: check_interval_solution(program, solution).verified,
+        )
 
     def _attempt(self, program, settings, start) -> IntervalSolution:
-        import cvxpy as cp
-
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                self.problem.solve(solver=cp.CLARABEL, **settings)
-            status = str(self.problem.status)
-        except cp.error.SolverError:
-            status = "solver_error"
+        status = clarabel_status(self.problem, settings)
         elapsed = time.perf_counter() - start
         if status not in ("optimal", "optimal_inaccurate") or self.Y.value is None:
             return IntervalSolution(status, np.zeros((0,)), (), np.zeros((0,)), elapsed)

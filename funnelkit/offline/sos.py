@@ -170,27 +170,13 @@ class StepSolver:
             rhs.value = -vdot - program.margin * self._identity
         self.s_min.value = -MAX_SHRINK / program.h
         start = time.perf_counter()
-        solution = None
-        for settings in CLARABEL_ATTEMPTS:
-            solution = self._attempt(program, settings, start)
-            if solution.status == "optimal":
-                break
-            # An inaccurate answer may still certify; the check decides.
-            if solution.found and check_step(program, solution).verified:
-                break
-        return solution
+        return solve_with_attempts(
+            lambda settings: self._attempt(program, settings, start),
+            lambda solution: check_step(program, solution).verified,
+        )
 
     def _attempt(self, program: StepProgram, settings: dict, start: float) -> StepSolution:
-        import cvxpy as cp
-
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                self.problem.solve(solver=cp.CLARABEL, **settings)
-            status = str(self.problem.status)
-        except cp.error.SolverError:
-            # cvxpy keeps the previous values after a failure: never read them.
-            status = "solver_error"
+        status = clarabel_status(self.problem, settings)
         elapsed = time.perf_counter() - start
         if status not in ("optimal", "optimal_inaccurate") or self.s.value is None:
             return StepSolution(
@@ -208,6 +194,35 @@ CLARABEL_ATTEMPTS = (
     {"max_iter": 400, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7},
     {"max_iter": 400, "equilibrate_enable": False},
 )
+
+
+def clarabel_status(problem, settings: dict) -> str:
+    """Solve a cvxpy problem with Clarabel; its status, or "solver_error".
+
+    After a failure cvxpy keeps the previous values: callers must not read them.
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=cp.CLARABEL, **settings)
+        return str(problem.status)
+    except cp.error.SolverError:
+        return "solver_error"
+
+
+def solve_with_attempts(attempt, certifies):
+    """``attempt(settings)`` for each of CLARABEL_ATTEMPTS until a clean optimum,
+    or an inaccurate answer that still certifies (the check decides, not the status)."""
+    solution = None
+    for settings in CLARABEL_ATTEMPTS:
+        solution = attempt(settings)
+        if solution.status == "optimal":
+            break
+        if solution.found and certifies(solution):
+            break
+    return solution
 
 
 _SOLVERS: dict[tuple, StepSolver] = {}
