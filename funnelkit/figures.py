@@ -9,7 +9,8 @@
   choice ends in a tree.
 
 The flights are measured here (:func:`describe`), so the panel titles state
-what each flight did, and the tests check the same measurements.
+what each flight did, and the tests check the same measurements.  The
+scenario files' bounds are walls, like every forest's (:mod:`online.forest`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class FlightFacts:
     certified: tuple  # per funnel flown: certified clear of every tree as placed
     funnel_exits: int
     min_clearance_m: float
+    min_wall_clearance_m: float  # to the forest's walls (its side bounds)
 
 
 def describe(flown: FlownScenario, library) -> dict:
@@ -57,6 +59,7 @@ def describe(flown: FlownScenario, library) -> dict:
             funnels=tuple(log.funnels_flown),
             certified=tuple(certify_flown(library, forest, log.flown)),
             funnel_exits=int(log.funnel_exits), min_clearance_m=float(log.min_clearance),
+            min_wall_clearance_m=float(log.min_wall_clearance),
         )
     return facts
 

@@ -76,7 +76,7 @@ def test_rows_do_not_depend_on_jobs_and_summary_and_plots_are_written(library, t
     trees = {}
     for r in rows_one:
         trees.setdefault((r["density"], r["forest"]), set()).add(r["trees"])
-        assert r["outcome"] in ("goal", "collision", "no_safe_plan", "timeout")
+        assert r["outcome"] in ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
     assert all(len(v) == 1 for v in trees.values())
     with open(one / "summary.csv") as handle:
         summary = list(csv.DictReader(handle))
@@ -88,6 +88,28 @@ def test_rows_do_not_depend_on_jobs_and_summary_and_plots_are_written(library, t
     for name in ("success_vs_density.png", "latency.png"):
         assert (one / name).read_bytes()[:8] == PNG_MAGIC
     assert "goal [95% CI]" in first.output and "flights/s" in first.output
+
+
+def test_leaving_the_forest_is_counted_in_results_summary_and_table(tmp_path):
+    """A corridor 8 cm wide: the baseline's planes drift across a wall."""
+    path = tmp_path / "narrow.h5"
+    write_synthetic(path, config_yaml=TINY.replace("corridor_width_m: 12.0",
+                                                   "corridor_width_m: 0.08"))
+    out = tmp_path / "run"
+    result = evaluate("--library", path, "--forests", 2, "--density", "0.01", "--wind", "right",
+                      "--planner", "funnel,nominal", "--jobs", 1, "--no-plot", "-o", out)
+    assert result.exit_code == 0, result.output
+    rows = read_results(out / RESULTS_NAME)
+    outcomes = {(r["planner"], r["outcome"]) for r in rows}
+    assert outcomes == {("funnel", "no_safe_plan"), ("nominal", "left_forest")}
+    assert all(r["min_wall_clearance_m"] <= 0.0 for r in rows if r["planner"] == "nominal")
+    with open(out / "summary.csv") as handle:
+        summary = {s["planner"]: s for s in csv.DictReader(handle)}
+    nominal = summary["nominal"]
+    assert nominal["left_forest"] == "2" and float(nominal["left_forest_rate"]) == 1.0
+    assert float(nominal["left_forest_lo95"]) < 1.0 == float(nominal["left_forest_hi95"])
+    assert summary["funnel"]["left_forest"] == "0"
+    assert "left forest" in result.output
 
 
 def test_resume_skips_done_flights_and_drops_a_cut_line(library, tmp_path):

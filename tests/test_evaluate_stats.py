@@ -84,3 +84,15 @@ def test_summary_counts_rates_distance_and_pooled_latency():
     record = funnel.as_record()
     assert record["goal_rate"] == 0.5 and record["goal_lo95"] == goal.lo
     assert math.isclose(record["plan_ms_max"], 4.0)
+
+
+def test_leaving_the_forest_is_rated_like_a_collision():
+    rows = [row("left_forest"), row("left_forest"), row("collision"), row("goal"), row("goal")]
+    (summary,) = summarize(rows)
+    left = summary.rates["left_forest"]
+    assert (left.count, left.n) == (2, 5) and (left.lo, left.hi) == wilson_interval(2, 5)
+    assert summary.rates["collision"].count == 1 and summary.rates["goal"].count == 2
+    record = summary.as_record()
+    assert record["left_forest"] == 2 and record["left_forest_rate"] == 0.4
+    assert (record["left_forest_lo95"], record["left_forest_hi95"]) == wilson_interval(2, 5)
+    assert list(record).index("left_forest") < list(record).index("no_safe_plan")

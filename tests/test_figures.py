@@ -77,6 +77,13 @@ def test_fig5_baseline_flies_uncertified_funnels_under_the_adversarial_wind(repo
     )
 
 
+def test_every_scenario_flight_stays_inside_the_walls(report):
+    """The scenario files' bounds are walls: no flight reaches one."""
+    for name, facts in report.facts.items():
+        for label, f in facts.items():
+            assert f.outcome != "left_forest" and f.min_wall_clearance_m > 0.0, (name, label)
+
+
 def test_scenario_files_are_forests_and_overrides_are_checked():
     for name in ("fig4", "fig5"):
         forest = load_forest(SCENARIOS / f"{name}.json")

@@ -296,7 +296,13 @@ def test_each_outcome_has_its_exit_code(library, tmp_path, monkeypatch):
     from funnelkit.online.simulate import Flight
 
     run = Flight.run
-    for outcome, code in (("goal", 0), ("collision", 1), ("no_safe_plan", 4), ("timeout", 5)):
+    for outcome, code in (
+        ("goal", 0),
+        ("collision", 1),
+        ("left_forest", 1),
+        ("no_safe_plan", 4),
+        ("timeout", 5),
+    ):
 
         def fixed(self, outcome=outcome):
             log = run(self)
@@ -310,6 +316,29 @@ def test_each_outcome_has_its_exit_code(library, tmp_path, monkeypatch):
         )
         assert result.exit_code == code, result.output
         assert json.loads((out / "metrics.json").read_text())["outcome"] == outcome
+
+
+def test_a_forest_file_s_bounds_are_walls_and_leaving_is_exit_code_1(library, tmp_path):
+    """A corridor 8 cm wide: the baseline's nominal path clears the walls, the
+    plane drifts across one (left_forest, exit 1); the funnel planner finds no
+    funnel that fits (exit 4)."""
+    forest = tmp_path / "narrow.json"
+    forest.write_text(json.dumps({"format": "funnelkit.forest", "format_version": 1,
+                                  "goal_y": 30.0, "bounds": [-0.04, 0.04, 0.0, 30.0],
+                                  "obstacles": []}))
+    runs = {}
+    for planner in ("nominal", "funnel"):
+        out = tmp_path / planner
+        result = funnelkit("fly", "--library", library, "--forest", forest, "--planner", planner,
+                           "--wind", "right", "--seed", "1", "--out", out)
+        runs[planner] = (result, json.loads((out / "metrics.json").read_text()))
+    result, metrics = runs["nominal"]
+    assert result.returncode == 1, result.stderr + result.stdout
+    assert metrics["outcome"] == "left_forest" and metrics["min_wall_clearance_m"] <= 0.0
+    assert "left_forest" in result.stdout
+    assert (tmp_path / "nominal" / "flight.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    result, metrics = runs["funnel"]
+    assert result.returncode == 4 and metrics["outcome"] == "no_safe_plan"
 
 
 def test_the_online_side_imports_neither_casadi_nor_cvxpy(library, tmp_path):
@@ -347,7 +376,7 @@ def test_numpy_is_all_the_plan_needs(library):
     sections = library_sections(lib)
     plan = (
         FunnelPlanner(lib, sections, CollisionChecker(sections))
-        .replan(np.array([0.0, 0.0, np.pi / 2, 0.0]), TreeSet.of(Forest(30.0, (-1, 1, 0, 30), ())))
+        .replan(np.array([0.0, 0.0, np.pi / 2, 0.0]), TreeSet.of(Forest(30.0, (-9, 9, 0, 30), ())))
         .plan
     )
     assert plan is not None

@@ -24,6 +24,8 @@ QP_REL = 2e-3
 QP_ABS = 1e-6
 #: Time samples per interval of the dense-in-time oracle.
 DENSE = 20
+#: Forest bounds whose walls are far from every scene below (the tree tests).
+OPEN = (-1e4, 1e4, -1e4, 1e4)
 
 seeds = st.integers(0, 2**31 - 1)
 
@@ -192,7 +194,7 @@ def test_clear_means_clear_at_every_instant_and_hits_at_samples_are_found(lib, s
     rng = np.random.default_rng(seed)
     f, funnel, placement, polygons = scene(rng, lib, trees=1)
     result = CollisionChecker(sections).check(
-        [PlacedFunnel(f, placement)], TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons))
+        [PlacedFunnel(f, placement)], TreeSet.of(Forest(0, OPEN, polygons))
     )[0]
     dense = funnel_min_ratio(funnel, placement, polygons[0])
     if result.clear:
@@ -208,7 +210,7 @@ def test_margins_are_certified_lower_bounds(lib, sections, seed):
     f, funnel, placement, polygons = scene(rng, lib, trees=1, spread=2.5)
     result = CollisionChecker(sections).check(
         [PlacedFunnel(f, placement)],
-        TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
+        TreeSet.of(Forest(0, OPEN, polygons)),
         margin_cap=9.0,
     )[0]
     if result.clear:
@@ -226,7 +228,7 @@ def test_verdicts_do_not_depend_on_tree_order_or_a_common_rigid_motion(lib, sect
     def verdict(placement, polygons):
         r = checker.check(
             [PlacedFunnel(f, placement)],
-            TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons)),
+            TreeSet.of(Forest(0, OPEN, polygons)),
             margin_cap=9.0,
         )[0]
         return r.clear, r.margin
@@ -254,7 +256,7 @@ def test_the_remaining_part_only_is_checked_from_an_interval_on(lib, sections):
     funnel = lib.funnels[f]
     placement = place(funnel.x0[0], (0.0, 0.0, math.pi / 2), lib.placement)
     tree = random_polygon(np.random.default_rng(1), np.array([0.0, 1.0]), 0.2, 5)  # near the start
-    trees = TreeSet.of(Forest(0, (-1, 1, -1, 1), [tree]))
+    trees = TreeSet.of(Forest(0, OPEN, [tree]))
     checker = CollisionChecker(sections)
     assert not checker.check([PlacedFunnel(f, placement)], trees)[0].clear
     late = len(funnel.t) - 3
@@ -276,7 +278,7 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
     t = rng.uniform(fj.t[0], fj.t[-1])
     centre = nominal.to_world(fj.interpolate("x0", t)[:2]) + rng.normal(size=2) * 3.0
     tree = random_polygon(rng, centre, rng.uniform(0.2, 1.0))
-    trees = TreeSet.of(Forest(0, (-1, 1, -1, 1), [tree]))
+    trees = TreeSet.of(Forest(0, OPEN, [tree]))
     row = int(sections.look_ahead(i, j))
     result = CollisionChecker(sections).check([PlacedFunnel(row, nominal)], trees)[0]
     if not result.clear:
@@ -336,7 +338,7 @@ def test_the_prune_agrees_with_qp7_solved_for_every_pair(lib, sections, seed):
     rng = np.random.default_rng(seed)
     f, funnel, placement, polygons = scene(rng, lib, trees=3)
     row = int(rng.integers(len(lib.funnels) ** 2)) + len(lib.funnels) if rng.random() < 0.5 else f
-    trees = TreeSet.of(Forest(0, (-1, 1, -1, 1), polygons))
+    trees = TreeSet.of(Forest(0, OPEN, polygons))
     placed = [PlacedFunnel(row, placement)]
     pruned = CollisionChecker(sections).check(placed, trees, margin_cap=9.0)[0]
     solved_checker = CollisionChecker(sections, mode="qp")

@@ -46,7 +46,8 @@ def print_table(summary, title: str) -> None:
 
     table = Table(title=title)
     for header in ("library", "density", "wind", "planner", "n", "goal [95% CI]",
-                   "collision", "no safe plan", "timeout/error", "left funnel",
+                   "collision", "left forest", "no safe plan", "timeout/error",
+                   "left funnel",
                    "mean dist (m)",
                    "replan p50 / p99 (ms)"):
         table.add_column(header, justify="left" if header in ("library", "wind", "planner")
@@ -56,10 +57,11 @@ def print_table(summary, title: str) -> None:
         table.add_row(
             s.library, f"{s.density:g}", s.wind, s.planner, str(s.flights),
             _percent(s.rates["goal"]), _percent(s.rates["collision"]),
-            _percent(s.rates["no_safe_plan"]), f"{s.timeout}/{s.error}", _percent(s.left_funnel),
+            _percent(s.rates["left_forest"]), _percent(s.rates["no_safe_plan"]),
+            f"{s.timeout}/{s.error}", _percent(s.left_funnel),
             f"{s.distance_mean_m:.1f}", f"{latency['p50']:.2f} / {latency['p99']:.1f}",
         )
-    console = Console(width=None if Console().is_terminal else 160)
+    console = Console(width=None if Console().is_terminal else 200)
     console.print(table)
 
 

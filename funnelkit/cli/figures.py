@@ -37,5 +37,6 @@ def figures_command(
                 typer.echo(f"{name} {label}: {f.outcome}; offset from marked trees {offsets}; "
                            f"{'between' if f.between_marked else 'not between'} them; "
                            f"{sum(f.certified)}/{len(f.certified)} funnels certified; "
-                           f"min clearance {f.min_clearance_m:.2f} m; exits {f.funnel_exits}")
+                           f"min clearance {f.min_clearance_m:.2f} m, to the walls "
+                           f"{f.min_wall_clearance_m:.2f} m; exits {f.funnel_exits}")
         typer.echo("wrote " + ", ".join(str(p) for p in report.paths))

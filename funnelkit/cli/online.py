@@ -109,7 +109,8 @@ def fly_command(
 ) -> None:
     """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
 
-    Exit code: 0 goal, 1 collision, 4 no_safe_plan, 5 timeout; 2 bad input, 3 numerical failure.
+    Exit code: 0 goal, 1 collision or left_forest, 4 no_safe_plan, 5 timeout; 2 bad input,
+    3 numerical failure.
     """
     code = 0
     with guarded():

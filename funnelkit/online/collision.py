@@ -1,4 +1,4 @@
-"""Does a placed funnel intersect a known tree?  QP (7) behind an exact prune.
+"""Does a placed funnel intersect a known tree or a wall?  QP (7) behind an exact prune.
 
 Every decision is exact or conservative, never a guess (``V*`` is the least
 ``V`` over the tree, QP (7); a pair is clear iff ``V*/rho >= 1``):
@@ -21,6 +21,12 @@ Every decision is exact or conservative, never a guess (``V*`` is the least
    ``solve``: :mod:`osqp_adapter`) for the pairs still undecided; the
    multipliers certify a lower bound (:mod:`qp`), and the pair is clear only
    if it is ``>= 1``.  An optimum clearly below 1 is a hit without more ado.
+
+*Walls* (the forest's side bounds, always known) are half-planes: each swept
+section gets the closed form of QP (7) over one half-plane, which is exact
+(:mod:`walls` has the argument that this is sound between samples).  Mode
+``qp`` instead solves QP (7) with OSQP, one row, for every section whose box
+meets the wall, and certifies it like a tree's.
 
 Look-ahead funnels are checked at the nominal end pose of their predecessor,
 with sections grown for the pose errors the predecessor's outlet allows
@@ -48,6 +54,7 @@ from funnelkit.online.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.placement import Placement
 from funnelkit.online.qp import build_section_qp, certified_bound
 from funnelkit.online.sections import LibrarySections
+from funnelkit.online.walls import box_support_min, swept_wall_values, walls_to_own
 
 #: ``prune``: the exact prune, then QP (7) for what it leaves undecided;
 #: ``qp``: QP (7) for every pair that the bounding boxes leave.
@@ -111,7 +118,9 @@ class PlacedBatch:
 
 @dataclass(frozen=True)
 class TreeSet:
-    """The known trees as padded arrays (world frame); ``index`` maps to the forest."""
+    """The known obstacles: the trees as padded arrays (world frame; ``index`` maps
+    to the forest) and the forest's walls ``(W, 3)``, half-planes ``n . p <= b``
+    (rows ``n_x, n_y, b``), which are always known."""
 
     index: np.ndarray
     normals: np.ndarray
@@ -120,6 +129,7 @@ class TreeSet:
     corners: np.ndarray
     centers: np.ndarray
     radii: np.ndarray
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: (T, K, 7): normal x, y, offset, corner x, y, and the direction ``b_k`` a
     #: corner moves in when every edge is pushed out by 1 (``v_k + eps b_k``).
     pack: np.ndarray = None
@@ -150,6 +160,7 @@ class TreeSet:
                 np.zeros((0, 3, 2)),
                 np.zeros((0, 2)),
                 np.zeros(0),
+                forest.walls,
             )
         return cls(
             idx,
@@ -159,21 +170,26 @@ class TreeSet:
             forest.corners[idx],
             forest.centers[idx],
             forest.radii[idx],
+            forest.walls,
         )
 
     def __len__(self) -> int:
+        """The number of known trees (the walls are not counted)."""
         return len(self.index)
 
 
 @dataclass(frozen=True)
 class CheckResult:
-    """``clear``: certified to miss every tree.  ``margin``: a certified lower
-    bound on ``min V*/rho`` over sections and trees (capped; 0 if not clear)."""
+    """``clear``: certified to miss every tree and wall.  ``margin``: a certified
+    lower bound on ``min V*/rho`` over sections, trees and walls (capped; 0 if not
+    clear).  The worst pair: forest ``tree`` or ``wall`` (row of ``TreeSet.walls``;
+    the other is -1) and ``section``."""
 
     clear: bool
     margin: float
     tree: int = -1
     section: int = -1
+    wall: int = -1
 
 
 @dataclass
@@ -235,29 +251,33 @@ class CollisionChecker:
             shift=np.array([p.shift for p in placed], dtype=float),
             spin=np.array([p.turn for p in placed], dtype=float),
         )
-        clear, margin, tree, section = self.check_batch(batch, trees, margin_cap)
+        clear, margin, tree, section, wall = self.check_batch(batch, trees, margin_cap)
         return [
-            CheckResult(bool(c), float(m), int(t), int(k))
-            for c, m, t, k in zip(clear, margin, tree, section)
+            CheckResult(bool(c), float(m), int(t), int(k), int(w))
+            for c, m, t, k, w in zip(clear, margin, tree, section, wall)
         ]
 
     def check_batch(self, batch: PlacedBatch, trees: TreeSet, margin_cap: float | None = None):
         """Arrays ``clear (Q,)``, ``margin (Q,)`` and the worst pair's forest tree
-        index and section ``(Q,)`` (-1 when none) for a batch of placements."""
+        index, section and wall ``(Q,)`` (-1 when none) for a batch of placements."""
         start_time = time.perf_counter()
         Q, T = len(batch.row), len(trees)
         cap = np.inf if margin_cap is None else float(margin_cap)
         margin = np.full(Q, cap)
         hit = np.zeros(Q, dtype=bool)
-        worst = np.full((Q, 2), -1)
-        if Q and T:
-            with np.errstate(divide="ignore", invalid="ignore"):  # masked out below
+        worst = np.full((Q, 2), -1)  # (obstacle, section): trees first, then walls
+        with np.errstate(divide="ignore", invalid="ignore"):  # masked out below
+            if Q and T:
                 self._check(batch, trees, margin_cap, cap, margin, hit, worst)
+            if Q and len(trees.walls):
+                self._check_walls(batch, trees.walls, T, margin_cap, cap, margin, hit, worst)
         self.stats.seconds += time.perf_counter() - start_time
-        tree = np.full(Q, -1)
-        known = worst[:, 0] >= 0
+        tree, wall = np.full(Q, -1), np.full(Q, -1)
+        known = (worst[:, 0] >= 0) & (worst[:, 0] < T)
         tree[known] = trees.index[worst[known, 0]]
-        return ~hit, np.where(hit, 0.0, margin), tree, worst[:, 1]
+        beyond = worst[:, 0] >= T
+        wall[beyond] = worst[beyond, 0] - T
+        return ~hit, np.where(hit, 0.0, margin), tree, worst[:, 1], wall
 
     def _boxes(self, scale: float):
         """Section boxes ``(R, M, 4)`` (lo x, lo y, hi x, hi y) and whole-row boxes
@@ -430,6 +450,65 @@ class CollisionChecker:
             elif value < margin[q]:
                 margin[q] = value
                 worst[q] = (ct[c], mi[c])
+
+    def _check_walls(self, batch, walls, T, margin_cap, cap, margin, hit, worst):
+        """Every section of every placement against every wall (:mod:`walls`);
+        wall ``k`` is obstacle ``T + k`` in ``worst``."""
+        todo = np.flatnonzero(~hit)
+        if not len(todo):
+            return
+        f = batch.row[todo]
+        M = int(self._count[f].max())
+        sp = self._pack[f, :M]  # (Q, M, columns)
+        nxo, nyo, b_own = walls_to_own(
+            walls, batch.turn[todo], batch.start[todo], batch.position[todo]
+        )  # (Q, W) each
+        eps = sp[..., GROW] + batch.shift[todo, None] + batch.spin[todo, None] * sp[..., REACH]
+        active = sp[..., IEND] >= batch.first_interval[todo, None]  # padding has IEND -1
+        nxm, nym = nxo[:, None, :], nyo[:, None, :]  # (Q, 1, W)
+        col = [sp[..., k, None] for k in range(len(_COLUMNS))]  # (Q, M, 1) each
+        beta = b_own[:, None, :] - (nxm * col[OX] + nym * col[OY]) + eps[..., None]
+        if self.mode == "qp":
+            self._solve_walls(todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin,
+                              hit, worst, T)
+            return
+        values = swept_wall_values(
+            nxm, nym, beta, col[DX], col[DY], col[W00], col[W01], col[W11]
+        )  # (Q, M, W)
+        values = np.where(active[..., None], values, np.inf).reshape(len(todo), -1)
+        best = np.argmin(values, axis=1)
+        low = values[np.arange(len(todo)), best]
+        m, k = np.divmod(best, len(walls))
+        blocked = low < 1.0
+        hit[todo[blocked]] = True
+        lower = ~blocked & (low < margin[todo])
+        margin[todo[lower]] = low[lower]
+        mark = blocked | lower
+        worst[todo[mark], 0] = T + k[mark]
+        worst[todo[mark], 1] = m[mark]
+
+    def _solve_walls(self, todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin, hit,
+                     worst, T):
+        """Mode ``qp``: QP (7) with OSQP (one row) for every section whose box
+        meets the wall pushed out by ``eps``, each verdict from its certificate."""
+        want_margin = margin_cap is not None
+        box, _ = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
+        origin = np.concatenate([col[OX], col[OY], col[OX], col[OY]], axis=-1)
+        rel = box[f, : origin.shape[1]] - origin  # (Q, M, 4): lo x, lo y, hi x, hi y
+        lowest = box_support_min(nxm, nym, rel[..., None, :])  # (Q, M, W)
+        mask = np.ones(1, dtype=bool)
+        for q, m, k in zip(*np.nonzero(active[..., None] & (lowest <= beta))):
+            if hit[todo[q]]:
+                continue
+            normal = np.array([[nxm[q, 0, k], nym[q, 0, k]]])
+            value = self._solve(f[q], m, normal, beta[q, m, k : k + 1], mask,
+                                np.array([col[DX][q, m, 0], col[DY][q, m, 0]]), certify=True)
+            if value < 1.0:
+                hit[todo[q]] = True
+                worst[todo[q]] = (T + k, m)
+            elif want_margin and value < margin[todo[q]]:
+                margin[todo[q]] = value
+                worst[todo[q]] = (T + k, m)
 
     def _solve_all(
         self, pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst

@@ -1,8 +1,16 @@
-"""Forests: convex polygonal trees in a corridor ahead of the plane, and a goal line.
+"""Forests: convex polygonal trees in a corridor closed by two walls, and a goal line.
 
 The plane starts at the origin heading +y; trees fill the corridor
 ``x in [-width/2, width/2]``, ``y in [clear_zone, length]`` with a Poisson
 number of trees (``density * area``) at uniform positions.
+
+The corridor's side bounds are walls: a flight must stay in
+``x_min < x < x_max``.  Every planner treats each wall as an obstacle, the
+half-plane beyond it (:mod:`walls`), known from the start (it is not
+sensed), and crossing one ends a flight with the outcome ``left_forest``.
+``y_min`` and ``y_max`` are not walls: they frame the forest (and pictures of
+it); the flight ends at the goal line ``y = goal_y``.  This holds for
+generated forests and forest files alike (:mod:`forestio`).
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ import numpy as np
 from funnelkit.arrays import ArrayValidationError, checked_array
 from funnelkit.online.geometry import PolygonError, halfplanes, validate_polygon
 from funnelkit.online.settings import ForestSettings
+from funnelkit.online.walls import wall_distance, wall_halfplanes
 
 #: Largest relative jitter of a vertex angle around the regular polygon's.
 ANGLE_JITTER = 0.3
@@ -23,12 +32,15 @@ ANGLE_JITTER = 0.3
 @dataclass(frozen=True)
 class Forest:
     """Trees (convex CCW polygons, metres), the goal line ``y = goal_y`` and the
-    corridor ``bounds = (xmin, xmax, ymin, ymax)``.
+    corridor ``bounds = (xmin, xmax, ymin, ymax)``, whose sides ``x = xmin`` and
+    ``x = xmax`` are walls (see the module docstring).
 
     Derived, read-only arrays for vectorised checks, padded to the largest
     vertex count ``K``: ``normals (T, K, 2)``, ``offsets (T, K)`` (padding rows
     are ``0 . p <= 1``), ``corners (T, K, 2)`` (padding repeats the first
-    vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs.
+    vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs; and
+    ``walls (2, 3)``, the outside of each wall as ``n . p <= b`` (rows
+    ``n_x, n_y, b``; :func:`walls.wall_halfplanes`).
     """
 
     goal_y: float
@@ -41,6 +53,7 @@ class Forest:
     corners: np.ndarray = field(init=False, repr=False, compare=False)
     centers: np.ndarray = field(init=False, repr=False, compare=False)
     radii: np.ndarray = field(init=False, repr=False, compare=False)
+    walls: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -81,12 +94,18 @@ class Forest:
             ("corners", corners),
             ("centers", centers),
             ("radii", radii),
+            ("walls", wall_halfplanes(self.bounds)),
         ):
             value.setflags(write=False)
             set_(self, name, value)
 
     def __len__(self) -> int:
         return len(self.obstacles)
+
+    def wall_distance(self, points) -> np.ndarray:
+        """Signed distance (m) of ``points (..., 2)`` to the nearer wall: ``> 0``
+        inside the forest, ``<= 0`` on or beyond a wall."""
+        return wall_distance(self.walls, points)
 
 
 def generate_forest(settings: ForestSettings, seed: int) -> Forest:

@@ -3,8 +3,12 @@
     {"format": "funnelkit.forest", "format_version": 1, "goal_y": float,
      "bounds": [xmin, xmax, ymin, ymax], "obstacles": [{"vertices": [[x, y], ...]}, ...]}
 
-Each polygon must be convex and counter-clockwise; others are refused with a
-one-line LibraryFormatError (nothing is silently reordered).
+``bounds`` is the corridor: its sides ``x = xmin`` and ``x = xmax`` are walls
+(every planner keeps the plane strictly between them, and a flight that
+crosses one ends ``left_forest``); ``ymin`` and ``ymax`` only frame the forest.
+The plane starts at the origin, so ``xmin < 0 < xmax`` for a forest to be
+flown.  Each polygon must be convex and counter-clockwise; others are refused
+with a one-line LibraryFormatError (nothing is silently reordered).
 """
 
 from __future__ import annotations

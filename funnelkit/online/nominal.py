@@ -2,9 +2,11 @@
 and controllers and the same composable sequences, but no funnels.  A
 sequence's nominal path (the polyline through ``x0``, placed at the current
 pose and chained at nominal end poses) is acceptable when it misses every
-known tree; among those the planner prefers the largest clearance to the
-known trees, capped at ``clearance_cap`` metres (beyond it, progress in +y
-decides).  It shows what ignoring the uncertainty costs.
+known tree and stays inside the forest's walls; among those the planner
+prefers the largest clearance, capped at ``clearance_cap`` metres (beyond it,
+progress in +y decides).  A wall counts like a tree: the clearance is the
+least distance from the path to the known trees and to each wall.  It shows
+what ignoring the uncertainty costs.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from funnelkit.online.collision import TreeSet
 from funnelkit.online.placement import pose_of
 from funnelkit.online.planner import Plan, PlanStep, ReplanResult, place_batch, steps_of
 from funnelkit.online.sections import LibrarySections
+from funnelkit.online.walls import wall_distance
 
 
 def segment_polygon_distance(a: np.ndarray, b: np.ndarray, vertices: np.ndarray) -> np.ndarray:
@@ -69,18 +72,21 @@ class NominalPlanner:
     def clearance(
         self, funnel: int, turn: float, start, position, trees: TreeSet, first_interval: int = 0
     ) -> float:
-        """Distance (m, capped) from the placed nominal path to the known trees."""
+        """Distance (m, capped) from the placed nominal path to the known trees and
+        the walls (0: the path meets a tree or reaches a wall)."""
         path = self._paths[funnel][first_interval:]
         c, s = np.cos(turn), np.sin(turn)
         rel = path - np.asarray(start)
         world = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
         world += np.asarray(position)
-        if len(trees) == 0:
-            return self.cap
+        # The signed distance to a half-plane is linear along a segment: the
+        # polyline's least is at a vertex.
+        best = min(self.cap, max(0.0, float(np.min(wall_distance(trees.walls, world)))))
+        if len(trees) == 0 or best <= 0.0:
+            return best
         lo, hi = world.min(axis=0), world.max(axis=0)
         gap = np.maximum(np.maximum(lo - trees.centers, trees.centers - hi), 0.0)
-        near = np.flatnonzero(np.linalg.norm(gap, axis=1) - trees.radii < self.cap)
-        best = self.cap
+        near = np.flatnonzero(np.linalg.norm(gap, axis=1) - trees.radii < best)
         for t in near:
             k = int(trees.edge_mask[t].sum())
             verts = trees.corners[t, :k]

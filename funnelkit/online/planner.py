@@ -4,8 +4,8 @@ A sequence ``(F_1, ..., F_H)`` (consecutive pairs composable in the library's
 ``/composable`` sense) is *acceptable* at state ``x`` when
 
 1. *inlet*: ``x`` lies in ``F_1`` placed at ``x``'s own pose, and
-2. *no collision*: no funnel of the sequence meets a known tree (QP (7),
-   :mod:`collision`).
+2. *no collision*: no funnel of the sequence meets a known tree or a wall of
+   the forest (QP (7), :mod:`collision`; the walls are always known).
 
 ``F_1`` is checked exactly where it will be flown.  ``F_k`` (``k >= 2``) is
 checked at the nominal end pose of ``F_{k-1}``, by default (``look_ahead:
@@ -297,7 +297,7 @@ class FunnelPlanner:
             shift=lv["shift"][ids],
             spin=lv["spin"][ids],
         )
-        clear, margin, _, _ = self.checker.check_batch(batch, trees, cap)
+        clear, margin, _, _, _ = self.checker.check_batch(batch, trees, cap)
         lv["state"][ids] = np.where(clear, 1, -1)
         lv["margin"][ids] = margin
 

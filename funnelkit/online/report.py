@@ -33,7 +33,7 @@ CSV_COLUMNS = (
     "u_demand",
 )
 #: Exit codes of ``funnelkit fly`` per outcome (2 and 3: bad input, numerical failure).
-EXIT_CODES = {"goal": 0, "collision": 1, "no_safe_plan": 4, "timeout": 5}
+EXIT_CODES = {"goal": 0, "collision": 1, "left_forest": 1, "no_safe_plan": 4, "timeout": 5}
 
 
 def _finite(value):
@@ -66,6 +66,7 @@ def flight_metrics(
         "sim_time_s": float(log.time),
         "distance_m": float(log.distance),
         "min_clearance_m": _finite(log.min_clearance),
+        "min_wall_clearance_m": _finite(log.min_wall_clearance),
         "funnel_exits": int(log.funnel_exits),
         "replans": int(log.replans),
         "plan_time_ms": plan_time_summary(log.replan_ms),

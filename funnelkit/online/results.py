@@ -35,8 +35,8 @@ MANIFEST_VERSION = 1
 _INT_COLUMNS = frozenset({"forest", "forest_seed", "wind_seed", "seed", "trees", "funnel_exits",
                           "funnel_exits_fine", "replans", "fallbacks"})
 _FLOAT_COLUMNS = frozenset({"density", "sim_time_s", "distance_m", "min_clearance_m",
-                            "max_V_over_rho", "plan_ms_median", "plan_ms_p99", "plan_ms_max",
-                            "wall_s"})
+                            "min_wall_clearance_m", "max_V_over_rho", "plan_ms_median",
+                            "plan_ms_p99", "plan_ms_max", "wall_s"})
 _LIST_COLUMNS = frozenset({"replan_ms"})
 
 

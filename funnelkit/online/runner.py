@@ -29,8 +29,9 @@ MEASURED_COLUMNS = ("plan_ms_median", "plan_ms_p99", "plan_ms_max", "replan_ms",
 #: Every column of ``results.csv``, in order.
 RESULT_COLUMNS = KEY_COLUMNS + (
     "forest_seed", "wind_seed", "seed", "trees", "outcome", "sim_time_s", "distance_m",
-    "min_clearance_m", "funnel_exits", "funnel_exits_fine", "max_V_over_rho", "replans",
-    "fallbacks", "funnels_flown", "library_path", "library_sha256", "error",
+    "min_clearance_m", "min_wall_clearance_m", "funnel_exits", "funnel_exits_fine",
+    "max_V_over_rho", "replans", "fallbacks", "funnels_flown", "library_path", "library_sha256",
+    "error",
 ) + MEASURED_COLUMNS
 
 
@@ -133,6 +134,7 @@ def fly_once(job: FlightJob) -> dict:
                              trees_total=len(forest))
     plan = metrics["plan_time_ms"]
     clearance = metrics["min_clearance_m"]
+    wall_clearance = metrics["min_wall_clearance_m"]
     return {
         "library": job.library,
         "density": float(job.density),
@@ -147,6 +149,7 @@ def fly_once(job: FlightJob) -> dict:
         "sim_time_s": metrics["sim_time_s"],
         "distance_m": metrics["distance_m"],
         "min_clearance_m": math.nan if clearance is None else clearance,
+        "min_wall_clearance_m": math.nan if wall_clearance is None else wall_clearance,
         "funnel_exits": metrics["funnel_exits"],
         "funnel_exits_fine": metrics["funnel_exits_fine"],
         "max_V_over_rho": metrics["max_V_over_rho"],
@@ -166,7 +169,8 @@ def fly_once(job: FlightJob) -> dict:
 
 def certify_flown(library, forest, flown) -> list[bool]:
     """For each funnel a flight entered (``log.flown``: index, placement, ...), whether
-    the funnel checker certifies it, as placed, to miss every tree of the forest."""
+    the funnel checker certifies it, as placed, to miss every tree and wall of the
+    forest."""
     from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
     from funnelkit.online.sections import library_sections
 

@@ -1,7 +1,8 @@
 """The sensor: trees enter the planner's map when they intersect the region
 ahead of the plane, ``{p : |p - pos| <= range, (p - pos) . heading >= 0}``
 (a half-disc of radius ``range`` facing the velocity direction).  Once seen, a
-tree stays known.
+tree stays known.  The forest's walls are not sensed: they are known from the
+start (:class:`funnelkit.online.collision.TreeSet` always carries them).
 """
 
 from __future__ import annotations

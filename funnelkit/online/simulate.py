@@ -10,6 +10,11 @@ outside the funnel it flies in (``funnel_exits``) and, separately, the fine
 steps (``funnel_exits_fine``): the hold's effect is measured, not assumed
 away.
 
+The forest's side bounds are walls: the plane must stay in ``x_min < x <
+x_max``; a plant step that ends on or beyond a wall ends the flight with
+``left_forest`` (a failure like ``collision``).  The planners know the walls
+from the start and check them like trees.
+
 Each control step: sense; if new trees make the plan collide, replan (keep
 flying the current funnel if no sequence is acceptable but its remaining part
 is clear, else stop with ``no_safe_plan``).  At the end of a funnel: replan
@@ -40,7 +45,7 @@ from funnelkit.online.settings import FlightSettings
 from funnelkit.online.tracking import PlacedTrack
 from funnelkit.online.wind import Wind
 
-OUTCOMES = ("goal", "collision", "no_safe_plan", "timeout")
+OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")
 START_STATE = (0.0, 0.0, math.pi / 2, 0.0)
 #: ``V/rho`` above 1 + this counts as outside the funnel.
@@ -60,7 +65,8 @@ class FlightLog:
     outcome: str = "running"
     time: float = 0.0
     distance: float = 0.0
-    min_clearance: float = math.inf
+    min_clearance: float = math.inf  # to the trees (m)
+    min_wall_clearance: float = math.inf  # to the walls (m; <= 0: left the forest)
     funnel_exits: int = 0
     funnel_exits_fine: int = 0
     max_ratio: float = 0.0
@@ -272,6 +278,11 @@ class Flight:
             log.min_clearance = min(log.min_clearance, d)
             if d <= 0.0:
                 return "collision"
+        x_min, x_max = self.forest.bounds[:2]  # Forest.wall_distance, at plant-step speed
+        wall = min(float(x[0]) - x_min, x_max - float(x[0]))
+        log.min_wall_clearance = min(log.min_wall_clearance, wall)
+        if wall <= 0.0:
+            return "left_forest"
         if x[1] >= self.forest.goal_y:
             return "goal"
         if t >= self.settings.max_time_s - TIME_TOL:
@@ -289,7 +300,7 @@ class Flight:
         self.log.flown.append([step.funnel, step.placement, t, None])
         if isinstance(self.planner, NominalPlanner):
             # What ignoring uncertainty costs: is the funnel about to be flown
-            # (exactly where it is flown) certified clear of the known trees?
+            # (exactly where it is flown) certified clear of the known trees and walls?
             placed = PlacedFunnel(step.funnel, step.placement)
             self.log.uncertified += not self.checker.check([placed], self._trees())[0].clear
 

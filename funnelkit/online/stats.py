@@ -17,7 +17,7 @@ import numpy as np
 #: Two-sided 95% standard normal quantile, ``Phi^-1(0.975)``.
 Z95 = 1.959963984540054
 #: Outcomes whose rates the summary reports with intervals.
-RATED_OUTCOMES = ("goal", "collision", "no_safe_plan")
+RATED_OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan")
 #: Percentiles (of every replanning time of a combination, pooled) in the summary.
 LATENCY_PERCENTILES = (50, 90, 99)
 

@@ -1,6 +1,6 @@
 """A flight like the paper's Figure 4: the trees (the ones the sensor saw
-filled), the funnels flown projected onto x-y (the part actually flown), and
-the true path."""
+filled), the forest's walls, the funnels flown projected onto x-y (the part
+actually flown), and the true path."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from funnelkit.library import FunnelLibrary
-from funnelkit.plots.common import save_figure
+from funnelkit.plots.common import WALL_BAND_M, WALL_COLOR, draw_walls, save_figure
 
 DPI = 130
 FUNNEL_COLOR = "tab:blue"
@@ -23,6 +23,7 @@ PATH_COLOR = "tab:red"
 OUTCOME_COLORS = {
     "goal": "tab:green",
     "collision": "tab:red",
+    "left_forest": "tab:brown",
     "no_safe_plan": "tab:orange",
     "timeout": "tab:purple",
 }
@@ -90,14 +91,15 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
         ax.plot(rows[-1, 0], rows[-1, 1], marker="o", color=OUTCOME_COLORS.get(log.outcome, "k"))
     xmin, xmax, ymin, ymax = forest.bounds
-    if len(rows):  # the corridor, widened to show all of the path
+    xmin, xmax = xmin - WALL_BAND_M, xmax + WALL_BAND_M  # the walls and a band beyond
+    if len(rows):  # widened to show all of the path
         xmin, xmax = min(xmin, rows[:, 0].min() - 2.0), max(xmax, rows[:, 0].max() + 2.0)
+    y_range = (min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
     ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
-    ax.axvline(forest.bounds[0], color="0.85", linewidth=0.8, zorder=0)
-    ax.axvline(forest.bounds[1], color="0.85", linewidth=0.8, zorder=0)
+    draw_walls(ax, forest, y_range)
     ax.plot(0.0, 0.0, marker="^", color="black")
     ax.set_xlim(xmin, xmax)
-    ax.set_ylim(min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
+    ax.set_ylim(*y_range)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -109,6 +111,7 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
             Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
             Line2D([], [], color=PATH_COLOR, label="true path"),
             Line2D([], [], color="tab:green", linestyle="--", label="goal line"),
+            Patch(facecolor="none", edgecolor=WALL_COLOR, hatch="///", label="wall"),
         ],
         loc="center right",
         fontsize=8,

@@ -1,6 +1,7 @@
 """Scenario figures (the paper's Figures 4 and 5): one panel per flight of a
 scenario, all through the same forest, marked trees outlined in red, the
-funnels flown shaded (x-y shadow) and the true path drawn."""
+forest's walls hatched, the funnels flown shaded (x-y shadow) and the true
+path drawn."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from funnelkit.plots.common import save_figure
+from funnelkit.plots.common import WALL_BAND_M, WALL_COLOR, draw_walls, save_figure
 from funnelkit.plots.flight import funnel_shadows
 
 DPI = 130
@@ -25,8 +26,8 @@ PATH_COLOR = "black"
 MIN_WIDTH_IN = 7.5
 #: Margin (m) around a path that leaves the corridor.
 WINDOW_PAD_M = 1.0
-OUTCOME_COLORS = {"goal": "tab:green", "collision": "tab:red", "no_safe_plan": "tab:orange",
-                  "timeout": "tab:purple", "error": "magenta"}
+OUTCOME_COLORS = {"goal": "tab:green", "collision": "tab:red", "left_forest": "tab:brown",
+                  "no_safe_plan": "tab:orange", "timeout": "tab:purple", "error": "magenta"}
 
 
 def _panel(ax, library, forest, log, marked, title, window):
@@ -50,6 +51,7 @@ def _panel(ax, library, forest, log, marked, title, window):
     ax.plot(0.0, 0.0, marker="^", color="black")
     ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
     xmin, xmax, ymin, ymax = window
+    draw_walls(ax, forest, (ymin, ymax))
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
@@ -63,8 +65,9 @@ def plot_scenario(path, library, flown, titles: dict, window=None, suptitle: str
     scenario = flown.scenario
     forest = scenario.forest
     labels = [f.label for f in scenario.flights]
-    if window is None:  # the corridor, widened to every path flown
+    if window is None:  # the corridor and its walls, widened to every path flown
         xmin, xmax, ymin, ymax = forest.bounds
+        xmin, xmax = xmin - WALL_BAND_M, xmax + WALL_BAND_M
         for log in flown.logs.values():
             xs = [row[1] for row in log.rows]
             if xs:
@@ -83,6 +86,7 @@ def plot_scenario(path, library, flown, titles: dict, window=None, suptitle: str
         Patch(facecolor=TREE_COLOR, edgecolor="black", label="tree"),
         Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
         Line2D([], [], color=PATH_COLOR, label="true path"),
+        Patch(facecolor="none", edgecolor=WALL_COLOR, hatch="///", label="wall"),
     ]
     if marked:
         handles.insert(1, Patch(facecolor=TREE_COLOR, edgecolor=MARK_COLOR, hatch="xx",
