@@ -4,6 +4,7 @@ Reads only the library file; never imports the offline stage, CasADi or cvxpy.
 
 - ``settings``   the ``forest:`` / ``flight:`` config sections, validated
 - ``forest``, ``forestio``, ``geometry``   forests, their JSON, convex polygons
+- ``walls``      the forest's side bounds as half-plane obstacles
 - ``sensing``    which trees the planner knows
 - ``placement``  funnels placed by rigid motions of the cyclic coordinates
 - ``sections``   swept sections: what a funnel is checked in (sound between samples)
