@@ -5,8 +5,8 @@
   biased right then left; the plane passes the marked tree on different sides.
 * Figure 5 (``fig5.json``): two closely spaced trees ahead; the funnel planner
   flies straight between them, the nominal baseline (largest nominal
-  clearance) banks around them, and under the adversarial wind the baseline's
-  choice ends in a tree.
+  clearance) banks around them, and under the adversarial wind the baseline
+  flies a funnel that is not certified clear of the trees.
 
 The flights are measured here (:func:`describe`), so the panel titles state
 what each flight did, and the tests check the same measurements.  The
