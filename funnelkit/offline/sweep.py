@@ -119,8 +119,11 @@ def fit_funnel_intervals(
         inlet = solve_inlet(controller.S[0], config.x0_des, where)
         rho0 = inlet.rho0
         M = [controller.S[0] / rho0]
-    # Keep the non-cyclic coordinates inside the inlet's slice at zero cyclic
-    # deviation at every sample, so that every funnel can follow every other.
+    # Optionally (funnel.chain_margin > 0) keep the non-cyclic coordinates
+    # inside the inlet's slice at zero cyclic deviation at every sample, so
+    # that every funnel can follow every other.  Off by default: on the plane
+    # it made mid-funnel steps infeasible for every inlet tried, and a wide
+    # enough yaw-rate inlet composes without it (the check is exact anyway).
     non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
     if not config.chain_margin > 0.0:  # 0 turns the constraint off
         non_cyclic = non_cyclic[:0]
