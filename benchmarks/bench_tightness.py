@@ -100,15 +100,6 @@ def half_width(S: np.ndarray, rho: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.sqrt(rho * np.einsum("...i,...i->...", c, Sinv_c))
 
 
-def interpolate(funnel: Funnel, name: str, times: np.ndarray) -> np.ndarray:
-    """Field ``name`` of the funnel linearly interpolated at ``times``."""
-    i = np.clip(np.searchsorted(funnel.t, times, side="right") - 1, 0, len(funnel.t) - 2)
-    a = (times - funnel.t[i]) / (funnel.t[i + 1] - funnel.t[i])
-    data = getattr(funnel, name)
-    w = a.reshape((-1,) + (1,) * (data.ndim - 1))
-    return (1.0 - w) * data[i] + w * data[i + 1]
-
-
 @dataclass(frozen=True)
 class Schedule:
     """The funnel, its measuring directions and its linearised closed loop at
@@ -129,7 +120,7 @@ class Schedule:
 def build_schedule(funnel: Funnel, model: Model, dt: float = DT) -> Schedule:
     steps = max(1, math.ceil(funnel.duration / dt - 1e-9))
     t = np.linspace(funnel.t[0], funnel.t[-1], 2 * steps + 1)
-    x0, u0, K = (interpolate(funnel, name, t) for name in ("x0", "u0", "K"))
+    x0, u0, K = (funnel.interpolate_at(name, t) for name in ("x0", "u0", "K"))
     A_cl = []
     for x, u, gain in zip(x0, u0, K):
         A, B, _ = model.linearize(x, u)
@@ -141,8 +132,8 @@ def build_schedule(funnel: Funnel, model: Model, dt: float = DT) -> Schedule:
         x0=x0,
         u0=u0,
         K=K,
-        S=interpolate(funnel, "S", t),
-        rho=interpolate(funnel, "rho", t),
+        S=funnel.interpolate_at("S", t),
+        rho=funnel.interpolate_at("rho", t),
         rows=direction_rows(model, x0),
         A_cl=np.array(A_cl),
     )
@@ -368,12 +359,16 @@ def load_library(path):
         shutil.copyfile(path, copy)
         with h5py.File(copy, "r+") as h5:
             h5.attrs["format_version"] = libio.FORMAT_VERSION
-            for key, limit in (("input_min", -DEFAULT_INPUT_BOUND),
-                               ("input_max", DEFAULT_INPUT_BOUND)):
+            for key, limit in (
+                ("input_min", -DEFAULT_INPUT_BOUND),
+                ("input_max", DEFAULT_INPUT_BOUND),
+            ):
                 if key not in h5["model"].attrs:
                     h5["model"].attrs[key] = np.array([limit])
-        print(f"{path}: format v{version}, read as v{libio.FORMAT_VERSION} with input "
-              f"limits +-{DEFAULT_INPUT_BOUND:g}")
+        print(
+            f"{path}: format v{version}, read as v{libio.FORMAT_VERSION} with input "
+            f"limits +-{DEFAULT_INPUT_BOUND:g}"
+        )
         return libio.read_library(copy)
 
 
@@ -398,25 +393,31 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.samples < worst_case_count() + 2:
-        parser.error(f"--samples {args.samples} is too few: the worst-case strategies alone "
-                     f"fly {worst_case_count()} trajectories per funnel; give at least "
-                     f"{worst_case_count() + 2}")
+        parser.error(
+            f"--samples {args.samples} is too few: the worst-case strategies alone "
+            f"fly {worst_case_count()} trajectories per funnel; give at least "
+            f"{worst_case_count() + 2}"
+        )
     rng = np.random.default_rng(args.seed)
     columns = [*DIRECTIONS, "shadow cross"]
-    header = (f"{'funnel':<9}" + "".join(f"{name:>22}" for name in columns)
-              + f"{'input demanded/sim/limit':>28}")
+    header = (
+        f"{'funnel':<9}"
+        + "".join(f"{name:>22}" for name in columns)
+        + f"{'input demanded/sim/limit':>28}"
+    )
     for path in args.libraries:
         started = time.perf_counter()
         library = load_library(path)
         model = model_for_library(library)
         lo, hi = library_input_limits(library)
         limit = float(np.max(np.maximum(np.abs(lo), np.abs(hi))))
-        print(f"{path}: {len(library.funnels)} funnels, v in [{library.v_min:g}, "
-              f"{library.v_max:g}] m/s, wind {library.wind_set} of radius "
-              f"{model.bounds.wind_radius:g} m/s, input limit {limit:g} rad/s^2, "
-              f"{args.samples} trajectories per funnel")
-        print("  cells: funnel half-width / largest deviation reached, ratio "
-              "(m, m, rad, rad/s, m)")
+        print(
+            f"{path}: {len(library.funnels)} funnels, v in [{library.v_min:g}, "
+            f"{library.v_max:g}] m/s, wind {library.wind_set} of radius "
+            f"{model.bounds.wind_radius:g} m/s, input limit {limit:g} rad/s^2, "
+            f"{args.samples} trajectories per funnel"
+        )
+        print("  cells: funnel half-width / largest deviation reached, ratio (m, m, rad, rad/s, m)")
         print(header)
         largest = np.zeros(len(columns) + 1)
         value_ratio, found_by = 0.0, {name: 0 for name in STRATEGIES}
@@ -432,14 +433,21 @@ def main() -> None:
             for name in (*reach.outlet_by, reach.shadow_by):
                 found_by[name] += 1
             inputs = f"{size.input_demanded:.0f}/{reach.input_seen:.3g}/{limit:g}"
-            print(f"{funnel.name:<9}" + "".join(f"{cell(a, b):>22}" for a, b in zip(sizes, reached))
-                  + f"{inputs:>28}")
-        print("largest ratio: " + ", ".join(
-            f"{name} {r:.1f}x" for name, r in zip(columns, largest[:-1]))
-            + f"; input demanded {largest[-1]:.1f}x the limit")
-        print("largest deviation found by: " + ", ".join(
-            f"{name} {count}" for name, count in found_by.items())
-            + f"; largest V/rho in any simulation {value_ratio:.3f} (above 1: escaped)")
+            print(
+                f"{funnel.name:<9}"
+                + "".join(f"{cell(a, b):>22}" for a, b in zip(sizes, reached))
+                + f"{inputs:>28}"
+            )
+        print(
+            "largest ratio: "
+            + ", ".join(f"{name} {r:.1f}x" for name, r in zip(columns, largest[:-1]))
+            + f"; input demanded {largest[-1]:.1f}x the limit"
+        )
+        print(
+            "largest deviation found by: "
+            + ", ".join(f"{name} {count}" for name, count in found_by.items())
+            + f"; largest V/rho in any simulation {value_ratio:.3f} (above 1: escaped)"
+        )
         print(f"  {time.perf_counter() - started:.1f} s")
 
 

@@ -111,6 +111,15 @@ class Funnel:
         data = getattr(self, name)
         return (1.0 - a) * data[i] + a * data[i + 1]
 
+    def interpolate_at(self, name: str, times: np.ndarray) -> np.ndarray:
+        """Field ``name`` linearly interpolated at each of ``times`` (vectorised)."""
+        times = np.clip(np.asarray(times, dtype=float), self.t[0], self.t[-1])
+        i = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.t) - 2)
+        a = (times - self.t[i]) / (self.t[i + 1] - self.t[i])
+        data = getattr(self, name)
+        w = a.reshape(a.shape + (1,) * (data.ndim - 1))
+        return (1.0 - w) * data[i] + w * data[i + 1]
+
     def deviation(self, x: np.ndarray, t: float) -> np.ndarray:
         xbar = np.asarray(x, dtype=float) - self.interpolate("x0", t)
         return np.where(self.angular, wrap_angle(xbar), xbar)

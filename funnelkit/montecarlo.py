@@ -157,16 +157,8 @@ class _Schedule:
 
 def _schedule(funnel: Funnel, steps: int) -> _Schedule:
     times = np.linspace(funnel.t[0], funnel.t[-1], 2 * steps + 1)
-    i = np.clip(np.searchsorted(funnel.t, times, side="right") - 1, 0, len(funnel.t) - 2)
-    a = (times - funnel.t[i]) / (funnel.t[i + 1] - funnel.t[i])
-
-    def lerp(data: np.ndarray) -> np.ndarray:
-        w = a.reshape((-1,) + (1,) * (data.ndim - 1))
-        return (1.0 - w) * data[i] + w * data[i + 1]
-
-    return _Schedule(
-        times, lerp(funnel.x0), lerp(funnel.u0), lerp(funnel.K), lerp(funnel.S), lerp(funnel.rho)
-    )
+    fields = [funnel.interpolate_at(name, times) for name in ("x0", "u0", "K", "S", "rho")]
+    return _Schedule(times, *fields)
 
 
 def _strategy_slices(samples: int) -> dict[str, slice]:

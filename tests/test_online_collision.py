@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, make_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,7 +16,7 @@ from funnelkit.online.geometry import halfplanes
 from funnelkit.online.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.placement import place
 from funnelkit.online.qp import build_section_qp, certified_bound
-from funnelkit.online.sections import library_sections, outlet_pose_shape
+from funnelkit.online.sections import outlet_pose_shape
 
 #: Relative agreement of OSQP's certified bound with the closed form.
 QP_REL = 2e-3
@@ -28,16 +27,6 @@ DENSE = 20
 OPEN = (-1e4, 1e4, -1e4, 1e4)
 
 seeds = st.integers(0, 2**31 - 1)
-
-
-@pytest.fixture(scope="module")
-def lib():
-    return make_library({k: DEFAULT_TURNS[k] for k in ("straight", "left30", "right45")})
-
-
-@pytest.fixture(scope="module")
-def sections(lib):
-    return library_sections(lib)
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from funnelkit.online.forest import Forest
 from funnelkit.online.nominal import NominalPlanner, segment_polygon_distance
 from funnelkit.online.placement import place
 from funnelkit.online.planner import FunnelPlanner, composable_sequences, inlet_values
-from funnelkit.online.sections import library_sections, outlet_pose_shape
+from funnelkit.online.sections import outlet_pose_shape
 
 seeds = st.integers(0, 2**31 - 1)
 
@@ -24,11 +24,6 @@ seeds = st.integers(0, 2**31 - 1)
 @pytest.fixture(scope="module")
 def lib():
     return make_library({k: DEFAULT_TURNS[k] for k in ("straight", "left20", "right20", "right45")})
-
-
-@pytest.fixture(scope="module")
-def sections(lib):
-    return library_sections(lib)
 
 
 def random_forest(rng, x, count):

@@ -22,7 +22,7 @@ from funnelkit.online.forestio import forest_from_dict, load_forest, save_forest
 from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
 from funnelkit.online.report import EXIT_CODES, flight_metrics
-from funnelkit.online.sections import library_sections, outlet_pose_shape
+from funnelkit.online.sections import outlet_pose_shape
 from funnelkit.online.simulate import Flight
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
@@ -35,16 +35,6 @@ QP_ABS = 1e-6
 FAR = 1e4
 
 seeds = st.integers(0, 2**31 - 1)
-
-
-@pytest.fixture(scope="module")
-def lib():
-    return make_library({k: DEFAULT_TURNS[k] for k in ("straight", "left30", "right45")})
-
-
-@pytest.fixture(scope="module")
-def sections(lib):
-    return library_sections(lib)
 
 
 @pytest.fixture(scope="module")

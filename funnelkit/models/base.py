@@ -155,6 +155,11 @@ class Model(ABC):
         """
         return np.eye(self.n_states)
 
+    def path_weight(self, x0: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """A weight matrix ``M`` given in the path frame at ``x0``, in world coordinates."""
+        E = self.path_frame(x0)
+        return E @ np.asarray(M, dtype=float) @ E.T
+
     @abstractmethod
     def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
         """Bound on the additive disturbance that the Taylor remainder of

@@ -66,7 +66,7 @@ def _scale(config: ControllerConfig, duration: float) -> float:
     return max(float(np.linalg.norm(S_T)), float(np.linalg.norm(config.Q)) * horizon, 1.0)
 
 
-def steady_terminal(model: Model, trajectory: Trajectory, config: ControllerConfig, weights):
+def steady_terminal(model: Model, trajectory: Trajectory, config: ControllerConfig):
     """``S_T`` as the Riccati solution of the end's frozen linearisation, integrated
     backward from ``Q`` over ``config.steady_horizon`` seconds.
 
@@ -76,7 +76,7 @@ def steady_terminal(model: Model, trajectory: Trajectory, config: ControllerConf
     but they do not enter the gain.
     """
     A, B, D = model.linearize(trajectory.x[-1], trajectory.u[-1])
-    Q = weights(trajectory.x[-1], np.asarray(config.Q, dtype=float))
+    Q = model.path_weight(trajectory.x[-1], config.Q)
     R = np.asarray(config.R, dtype=float)
     times = np.linspace(0.0, config.steady_horizon, 11)
     S, failure = _integrate_backward(
@@ -159,17 +159,15 @@ def solve_riccati(model: Model, trajectory: Trajectory, config: ControllerConfig
     def linearization(time: float):
         return model.linearize(spline(time), trajectory_input(trajectory, time))
 
-    def weights(x: np.ndarray, M: np.ndarray) -> np.ndarray:
-        # Q and S_T are given in the model's path frame (see Model.path_frame).
-        E = model.path_frame(x)
-        return E @ M @ E.T
+    # Q and S_T are given in the model's path frame (see Model.path_frame).
+    weights = model.path_weight
 
     def rhs(time: float, S: np.ndarray) -> np.ndarray:
         A, B, D = linearization(time)
         return riccati_rhs(S, A, B, D, weights(spline(time), Q), R, gamma)
 
     if config.S_T is None:
-        S_T = steady_terminal(model, trajectory, config, weights)
+        S_T = steady_terminal(model, trajectory, config)
     else:
         S_T = weights(trajectory.x[-1], np.asarray(config.S_T, dtype=float))
     limit = ESCAPE_FACTOR * _scale(config, trajectory.duration)

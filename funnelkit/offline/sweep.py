@@ -162,7 +162,7 @@ def fit_funnel_intervals(
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
         room = np.concatenate([room, taper * chain_room])
         target = (
-            _path_weight(model, b.x0, config.shape_weights)
+            model.path_weight(b.x0, np.diag(config.shape_weights))
             if config.shape == "free"
             else nominal.riccati_shape(t_b)
         )
@@ -279,8 +279,3 @@ def T_inv_sandwich(T: np.ndarray, Y: np.ndarray) -> np.ndarray:
     T_inv = np.linalg.inv(T)
     M = T_inv @ Y @ T_inv
     return 0.5 * (M + M.T)
-
-
-def _path_weight(model, x0: np.ndarray, weights) -> np.ndarray:
-    E = model.path_frame(x0)
-    return E @ np.diag(np.asarray(weights, float)) @ E.T
