@@ -97,10 +97,6 @@ class IntervalStructure:
     split_embed: np.ndarray  # coeffs(lambda, degree 4) = split_embed @ coeffs(lambda, degree 2)
 
     @property
-    def basis(self) -> MonomialBasis:
-        return MonomialBasis(self.n, 4)
-
-    @property
     def n_coeff(self) -> int:
         return self.Oq.shape[0]
 
@@ -245,7 +241,6 @@ class IntervalProgram:
     limit_rows: np.ndarray  # (r, n): the limited rows in zeta (K_b T, non-cyclic unit rows T)
     limit_room: np.ndarray  # (r,): the largest half-width each row may take at t_b
     eps: float  # disturbance added for the Taylor remainder and interpolation
-    thetas: np.ndarray  # the uncertainty vertex of each condition
     signs: np.ndarray  # each condition's sign of lambda (0: no split)
     kinds: tuple  # each condition's certificate kind
 
@@ -295,7 +290,6 @@ def build_interval(
         L[0, k], c[0, k] = drift, base + 2.0 * Og_a @ w_a
         L[1, k], c[1, k] = drift + Og_a @ compose, base + Og_b @ w_a
         L[2, k], c[2, k] = drift + 2.0 * Og_b @ compose, base
-    thetas = np.array([theta for theta, _, _ in conditions])
     if shape == "free":
         target = np.linalg.cholesky(T @ target @ T + 1e-12 * np.eye(n))
     else:
@@ -311,7 +305,6 @@ def build_interval(
         limit_rows=np.asarray(limit_rows, float) @ T,
         limit_room=np.asarray(limit_room, dtype=float),
         eps=float(eps),
-        thetas=thetas,
         signs=np.array([sign for _, _, sign in conditions]),
         kinds=tuple(
             condition_kind(L[:, k], c[:, k], sign, st) for k, (_, _, sign) in enumerate(conditions)
