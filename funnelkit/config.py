@@ -1,7 +1,11 @@
 """Reading the YAML build config into plain, validated dataclasses.
 
-Configs are read with ``yaml.safe_load``: nothing in them is executed.  Every
-problem is a ConfigError naming the dotted key.
+Configs are read with :func:`funnelkit.yamltext.load_yaml` (``yaml.safe_load``
+with bounded alias expansion): nothing in them is executed.  Every problem is a
+ConfigError naming the dotted key.  The ``forest:`` and ``flight:`` sections,
+which the build stores for ``fly`` and ``evaluate``, are validated here too
+(:mod:`funnelkit.online.settings`), so a build never writes a library that
+those commands refuse.
 """
 
 from __future__ import annotations
@@ -13,10 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.errors import ConfigError
+from funnelkit.errors import ConfigError, shown
+from funnelkit.limits import MAX_FUNNELS
 from funnelkit.models.base import UncertaintyBounds
 
 MODELS = ("plane2d",)
+#: Collocation samples per trajectory, and extra tail samples per funnel, at most.
+MAX_TRAJECTORY_SAMPLES = 1000
+#: Vertices of the polygon that stands for the wind disc, at most.
+MAX_DISC_VERTICES = 64
 WIND_SETS = ("x-interval", "disc")
 PLACEMENTS = ("shift-xy-heading", "shift-xy")
 UNCERTAINTY_METHODS = ("vertices", "s-procedure")
@@ -115,7 +124,7 @@ class _Section:
     def number(self, name, default=..., *, positive=False, nonnegative=False) -> float:
         value = self.get(name, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(self.key(name), f"expected a number, found {value!r}")
+            raise ConfigError(self.key(name), f"expected a number, found {shown(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(self.key(name), f"expected a finite number, found {value}")
@@ -125,25 +134,27 @@ class _Section:
             raise ConfigError(self.key(name), f"expected a non-negative number, found {value}")
         return value
 
-    def integer(self, name, default=..., *, minimum=None) -> int:
+    def integer(self, name, default=..., *, minimum=None, maximum=None) -> int:
         value = self.get(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(self.key(name), f"expected an integer, found {value!r}")
+            raise ConfigError(self.key(name), f"expected an integer, found {shown(value)}")
         if minimum is not None and value < minimum:
             raise ConfigError(self.key(name), f"expected an integer >= {minimum}, found {value}")
+        if maximum is not None and value > maximum:
+            raise ConfigError(self.key(name), f"expected an integer <= {maximum}, found {value}")
         return value
 
     def boolean(self, name, default=...) -> bool:
         value = self.get(name, default)
         if not isinstance(value, bool):
-            raise ConfigError(self.key(name), f"expected true or false, found {value!r}")
+            raise ConfigError(self.key(name), f"expected true or false, found {shown(value)}")
         return value
 
     def choice(self, name, options, default=...) -> str:
         value = self.get(name, default)
-        if value not in options:
+        if not isinstance(value, str) or value not in options:
             raise ConfigError(
-                self.key(name), f"expected one of {', '.join(options)}, found {value!r}"
+                self.key(name), f"expected one of {', '.join(options)}, found {shown(value)}"
             )
         return value
 
@@ -151,12 +162,12 @@ class _Section:
         value = self.get(name, default)
         if not isinstance(value, (list, tuple)) or len(value) != length:
             raise ConfigError(
-                self.key(name), f"expected a list of {length} numbers, found {value!r}"
+                self.key(name), f"expected a list of {length} numbers, found {shown(value)}"
             )
         out = []
         for v in value:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(self.key(name), f"expected finite numbers, found {v!r}")
+                raise ConfigError(self.key(name), f"expected finite numbers, found {shown(v)}")
             out.append(float(v))
         return tuple(out)
 
@@ -203,15 +214,10 @@ class _Section:
 PASSTHROUGH_SECTIONS = ("forest", "flight")
 
 
-def parse_config(text: str) -> BuildConfig:
-    import yaml
+def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
+    from funnelkit.yamltext import load_yaml
 
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError("<yaml>", f"malformed YAML{where}") from None
+    data = load_yaml(text, where)
     root = _Section(data, "")
     model = root.choice("model", MODELS, "plane2d")
     n = 4
@@ -224,7 +230,9 @@ def parse_config(text: str) -> BuildConfig:
         wind_min=unc.number("wind_min", -0.3),
         wind_max=unc.number("wind_max", 0.3),
         wind_set=unc.choice("wind_set", WIND_SETS, "disc"),
-        disc_polygon_vertices=unc.integer("disc_polygon_vertices", 8, minimum=3),
+        disc_polygon_vertices=unc.integer(
+            "disc_polygon_vertices", 8, minimum=3, maximum=MAX_DISC_VERTICES
+        ),
     )
     unc.finish()
     if not bounds.v_min <= bounds.v_nominal <= bounds.v_max:
@@ -237,13 +245,19 @@ def parse_config(text: str) -> BuildConfig:
     library = tr.get("library")
     if not isinstance(library, list) or not library:
         raise ConfigError("trajectories.library", "expected a non-empty list of trajectories")
+    if len(library) > MAX_FUNNELS:
+        raise ConfigError(
+            "trajectories.library", f"expected at most {MAX_FUNNELS} trajectories, found "
+            f"{len(library)}"
+        )
     names = set()
     for k, item in enumerate(library):
         s = _Section(item, f"trajectories.library[{k}]")
         name = s.get("name")
         if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
             raise ConfigError(
-                s.key("name"), f"expected a simple name (letters, digits, - and _), found {name!r}"
+                s.key("name"),
+                f"expected a simple name (letters, digits, - and _), found {shown(name)}",
             )
         if name in names:
             raise ConfigError(s.key("name"), f"duplicate trajectory name {name!r}")
@@ -255,7 +269,7 @@ def parse_config(text: str) -> BuildConfig:
         raise ConfigError("trajectories.duration_bounds", "expected 0 < min < max")
     trajectories = TrajectoryConfig(
         start=tr.vector("start", n, [0.0, 0.0, math.pi / 2, 0.0]),
-        samples=tr.integer("samples", 41, minimum=3),
+        samples=tr.integer("samples", 41, minimum=3, maximum=MAX_TRAJECTORY_SAMPLES),
         R=tr.number("R", 0.1, positive=True),
         input_bound=tr.number("input_bound", 20.0, positive=True),
         psidot_bound=tr.number("psidot_bound", 3.0, positive=True),
@@ -303,7 +317,7 @@ def parse_config(text: str) -> BuildConfig:
         uncertainty_method=fu.choice("uncertainty_method", UNCERTAINTY_METHODS, "vertices"),
         gram_margin=fu.number("gram_margin", 1e-6, nonnegative=True),
         derivatives=fu.choice("derivatives", ("interpolant", "riccati"), "interpolant"),
-        tail_samples=fu.integer("tail_samples", 20, minimum=0),
+        tail_samples=fu.integer("tail_samples", 20, minimum=0, maximum=MAX_TRAJECTORY_SAMPLES),
         tail_fraction=fu.number("tail_fraction", 0.1, positive=True),
         certificate=fu.choice("certificate", CERTIFICATES, "samples"),
         shape=fu.choice("shape", SHAPES, "riccati"),
@@ -347,6 +361,7 @@ def parse_config(text: str) -> BuildConfig:
                 raise ConfigError(name, "expected a mapping")
             extra[name] = value
     root.finish()
+    _check_online_sections(data)
     return BuildConfig(
         model=model,
         bounds=bounds,
@@ -359,15 +374,39 @@ def parse_config(text: str) -> BuildConfig:
     )
 
 
-def load_config(path) -> BuildConfig:
+def _check_online_sections(data: dict) -> None:
+    """The ``forest:`` and ``flight:`` sections, as ``fly`` will read them from the library."""
+    from funnelkit.online.settings import parse_flight_settings, parse_forest_settings
+
+    parse_forest_settings(data.get("forest"))
+    parse_flight_settings(data.get("flight"))
+
+
+def read_config_text(path) -> str:
+    """The text of a config file, bounded in size; problems are ConfigErrors on the path."""
+    from funnelkit.limits import MAX_YAML_CHARS
+
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_YAML_CHARS * 4 + 1)
     except FileNotFoundError:
         raise ConfigError(str(path), "no such config file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), f"cannot read ({exc})") from None
-    return parse_config(text)
+    except IsADirectoryError:
+        raise ConfigError(str(path), "is a folder, not a config file") from None
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "cannot read (not UTF-8 text)") from None
+    if len(raw) > MAX_YAML_CHARS * 4 or len(text) > MAX_YAML_CHARS:
+        raise ConfigError(str(path), f"expected at most {MAX_YAML_CHARS:,} characters of YAML")
+    return text
+
+
+def load_config(path) -> BuildConfig:
+    return parse_config(read_config_text(path), str(path))
 
 
 def make_model(config: BuildConfig):

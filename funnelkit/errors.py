@@ -3,8 +3,29 @@ one-line messages and exit codes."""
 
 from __future__ import annotations
 
+import reprlib
+
 EXIT_INPUT = 2
 EXIT_NUMERICAL = 3
+#: An unexpected internal error (a bug): sysexits' EX_SOFTWARE.  Not 1, which
+#: means "collision", "left the forest" or "verify found an escape".
+EXIT_INTERNAL = 70
+
+_SHOWN = reprlib.Repr()
+_SHOWN.maxstring = 40
+_SHOWN.maxother = 40
+_SHOWN.maxlist = _SHOWN.maxtuple = _SHOWN.maxdict = _SHOWN.maxset = 4
+_SHOWN.maxlevel = 2
+#: The longest value an error message shows (characters).
+SHOWN_CHARS = 80
+
+
+def shown(value) -> str:
+    """A short ``repr`` of ``value`` for an error message: strings, lists and
+    nesting are cut (``...``), so a huge or alias-expanded value never floods
+    the one line."""
+    text = _SHOWN.repr(value)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
 
 
 class FunnelkitError(Exception):

@@ -27,6 +27,8 @@ from funnelkit.online.scenario import (
 )
 
 SCENARIOS = ("fig4", "fig5")
+#: The files ``make_figures`` writes into its folder.
+FIGURE_FILES = ("fig3.png",) + tuple(f"{name}.png" for name in SCENARIOS)
 PANEL_LETTERS = "abcdefgh"
 
 

@@ -4,7 +4,8 @@ Version 2 (funnels certified within the plant's input limits, stored as the
 ``/model`` attributes ``input_min`` and ``input_max``) replaced version 1,
 whose files are refused: they must be rebuilt.
 
-The only module that touches HDF5.  Writes are atomic: a temporary file in the
+The only module that touches HDF5: it reads a file into plain nodes, bounded
+in size, and :mod:`funnelkit.libschema` validates them.  Writes are atomic: a temporary file in the
 same folder, then a rename, so an interrupted write never leaves a truncated
 library at the output path.
 """
@@ -18,20 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError
 from funnelkit.errors import LibraryFormatError, OutputError
 from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.libschema import DIAGNOSTIC_DATASETS, FORMAT, FORMAT_VERSION, FUNNEL_DATASETS
+from funnelkit.limits import MAX_FUNNELS
 
-FORMAT = "funnelkit.library"
-FORMAT_VERSION = 2
-FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
-DIAGNOSTIC_DATASETS = (
-    "solve_time_s",
-    "gram_min_eig",
-    "residual",
-    "remainder",
-    "rho_lower_bound",
-)
+#: Values in one dataset or attribute, and in a whole library file, at most.
+MAX_DATASET_ELEMENTS = 4_000_000
+MAX_LIBRARY_ELEMENTS = 40_000_000
 
 
 def file_sha256(path) -> str:
@@ -68,8 +63,33 @@ def atomic_writer(path, write):
             os.unlink(tmp)
 
 
-def write_library(library: FunnelLibrary, path) -> None:
+def is_library_file(path) -> bool:
+    """Whether ``path`` is an HDF5 file whose ``format`` attribute says funnelkit library."""
     import h5py
+
+    try:
+        with h5py.File(path, "r") as h5:
+            fmt = h5.attrs.get("format")
+    except (OSError, ValueError, TypeError):
+        return False
+    if isinstance(fmt, bytes):
+        fmt = fmt.decode("utf-8", "replace")
+    return fmt == FORMAT
+
+
+def write_library(library: FunnelLibrary, path) -> None:
+    """Write ``library`` atomically; it is first checked as the reader will check it
+    (:func:`funnelkit.libschema.check_library`), so nothing unreadable is written.
+    ``config_sha256`` is the hash of ``config_yaml`` (computed here)."""
+    import dataclasses
+
+    import h5py
+
+    from funnelkit.libschema import check_library
+
+    sha = hashlib.sha256(library.config_yaml.encode()).hexdigest()
+    library = dataclasses.replace(library, config_sha256=sha)
+    check_library(library, path)
 
     def write(tmp):
         with h5py.File(tmp, "w") as h5:
@@ -118,100 +138,87 @@ def write_funnel(group, funnel: Funnel) -> None:
             group.create_dataset(key, data=np.array(value, dtype=h5py.string_dtype()))
 
 
-def read_funnel(group, name: str) -> Funnel:
-    missing = [key for key in FUNNEL_DATASETS if key not in group]
-    if missing:
-        raise KeyError(f"funnel '{name}' has no dataset '{missing[0]}'")
-    data = {key: np.asarray(group[key][()]) for key in FUNNEL_DATASETS}
-    diagnostics = {}
-    for key in group:
-        if key not in FUNNEL_DATASETS:
-            value = group[key][()]
-            diagnostics[key] = value
-    for key, value in group.attrs.items():
-        if key not in ("verified", "min_gram_eig", "max_residual", "angular"):
-            diagnostics[key] = value.item() if hasattr(value, "item") else value
-    angular = tuple(bool(a) for a in group.attrs.get("angular", (0, 0, 1, 0)))
-    return Funnel(
-        name=name,
-        verified=bool(group.attrs.get("verified", False)),
-        min_gram_eig=float(group.attrs.get("min_gram_eig", np.nan)),
-        max_residual=float(group.attrs.get("max_residual", np.nan)),
-        angular=angular,
-        diagnostics=diagnostics,
-        **data,
-    )
+def _checked_size(obj, name: str, where, budget: list) -> None:
+    shape = obj.shape if obj.shape is not None else ()
+    elements = int(np.prod(shape, dtype=np.int64)) if shape else 1
+    if elements > MAX_DATASET_ELEMENTS:
+        raise LibraryFormatError(
+            where, f"{name}: {elements:,} values; the limit is {MAX_DATASET_ELEMENTS:,} per dataset"
+        )
+    budget[0] -= elements
+    if budget[0] < 0:
+        raise LibraryFormatError(
+            where, f"more than {MAX_LIBRARY_ELEMENTS:,} values in all; refused at {name}"
+        )
 
 
-def _text(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
+def _raw_attrs(obj, name: str, where, budget: list) -> dict:
+    out = {}
+    for key in obj.attrs:
+        _checked_size(obj.attrs.get_id(key), f"{name} attribute '{key}'", where, budget)
+        out[key] = obj.attrs[key]
+    return out
+
+
+def _raw(obj, name: str, where, budget: list, depth: int):
+    """``obj`` as plain nodes, bounded in size and depth; links other than hard
+    links (soft, external) are refused, so a library never reads another file."""
+    import h5py
+
+    from funnelkit.libschema import RawDataset, RawGroup
+
+    attrs = _raw_attrs(obj, name, where, budget)
+    if isinstance(obj, h5py.Dataset):
+        _checked_size(obj, name, where, budget)
+        return RawDataset(np.asarray(obj[()]), attrs)
+    members = {}
+    if depth > 0:
+        if len(obj) > MAX_FUNNELS + 16:
+            raise LibraryFormatError(where, f"{name or '/'}: {len(obj):,} members; refused")
+        for key in obj:
+            link = obj.get(key, getlink=True)
+            if not isinstance(link, h5py.HardLink):
+                kind = "an external link" if isinstance(link, h5py.ExternalLink) else "a link"
+                raise LibraryFormatError(
+                    where, f"{name}/{key}: {kind}, not part of the library schema"
+                )
+            members[key] = _raw(obj[key], f"{name}/{key}", where, budget, depth - 1)
+    return RawGroup(attrs, members)
+
+
+def read_funnel(group, name: str, where="<checkpoint>") -> Funnel:
+    """One funnel group (a build checkpoint's), validated like a library's funnels."""
+    from funnelkit.libschema import RawDataset, funnel_from_raw
+
+    raw = _raw(group, f"/funnels/{name}", where, [MAX_LIBRARY_ELEMENTS], depth=1)
+    x0, u0 = raw.members.get("x0"), raw.members.get("u0")
+    n = x0.value.shape[-1] if isinstance(x0, RawDataset) and x0.value.ndim == 2 else 0
+    m = u0.value.shape[-1] if isinstance(u0, RawDataset) and u0.value.ndim == 2 else 0
+    return funnel_from_raw(raw, name, where, n, m)
 
 
 def read_library(path) -> FunnelLibrary:
-    """Read and validate a library; every problem is a one-line LibraryFormatError."""
+    """Read and validate a library (:mod:`funnelkit.libschema`); every problem is a
+    one-line LibraryFormatError naming the field."""
     import h5py
+
+    from funnelkit.libschema import library_from_raw
 
     path = Path(path)
     if not path.exists():
         raise LibraryFormatError(path, "no such file")
+    if path.is_dir():
+        raise LibraryFormatError(path, "is a folder, not a library file")
     try:
         h5 = h5py.File(path, "r")
     except OSError:
         raise LibraryFormatError(path, "not an HDF5 file (or truncated)") from None
     try:
         with h5:
-            if _text(h5.attrs.get("format", "")) != FORMAT:
-                raise LibraryFormatError(
-                    path, f"not a funnelkit library (format attribute is not '{FORMAT}')"
-                )
-            version = int(h5.attrs.get("format_version", -1))
-            if version != FORMAT_VERSION:
-                hint = ""
-                if 0 < version < FORMAT_VERSION:
-                    hint = "; rebuild it with `funnelkit build CONFIG.yaml`"
-                raise LibraryFormatError(
-                    path,
-                    f"format_version {version} is not supported "
-                    f"(expected {FORMAT_VERSION}){hint}",
-                )
-            for key in ("model", "funnel_names", "funnels", "composable"):
-                if key not in h5:
-                    raise LibraryFormatError(path, f"missing '/{key}'")
-            model = h5["model"]
-            for key in ("input_min", "input_max"):
-                if key not in model.attrs:
-                    raise LibraryFormatError(path, f"missing '/model' attribute '{key}'")
-            names = [_text(n) for n in h5["funnel_names"][()]]
-            funnels = []
-            for name in names:
-                if name not in h5["funnels"]:
-                    raise LibraryFormatError(path, f"missing group '/funnels/{name}'")
-                funnels.append(read_funnel(h5["funnels"][name], name))
-            extras = {}
-            if "extras" in h5:
-                extras = {k: h5["extras"][k][()] for k in h5["extras"]}
-            return FunnelLibrary(
-                model=_text(h5.attrs.get("model", "")),
-                state_names=tuple(_text(s) for s in model.attrs["state_names"]),
-                v_nominal=float(model.attrs["v_nominal"]),
-                v_min=float(model.attrs["v_min"]),
-                v_max=float(model.attrs["v_max"]),
-                wind_min=float(model.attrs["wind_min"]),
-                wind_max=float(model.attrs["wind_max"]),
-                wind_set=_text(model.attrs.get("wind_set", "x-interval")),
-                funnels=tuple(funnels),
-                composable=np.asarray(h5["composable"][()]),
-                placement=_text(h5["composable"].attrs.get("placement", "")),
-                input_min=np.atleast_1d(np.asarray(model.attrs["input_min"], dtype=float)),
-                input_max=np.atleast_1d(np.asarray(model.attrs["input_max"], dtype=float)),
-                config_yaml=_text(h5.attrs.get("config_yaml", "")),
-                config_sha256=_text(h5.attrs.get("config_sha256", "")),
-                funnelkit_version=_text(h5.attrs.get("funnelkit_version", "")),
-                extras=extras,
-            )
+            # /funnels/<name>/<dataset> is the deepest node of the schema.
+            root = _raw(h5, "", path, [MAX_LIBRARY_ELEMENTS], depth=3)
     except LibraryFormatError:
         raise
-    except ArrayValidationError as exc:
-        raise LibraryFormatError(path, str(exc)) from None
-    except (KeyError, OSError, ValueError, TypeError) as exc:
+    except (KeyError, OSError, ValueError, TypeError, RuntimeError) as exc:
         raise LibraryFormatError(path, f"unreadable library ({exc})".replace("\n", " ")) from None
+    return library_from_raw(root, path)

@@ -44,6 +44,9 @@ DEFAULT_TURNS = {
     "right60": 60.0,
 }
 
+#: (min_gram_eig, max_residual) of the synthetic funnels: figures a certificate
+#: that passed its check could have (the loader refuses verified funnels without).
+CERTIFICATE_FIGURES = (1e-6, 1e-10)
 FLIGHT_YAML = """
 forest: {density_per_m2: 0.006, length_m: 60.0, corridor_width_m: 24.0}
 flight: {max_time_s: 12.0}
@@ -110,7 +113,8 @@ def make_library(
         S, Sdot, K = riccati(model, t, x0, u0)
         rho = rho_scale * 0.3 * RHO_GROWTH ** (t / duration)
         funnels.append(
-            Funnel(name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified)
+            Funnel(name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified,
+                   min_gram_eig=CERTIFICATE_FIGURES[0], max_residual=CERTIFICATE_FIGURES[1])
         )
     F = len(funnels)
     comp = np.zeros((F, F), dtype=bool)

@@ -1,13 +1,17 @@
 """The command-line interface: a thin typer layer over the stages.
 
-Commands live in ``offline.py`` (build, inspect, plot, verify) and
-``online.py`` (forest, fly); both register on the one ``app``.
+Commands live in ``offline.py`` (build, inspect, plot, verify),
+``online.py`` (forest, fly), ``evaluate.py`` and ``figures.py``; all register on
+the one ``app`` (:mod:`funnelkit.cli.common`), which also turns every failure
+into one line and an exit code.
 """
 
-from funnelkit.cli.common import app
+import sys
+
+from funnelkit.cli.common import app, run_app  # noqa: F401
 
 
 def main() -> None:
     from funnelkit.cli import evaluate, figures, offline, online  # noqa: F401  (register)
 
-    app()
+    sys.exit(run_app(sys.argv[1:]))

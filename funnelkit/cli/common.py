@@ -1,13 +1,22 @@
-"""Shared CLI plumbing: the typer app and the error guard."""
+"""Shared CLI plumbing: the typer app, the error guard and ``--debug``.
+
+Every failure reaches the user as one line on stderr and an exit code (README,
+"Exit codes"): a FunnelkitError with its own code, a usage error (an unknown
+option, a value out of range) with 2, an interrupt with 130 and anything else,
+which is a bug, with EXIT_INTERNAL and a pointer to ``--debug``, which prints
+the traceback too.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
+import traceback
 
 import typer
 
-from funnelkit.errors import FunnelkitError
+from funnelkit.errors import EXIT_INPUT, EXIT_INTERNAL, FunnelkitError
 
 app = typer.Typer(
     add_completion=False,
@@ -16,21 +25,85 @@ app = typer.Typer(
     help="funnelkit: robust motion planning with verified funnel libraries.",
 )
 
+#: ``funnelkit --debug COMMAND ...`` (or FUNNELKIT_DEBUG=1): print the traceback of
+#: an internal error as well as its one line.
+_STATE = {"debug": False}
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(
+        False, "--debug", help="On an internal error, print its traceback too."
+    ),
+) -> None:
+    _STATE["debug"] = debug or os.environ.get("FUNNELKIT_DEBUG", "") not in ("", "0")
+
+
+def debugging() -> bool:
+    return _STATE["debug"] or os.environ.get("FUNNELKIT_DEBUG", "") not in ("", "0")
+
+
+def one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def internal_error(exc: BaseException) -> int:
+    """Report an unexpected exception (a bug) in one line; the traceback with --debug."""
+    if debugging():
+        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+        hint = "the traceback is above"
+    else:
+        hint = "rerun with `funnelkit --debug ...` for the traceback"
+    detail = one_line(f"{type(exc).__name__}: {exc}")
+    if len(detail) > 200:
+        detail = detail[:197] + "..."
+    typer.echo(f"error: internal error ({detail}); {hint}", err=True)
+    return EXIT_INTERNAL
+
 
 @contextlib.contextmanager
 def guarded():
-    """Turn a FunnelkitError into one line on stderr and its exit code."""
+    """Turn an exception into one line on stderr and its exit code."""
     try:
         yield
+    except typer.Exit:
+        raise
     except FunnelkitError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        typer.echo(f"error: {one_line(exc)}", err=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(130) from None
+    except Exception as exc:  # a bug: one line, not a traceback (unless --debug)
+        raise typer.Exit(internal_error(exc)) from None
 
 
 def fail(message: str, code: int) -> None:
-    typer.echo(f"error: {message}", err=True)
+    typer.echo(f"error: {one_line(message)}", err=True)
     sys.stderr.flush()
     raise typer.Exit(code)
+
+
+def run_app(argv=None) -> int:
+    """Run the CLI and return its exit code; usage errors are one line too."""
+    from typer._click import exceptions as click_errors
+
+    try:
+        code = app(argv, standalone_mode=False)
+    except click_errors.NoArgsIsHelpError as exc:
+        typer.echo(exc.ctx.get_help())
+        return EXIT_INPUT
+    except click_errors.ClickException as exc:  # an unknown option, a value out of range
+        typer.echo(f"error: {one_line(exc.format_message())}", err=True)
+        return exc.exit_code
+    except click_errors.Abort:
+        typer.echo("interrupted", err=True)
+        return 130
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        return 130
+    except typer.Exit as exc:
+        return exc.exit_code
+    except Exception as exc:  # outside any command's guard
+        return internal_error(exc)
+    return code if isinstance(code, int) else 0

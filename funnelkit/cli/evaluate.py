@@ -11,7 +11,8 @@ import typer
 
 from funnelkit.cli import figures  # noqa: F401  (registers the `figures` command)
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import EXIT_NUMERICAL, ConfigError
+from funnelkit.errors import EXIT_NUMERICAL, ConfigError, shown
+from funnelkit.limits import MAX_JOBS, MAX_SEED
 
 DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
 
@@ -19,7 +20,7 @@ DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
 def _split(option: str, text: str) -> list[str]:
     values = [v.strip() for v in text.split(",")]
     if not text.strip() or any(not v for v in values):
-        raise ConfigError(option, f"expected a comma-separated list, found {text!r}")
+        raise ConfigError(option, f"expected a comma-separated list, found {shown(text)}")
     return values
 
 
@@ -31,8 +32,9 @@ def _densities(text: Optional[str]) -> Optional[list[float]]:
         try:
             out.append(float(value))
         except ValueError:
-            raise ConfigError("--density", f"expected numbers (trees per m^2), found {value!r}") \
-                from None
+            raise ConfigError(
+                "--density", f"expected numbers (trees per m^2), found {shown(value)}"
+            ) from None
     return out
 
 
@@ -79,7 +81,8 @@ def evaluate_command(
                                   "adversarial."),
     planner: str = typer.Option("funnel,nominal", "--planner",
                                 help="Planners, comma-separated: funnel, nominal."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the forests and winds."),
+    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED,
+                             help="Seed of the forests and winds (>= 0)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j",
                                        help="Local worker processes (default: all cores)."),
     scheduler: Optional[str] = typer.Option(
@@ -91,6 +94,8 @@ def evaluate_command(
                                           help="Fly libraries with unverified funnels."),
     plot: bool = typer.Option(True, "--plot/--no-plot",
                               help="Draw success_vs_density.png and latency.png."),
+    force: bool = typer.Option(False, "--force",
+                               help="Write into -o even if it is not an evaluation folder."),
 ) -> None:
     """Fly every library x density x wind x planner on the same seeded forests.
 
@@ -101,12 +106,12 @@ def evaluate_command(
     code = 0
     with guarded():
         code = _evaluate(library or [DEFAULT_LIBRARY], forests, density, wind, planner, seed,
-                         jobs, scheduler, resume, out, allow_unverified, plot)
+                         jobs, scheduler, resume, out, allow_unverified, plot, force)
     raise typer.Exit(code)
 
 
 def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler, resume, out,
-              allow_unverified, plot) -> int:
+              allow_unverified, plot, force=False) -> int:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -118,14 +123,16 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
 
     from funnelkit.executor import default_jobs
     from funnelkit.online.evaluate import make_plan, run_evaluation
+    from funnelkit.outputs import check_output_folder
 
     jobs = default_jobs() if jobs is None else jobs
-    if jobs < 1:
-        raise ConfigError("--jobs", f"expected at least 1 process, found {jobs}")
+    if not 1 <= jobs <= MAX_JOBS:
+        raise ConfigError("--jobs", f"expected 1 to {MAX_JOBS} processes, found {jobs}")
     if scheduler is not None and not scheduler.strip():
         raise ConfigError("--scheduler", "expected an address such as tcp://127.0.0.1:8786")
     plan = make_plan(libraries, _densities(density), forests, _split("--wind", wind),
                      _split("--planner", planner), seed, allow_unverified)
+    check_output_folder(out, "evaluation", force)
     progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("goal {task.fields[goal]}"), TimeElapsedColumn(),
                         TimeRemainingColumn())

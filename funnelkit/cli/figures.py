@@ -20,12 +20,20 @@ def figures_command(
     scenarios: Path = typer.Option(DEFAULT_SCENARIOS, "--scenarios",
                                    help="Folder holding fig4.json and fig5.json."),
     out: Path = typer.Option(DEFAULT_OUT, "-o", "--out", help="Output folder."),
+    force: bool = typer.Option(False, "--force",
+                               help="Overwrite fig3-5.png in OUT even if they are not PNGs."),
 ) -> None:
     """Fly the Figure 4 and 5 scenarios and draw Figures 3, 4 and 5 (PNG)."""
     with guarded():
-        from funnelkit.figures import make_figures
+        from funnelkit.figures import FIGURE_FILES, make_figures
+        from funnelkit.outputs import check_output_file
 
-        if not out.is_dir():
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"{out}: exists and is not a folder")
+        if out.is_dir():
+            for name in FIGURE_FILES:
+                check_output_file(out / name, "png", force)
+        else:
             try:
                 out.mkdir(parents=True)
             except OSError as exc:

@@ -9,6 +9,7 @@ import typer
 
 from funnelkit.cli.common import app, fail, guarded
 from funnelkit.errors import EXIT_NUMERICAL
+from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
 EXIT_ESCAPES = 1
 
@@ -67,7 +68,7 @@ def build(
         None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"
     ),
     jobs: int = typer.Option(
-        1, "--jobs", "-j", min=1, help="build funnels in N parallel processes"
+        1, "--jobs", "-j", min=1, max=MAX_JOBS, help="build funnels in N parallel processes"
     ),
     resume: bool = typer.Option(
         False, "--resume", help="reuse funnels an interrupted build finished"
@@ -78,17 +79,27 @@ def build(
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Dask scheduler address: build funnels on that cluster"
     ),
+    force: bool = typer.Option(
+        False, "--force", help="overwrite OUT even if it is not a funnelkit library"
+    ),
 ):
     """Build a verified funnel library from a YAML config."""
     with guarded():
         from funnelkit.config import load_config
         from funnelkit.libio import write_library
-        from funnelkit.offline.build import build_library, checkpoint_dir, remove_checkpoint
+        from funnelkit.offline.build import (
+            build_library,
+            check_checkpoint_dir,
+            checkpoint_dir,
+            remove_checkpoint,
+        )
+        from funnelkit.outputs import check_output_file
 
         cfg = load_config(config)
-        output = output or Path("libraries") / f"{config.stem}.h5"
-        if not output.parent.is_dir():
-            fail(f"{output}: cannot write, folder {output.parent} does not exist", 2)
+        output = check_output_file(
+            output or Path("libraries") / f"{config.stem}.h5", "library", force
+        )
+        check_checkpoint_dir(output)
         with _progress() as progress:
             library, timings = build_library(
                 cfg,
@@ -130,12 +141,15 @@ def inspect(library: Path = typer.Argument(..., help="funnel library .h5")):
 def plot(
     library: Path = typer.Argument(..., help="funnel library .h5"),
     output: Path = typer.Option(..., "-o", "--output", help="output .png"),
+    force: bool = typer.Option(False, "--force", help="overwrite OUTPUT even if not a PNG"),
 ):
     """Draw the paper's Figure 3: trajectories and funnels projected onto x-y."""
     with guarded():
         from funnelkit.libio import read_library
+        from funnelkit.outputs import check_output_file
         from funnelkit.plots.library import plot_library
 
+        check_output_file(output, "png", force)
         plot_library(read_library(library), output)
         typer.echo(f"wrote {output}")
 
@@ -143,8 +157,10 @@ def plot(
 @app.command()
 def verify(
     library: Path = typer.Argument(..., help="funnel library .h5"),
-    samples: int = typer.Option(1000, "--samples", min=1, help="simulations per funnel"),
-    seed: int = typer.Option(0, "--seed", help="random seed"),
+    samples: int = typer.Option(
+        1000, "--samples", min=1, max=MAX_VERIFY_SAMPLES, help="simulations per funnel"
+    ),
+    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="random seed (>= 0)"),
 ):
     """Monte Carlo check of every funnel against the true nonlinear dynamics."""
     with guarded():

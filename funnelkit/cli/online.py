@@ -11,7 +11,14 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import ConfigError, FunnelkitError, LibraryFormatError, NumericalError
+from funnelkit.errors import (
+    ConfigError,
+    FunnelkitError,
+    LibraryFormatError,
+    NumericalError,
+    shown,
+)
+from funnelkit.limits import MAX_SEED
 
 DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
 SEED_SPEC = re.compile(r"^seed(\d+)$")
@@ -22,11 +29,9 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
     from funnelkit.online.settings import settings_from_config_text
 
     if config is not None:
-        try:
-            text = Path(config).read_text()
-        except OSError:
-            raise ConfigError(str(config), "no such config file (or unreadable)") from None
-        return settings_from_config_text(text)
+        from funnelkit.config import read_config_text
+
+        return settings_from_config_text(read_config_text(config), str(config))
     if library is None and library_path is not None and Path(library_path).exists():
         from funnelkit.libio import read_library
 
@@ -34,22 +39,33 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
     return settings_from_config_text(library.config_yaml if library is not None else "")
 
 
+def _seed_of(option: str, spec: str):
+    """N of ``seedN`` (0 <= N <= MAX_SEED), or None if ``spec`` is not of that form."""
+    match = SEED_SPEC.match(spec)
+    if not match:
+        return None
+    seed = int(match.group(1))
+    if seed > MAX_SEED:
+        raise ConfigError(option, f"expected a seed of at most {MAX_SEED}, found {shown(spec)}")
+    return seed
+
+
 def _forest(spec: str, settings):
     from funnelkit.online.forest import generate_forest
     from funnelkit.online.forestio import load_forest
 
-    match = SEED_SPEC.match(spec)
-    if match:
-        return generate_forest(settings, int(match.group(1))), spec
+    seed = _seed_of("--forest", spec)
+    if seed is not None:
+        return generate_forest(settings, seed), spec
     path = Path(spec)
     if path.suffix.lower() != ".json" and not path.exists():
-        raise ConfigError("--forest", f"expected seedN or a forest .json file, found {spec!r}")
+        raise ConfigError("--forest", f"expected seedN or a forest .json file, found {shown(spec)}")
     return load_forest(path), path.name
 
 
 def _choice(option: str, value: str, options) -> str:
     if value not in options:
-        raise ConfigError(option, f"expected one of {', '.join(options)}, found {value!r}")
+        raise ConfigError(option, f"expected one of {', '.join(options)}, found {shown(value)}")
     return value
 
 
@@ -63,17 +79,20 @@ def forest_command(
     config: Optional[Path] = typer.Option(
         None, "--config", help="Read the forest: settings from this YAML instead."
     ),
+    force: bool = typer.Option(False, "--force", help="Overwrite OUT even if not a forest."),
 ) -> None:
     """Write the forest that ``fly --forest seedN`` would fly through."""
     with guarded():
         from funnelkit.online.forest import generate_forest
         from funnelkit.online.forestio import save_forest
+        from funnelkit.outputs import check_output_file
 
-        match = SEED_SPEC.match(spec)
-        if not match:
-            raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {spec!r}")
+        seed = _seed_of("SPEC", spec)
+        if seed is None:
+            raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {shown(spec)}")
+        check_output_file(out, "forest", force)
         forest_settings, _ = _settings(library, config)
-        forest = generate_forest(forest_settings, int(match.group(1)))
+        forest = generate_forest(forest_settings, seed)
         save_forest(forest, out)
         typer.echo(f"{out}: {len(forest)} trees, goal at y = {forest.goal_y:g} m")
 
@@ -88,13 +107,40 @@ def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
     return path
 
 
+def _write_run(folder: Path, metrics: dict, log, picture) -> None:
+    """metrics.json, flight.csv and (``picture = (library, forest)``) flight.png; on a
+    failure, the files written here (and the folder, if made here) are removed."""
+    from funnelkit.errors import OutputError
+    from funnelkit.online.report import write_flight_csv, write_metrics
+    from funnelkit.outputs import remove_new_outputs
+
+    created = not folder.exists()
+    before = set() if created else {p.name for p in folder.iterdir()}
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    try:
+        write_metrics(folder / "metrics.json", metrics)
+        write_flight_csv(folder / "flight.csv", log)
+        if picture is not None:
+            from funnelkit.plots.flight import plot_flight
+
+            plot_flight(folder / "flight.png", *picture, log)
+    except BaseException:
+        remove_new_outputs(folder, before, created)
+        raise
+
+
 @app.command("fly")
 def fly_command(
     library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
     forest: str = typer.Option("seed42", "--forest", help="seedN or a forest .json file."),
     wind: str = typer.Option("zero", "--wind", help="zero, random, right, left or adversarial."),
     planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the random wind and speed."),
+    seed: int = typer.Option(
+        0, "--seed", min=0, max=MAX_SEED, help="Seed of the random wind and speed (>= 0)."
+    ),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: runs/...)."),
     objective: Optional[str] = typer.Option(
         None, "--objective", help="progress or margin (default: from config)."
@@ -106,6 +152,9 @@ def fly_command(
         None, "--config", help="Take forest:/flight: from this YAML."
     ),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw flight.png."),
+    force: bool = typer.Option(
+        False, "--force", help="Write into --out even if it is not a run folder."
+    ),
 ) -> None:
     """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
 
@@ -115,21 +164,18 @@ def fly_command(
     code = 0
     with guarded():
         code = _fly(
-            library, forest, wind, planner, seed, out, objective, allow_unverified, config, plot
+            library, forest, wind, planner, seed, out, objective, allow_unverified, config, plot,
+            force,
         )
     raise typer.Exit(code)
 
 
 def _fly(
-    library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot
+    library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
+    force=False,
 ) -> int:
     from funnelkit.libio import file_sha256, read_library
-    from funnelkit.online.report import (
-        EXIT_CODES,
-        flight_metrics,
-        write_flight_csv,
-        write_metrics,
-    )
+    from funnelkit.online.report import EXIT_CODES, flight_metrics
     from funnelkit.online.settings import OBJECTIVES
     from funnelkit.online.simulate import PLANNERS, Flight
     from funnelkit.online.wind import WIND_MODES
@@ -150,15 +196,12 @@ def _fly(
             f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
             f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
         )
+    from funnelkit.outputs import check_output_folder
+
     forest_settings, flight_settings = _settings(library_path, config, library)
     forest, forest_label = _forest(forest_spec, forest_settings)
     folder = Path(out) if out is not None else _new_run_folder(planner, wind, forest_label, seed)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        from funnelkit.errors import OutputError
-
-        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    check_output_folder(folder, "run", force)
     flight = Flight(library, forest, flight_settings, planner, wind, seed, objective)
     extra = {
         "library": str(library_path),
@@ -185,12 +228,7 @@ def _fly(
     metrics = flight_metrics(
         log, forest=forest_label, library_sha256=sha, trees_total=len(forest), extra=extra
     )
-    write_metrics(folder / "metrics.json", metrics)
-    write_flight_csv(folder / "flight.csv", log)
-    if plot:
-        from funnelkit.plots.flight import plot_flight
-
-        plot_flight(folder / "flight.png", library, forest, log)
+    _write_run(folder, metrics, log, (library, forest) if plot else None)
     if failure is not None:
         if isinstance(failure, FunnelkitError):
             raise failure

@@ -18,6 +18,7 @@ import numpy as np
 
 from funnelkit import __version__
 from funnelkit.config import BuildConfig, make_model, parse_config
+from funnelkit.errors import FunnelkitError
 from funnelkit.executor import run_jobs
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.offline.composability import composability_matrix, composable_fixed
@@ -166,6 +167,21 @@ def checkpoint_dir(output) -> Path:
     return output.with_name(output.name + ".ckpt")
 
 
+def check_checkpoint_dir(output) -> None:
+    """Refuse, before the build starts, a checkpoint path that cannot be a folder of
+    finished funnels (``OUT.h5.ckpt``: a file, or an unwritable folder)."""
+    import os
+
+    from funnelkit.errors import OutputError
+
+    folder = checkpoint_dir(output)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{folder}: exists and is not a folder; the build keeps finished "
+                          "funnels there (move it away)")
+    if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{folder}: the checkpoint folder is not writable")
+
+
 def _load_checkpoint(folder: Path, config: BuildConfig) -> dict[str, Funnel]:
     import h5py
 
@@ -181,8 +197,8 @@ def _load_checkpoint(folder: Path, config: BuildConfig) -> dict[str, Funnel]:
                     continue
                 name = path.stem
                 done[name] = read_funnel(h5["funnel"], name)
-        except (OSError, KeyError, ValueError):
-            continue  # a partial checkpoint file is simply rebuilt
+        except (OSError, KeyError, ValueError, FunnelkitError):
+            continue  # a partial (or tampered) checkpoint file is simply rebuilt
     return done
 
 
@@ -191,7 +207,13 @@ def _save_checkpoint(folder: Path, config: BuildConfig, funnel: Funnel) -> None:
 
     from funnelkit.libio import atomic_writer, write_funnel
 
-    folder.mkdir(exist_ok=True)
+    try:
+        folder.mkdir(exist_ok=True)
+    except OSError as exc:
+        from funnelkit.errors import OutputError
+
+        raise OutputError(f"{folder}: cannot create the checkpoint folder ({exc.strerror})") \
+            from None
 
     def write(tmp):
         with h5py.File(tmp, "w") as h5:

@@ -17,8 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from funnelkit.errors import ConfigError, LibraryFormatError, OutputError
+from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
+from funnelkit.limits import MAX_FLIGHTS, MAX_SEED
 from funnelkit.online.results import (
+    LOCK_NAME,
     MANIFEST_NAME,
     RESULTS_NAME,
     SUMMARY_NAME,
@@ -32,7 +34,7 @@ from funnelkit.online.results import (
     write_summary,
 )
 from funnelkit.online.runner import FlightJob, density_text, flight_seeds, fly_once, load_library
-from funnelkit.online.settings import ForestSettings
+from funnelkit.online.settings import ForestSettings, check_forest_size
 from funnelkit.online.stats import SummaryRow, summarize
 
 
@@ -94,7 +96,7 @@ def _choices(option: str, values, allowed) -> tuple[str, ...]:
         raise ConfigError(option, f"expected at least one of {', '.join(allowed)}")
     for value in values:
         if value not in allowed:
-            raise ConfigError(option, f"expected one of {', '.join(allowed)}, found {value!r}")
+            raise ConfigError(option, f"expected one of {', '.join(allowed)}, found {shown(value)}")
     if len(set(values)) != len(values):
         raise ConfigError(option, f"expected each value once, found {', '.join(values)}")
     return values
@@ -111,6 +113,10 @@ def make_plan(library_paths, densities, forests: int, winds, planners, seed: int
     planners = _choices("--planner", planners, PLANNERS)
     if forests < 1:
         raise ConfigError("--forests", f"expected at least 1 forest, found {forests}")
+    if forests > MAX_FLIGHTS:
+        raise ConfigError("--forests", f"expected at most {MAX_FLIGHTS:,} forests, found {forests}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ConfigError("--seed", f"expected 0 <= seed <= {MAX_SEED}, found {seed}")
     paths = [str(p) for p in library_paths]
     if not paths:
         raise ConfigError("--library", "expected at least one library")
@@ -141,6 +147,13 @@ def make_plan(library_paths, densities, forests: int, winds, planners, seed: int
     texts = [density_text(d) for d in densities]
     if len(set(texts)) != len(texts):
         raise ConfigError("--density", f"expected each density once, found {', '.join(texts)}")
+    for density in densities:
+        check_forest_size(dataclasses.replace(forest_settings, density_per_m2=density),
+                          "--density")
+    flights = len(specs) * len(densities) * len(winds) * len(planners) * forests
+    if flights > MAX_FLIGHTS:
+        raise ConfigError("--forests", f"{flights:,} flights asked for (libraries x densities x "
+                          f"winds x planners x forests); the limit is {MAX_FLIGHTS:,}")
     return EvaluationPlan(tuple(specs), densities, int(forests), winds, planners, int(seed),
                           forest_settings)
 
@@ -185,6 +198,33 @@ def pending_jobs(plan: EvaluationPlan, rows) -> list[FlightJob]:
     return [job for job in plan.jobs() if job.key not in done]
 
 
+def _remove_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
+
+
+class _Undo:
+    """What an evaluation folder held before this run wrote to it, to put back if the
+    run fails before its first flight (so a failed start leaves no partial output)."""
+
+    def __init__(self, folder: Path, created: bool):
+        self.folder = folder
+        self.before = set() if created else {p.name for p in folder.iterdir()}
+        self.saved = {name: (folder / name).read_bytes() for name in (MANIFEST_NAME,
+                      RESULTS_NAME, SUMMARY_NAME) if (folder / name).is_file()}
+
+    def restore(self) -> None:
+        for entry in self.folder.iterdir():
+            if entry.name not in self.before and entry.is_file() and entry.name != LOCK_NAME:
+                entry.unlink(missing_ok=True)
+        for name, data in self.saved.items():
+            path = self.folder / name
+            if not path.is_file() or path.read_bytes() != data:
+                path.write_bytes(data)
+
+
 def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: str | None = None,
                    resume: bool = False, on_start: Callable[[int, int], None] | None = None,
                    on_row: Callable[[dict], None] | None = None) -> EvaluationResult:
@@ -201,25 +241,39 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
     if not resume and read_results(results_path):  # a header alone holds nothing to lose
         raise ConfigError("--resume", f"{results_path} exists: pass --resume to continue that "
                           "evaluation, or choose another -o folder")
+    created = not folder.exists()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
-    with folder_lock(folder):
-        manifest = read_manifest(folder / MANIFEST_NAME) if resume else None
-        rows = read_results(results_path) if resume else []
-        check_resumable(plan, manifest, rows, folder)
-        write_manifest(folder / MANIFEST_NAME, _manifest(plan, manifest, jobs, scheduler))
-        todo = pending_jobs(plan, rows)
-        if on_start is not None:
-            on_start(len(todo), len(plan.jobs()) - len(todo))
-        with ResultsJournal(results_path, rows) as journal:
-            for _, row in run_jobs(fly_once, todo, jobs=jobs, scheduler=scheduler):
-                journal.append(row)
-                if on_row is not None:
-                    on_row(row)
-            all_rows = sorted(journal.rows, key=row_order)
-        summary = tuple(summarize(all_rows))
-        write_summary(folder / SUMMARY_NAME, [s.as_record() for s in summary])
+    fresh = 0  # flights journaled by this run
+    try:
+        with folder_lock(folder):
+            undo = _Undo(folder, created)
+            try:
+                manifest = read_manifest(folder / MANIFEST_NAME) if resume else None
+                rows = read_results(results_path) if resume else []
+                check_resumable(plan, manifest, rows, folder)
+                write_manifest(folder / MANIFEST_NAME, _manifest(plan, manifest, jobs, scheduler))
+                todo = pending_jobs(plan, rows)
+                if on_start is not None:
+                    on_start(len(todo), len(plan.jobs()) - len(todo))
+                with ResultsJournal(results_path, rows) as journal:
+                    for _, row in run_jobs(fly_once, todo, jobs=jobs, scheduler=scheduler):
+                        journal.append(row)
+                        fresh += 1
+                        if on_row is not None:
+                            on_row(row)
+                    all_rows = sorted(journal.rows, key=row_order)
+                summary = tuple(summarize(all_rows))
+                write_summary(folder / SUMMARY_NAME, [s.as_record() for s in summary])
+            except BaseException:
+                if not fresh:  # nothing flown that --resume could reuse: leave no trace
+                    undo.restore()
+                raise
+    except BaseException:
+        if created and not fresh:
+            _remove_empty(folder)
+        raise
     return EvaluationResult(tuple(all_rows), summary, len(todo),
                             len(plan.jobs()) - len(todo), time.perf_counter() - started)

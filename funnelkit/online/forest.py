@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from funnelkit.arrays import ArrayValidationError, checked_array
-from funnelkit.online.geometry import PolygonError, halfplanes, validate_polygon
+from funnelkit.online.geometry import validate_polygons
 from funnelkit.online.settings import ForestSettings
+from funnelkit.online.spatial import TreeGrid
 from funnelkit.online.walls import wall_distance, wall_halfplanes
 
 #: Largest relative jitter of a vertex angle around the regular polygon's.
@@ -40,7 +41,10 @@ class Forest:
     are ``0 . p <= 1``), ``corners (T, K, 2)`` (padding repeats the first
     vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs; and
     ``walls (2, 3)``, the outside of each wall as ``n . p <= b`` (rows
-    ``n_x, n_y, b``; :func:`walls.wall_halfplanes`).
+    ``n_x, n_y, b``; :func:`walls.wall_halfplanes`); and ``grid``, a
+    :class:`~funnelkit.online.spatial.TreeGrid` of the bounding discs, which the
+    sensor and the flight's clearance check query so that their cost grows
+    with the trees near the plane, not with the forest.
     """
 
     goal_y: float
@@ -54,16 +58,11 @@ class Forest:
     centers: np.ndarray = field(init=False, repr=False, compare=False)
     radii: np.ndarray = field(init=False, repr=False, compare=False)
     walls: np.ndarray = field(init=False, repr=False, compare=False)
+    grid: TreeGrid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
-        checked = []
-        for i, v in enumerate(self.obstacles):
-            try:
-                checked.append(validate_polygon(v))
-            except PolygonError as exc:
-                raise PolygonError(exc.reason, i) from None
-        set_(self, "obstacles", tuple(checked))
+        set_(self, "obstacles", validate_polygons(self.obstacles))
         bounds = checked_array("bounds", self.bounds, (4,))
         if not (bounds[0] < bounds[1] and bounds[2] < bounds[3]):
             raise ArrayValidationError("bounds: expected xmin < xmax and ymin < ymax")
@@ -77,16 +76,23 @@ class Forest:
         corners = np.zeros((T, K, 2))
         centers = np.zeros((T, 2))
         radii = np.zeros(T)
+        groups: dict[int, list[int]] = {}
         for i, v in enumerate(self.obstacles):
-            A, b = halfplanes(v)
-            normals[i, : len(v)] = A
-            offsets[i, : len(v)] = b
-            mask[i, : len(v)] = True
-            corners[i] = v[0]
-            corners[i, : len(v)] = v
-            lo, hi = v.min(axis=0), v.max(axis=0)
-            centers[i] = 0.5 * (lo + hi)
-            radii[i] = np.max(np.linalg.norm(v - centers[i], axis=1))
+            groups.setdefault(len(v), []).append(i)
+        for k, index in groups.items():  # the trees of k vertices at once
+            index = np.asarray(index)
+            V = np.stack([self.obstacles[i] for i in index])  # (n, k, 2)
+            edges = np.roll(V, -1, axis=1) - V
+            A = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+            A /= np.linalg.norm(A, axis=-1, keepdims=True)
+            normals[index, :k] = A
+            offsets[index, :k] = np.sum(A * V, axis=-1)
+            mask[index, :k] = True
+            corners[index] = V[:, :1]
+            corners[index, :k] = V
+            middle = 0.5 * (V.min(axis=1) + V.max(axis=1))
+            centers[index] = middle
+            radii[index] = np.max(np.linalg.norm(V - middle[:, None], axis=-1), axis=1)
         for name, value in (
             ("normals", normals),
             ("offsets", offsets),
@@ -98,6 +104,7 @@ class Forest:
         ):
             value.setflags(write=False)
             set_(self, name, value)
+        set_(self, "grid", TreeGrid.build(centers, radii))
 
     def __len__(self) -> int:
         return len(self.obstacles)

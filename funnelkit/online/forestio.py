@@ -6,9 +6,13 @@
 ``bounds`` is the corridor: its sides ``x = xmin`` and ``x = xmax`` are walls
 (every planner keeps the plane strictly between them, and a flight that
 crosses one ends ``left_forest``); ``ymin`` and ``ymax`` only frame the forest.
-The plane starts at the origin, so ``xmin < 0 < xmax`` for a forest to be
-flown.  Each polygon must be convex and counter-clockwise; others are refused
-with a one-line LibraryFormatError (nothing is silently reordered).
+The plane starts at the origin heading +y, so a forest is refused unless
+``xmin < 0 < xmax`` and ``goal_y > 0`` (a goal behind the start would end
+every flight at t = 0).  Each polygon must be convex and counter-clockwise;
+others are refused with a one-line LibraryFormatError (nothing is silently
+reordered).  Sizes are bounded (:mod:`funnelkit.limits`: bytes, trees,
+vertices, coordinates), and keys outside the schema are refused, except
+``"scenario"`` (:mod:`funnelkit.online.scenario`).
 """
 
 from __future__ import annotations
@@ -18,13 +22,23 @@ import math
 from pathlib import Path
 
 from funnelkit.arrays import ArrayValidationError
-from funnelkit.errors import LibraryFormatError
+from funnelkit.errors import LibraryFormatError, shown
 from funnelkit.libio import atomic_writer
+from funnelkit.limits import (
+    MAX_COORDINATE_M,
+    MAX_FOREST_BYTES,
+    MAX_FOREST_VERTICES,
+    MAX_TREES,
+    MAX_VERTICES,
+)
 from funnelkit.online.forest import Forest
 from funnelkit.online.geometry import PolygonError
 
 FORMAT = "funnelkit.forest"
 FORMAT_VERSION = 1
+KEYS = ("format", "format_version", "goal_y", "bounds", "obstacles")
+#: Keys that other readers of the same file own (a scenario's flights).
+OTHER_KEYS = ("scenario",)
 
 
 def _reject_constant(name):
@@ -33,6 +47,30 @@ def _reject_constant(name):
 
 def _is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_coordinate(value) -> bool:
+    return _is_number(value) and math.isfinite(value) and abs(value) <= MAX_COORDINATE_M
+
+
+_NUMBER_TYPES = (int, float)  # exact types: JSON's true and false are not numbers here
+
+
+def _vertex_problem(vertices) -> str | None:
+    """``"type"`` unless a list of ``[x, y]`` number pairs, ``"range"`` if a coordinate is
+    not finite or beyond MAX_COORDINATE_M, else None (one tight loop: forests are big)."""
+    if type(vertices) is not list:
+        return "type"
+    big = MAX_COORDINATE_M
+    for p in vertices:
+        if type(p) is not list or len(p) != 2:
+            return "type"
+        x, y = p
+        if type(x) not in _NUMBER_TYPES or type(y) not in _NUMBER_TYPES:
+            return "type"
+        if not (-big <= x <= big and -big <= y <= big):  # NaN and inf fail too
+            return "range"
+    return None
 
 
 def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -> Forest:
@@ -44,34 +82,55 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -
     if data.get("format") != FORMAT:
         raise fail(f'not a funnelkit forest ("format" is not "{FORMAT}")')
     version = data.get("format_version")
-    if version != FORMAT_VERSION:
-        raise fail(f"format_version {version!r} is not supported (expected {FORMAT_VERSION})")
+    if type(version) is not int or version != FORMAT_VERSION:
+        raise fail(f"format_version {shown(version)} is not supported (expected "
+                   f"{FORMAT_VERSION})")
     for key in ("goal_y", "bounds", "obstacles"):
         if key not in data:
             raise fail(f'missing key "{key}"')
+    unknown = sorted(set(data) - set(KEYS) - set(OTHER_KEYS))
+    if unknown:
+        raise fail(f"key {shown(unknown[0])}: not part of the forest schema")
     goal_y = data["goal_y"]
-    if not _is_number(goal_y) or not math.isfinite(goal_y):
-        raise fail(f'"goal_y": expected a finite number, found {goal_y!r}')
+    if not _is_coordinate(goal_y):
+        raise fail(f'"goal_y": expected a finite number of metres (|y| <= {MAX_COORDINATE_M:g}), '
+                   f"found {shown(goal_y)}")
+    if goal_y <= 0.0:
+        raise fail(f'"goal_y": expected a goal ahead of the start (y = 0), found {goal_y:g}')
     bounds = data["bounds"]
-    if (
-        not isinstance(bounds, list)
-        or len(bounds) != 4
-        or not all(_is_number(b) and math.isfinite(b) for b in bounds)
-    ):
-        raise fail(f'"bounds": expected [xmin, xmax, ymin, ymax], found {bounds!r}')
+    if not isinstance(bounds, list) or len(bounds) != 4 or not all(map(_is_coordinate, bounds)):
+        raise fail(f'"bounds": expected [xmin, xmax, ymin, ymax] in metres, found '
+                   f"{shown(bounds)}")
+    if not bounds[0] < 0.0 < bounds[1]:
+        raise fail(f'"bounds": expected xmin < 0 < xmax (the start, x = 0, between the walls), '
+                   f"found xmin {bounds[0]:g}, xmax {bounds[1]:g}")
     obstacles = data["obstacles"]
     if not isinstance(obstacles, list):
         raise fail('"obstacles": expected a list')
-    polygons = []
+    if len(obstacles) > MAX_TREES:
+        raise fail(f'"obstacles": {len(obstacles):,} trees; the limit is {MAX_TREES:,}')
+    polygons, largest = [], 0
     for i, item in enumerate(obstacles):
         if not isinstance(item, dict) or "vertices" not in item:
             raise fail(f'obstacles[{i}]: expected an object with "vertices"')
+        if len(item) != 1:
+            other = sorted(k for k in item if k != "vertices")[0]
+            raise fail(f"obstacles[{i}]: key {shown(other)} is not part of a tree")
         vertices = item["vertices"]
-        if not isinstance(vertices, list) or not all(
-            isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p) for p in vertices
-        ):
+        problem = _vertex_problem(vertices)
+        if problem == "type":
             raise fail(f'obstacles[{i}]: "vertices" must be a list of [x, y] pairs of numbers')
+        if problem == "range":
+            raise fail(f"obstacles[{i}]: expected finite vertices within {MAX_COORDINATE_M:g} m "
+                       "of the origin")
+        if len(vertices) > MAX_VERTICES:
+            raise fail(f"obstacles[{i}]: {len(vertices)} vertices; the limit is {MAX_VERTICES} "
+                       "per tree")
+        largest = max(largest, len(vertices))
         polygons.append(vertices)
+    if len(polygons) * largest > MAX_FOREST_VERTICES:
+        raise fail(f"{len(polygons):,} trees of up to {largest} vertices exceed the limit of "
+                   f"{MAX_FOREST_VERTICES:,} vertices per forest")
     try:
         return Forest(
             goal_y=goal_y,
@@ -93,21 +152,38 @@ def forest_to_dict(forest: Forest) -> dict:
     }
 
 
-def load_forest(path) -> Forest:
+def read_forest_json(path):
+    """The JSON data of a forest (or scenario) file, bounded in size; problems are
+    one-line LibraryFormatErrors."""
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_FOREST_BYTES + 1)
     except FileNotFoundError:
         raise LibraryFormatError(path, "no such forest file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LibraryFormatError(path, f"cannot read forest file ({exc})") from None
+    except IsADirectoryError:
+        raise LibraryFormatError(path, "is a folder, not a forest file") from None
+    except OSError as exc:
+        raise LibraryFormatError(path, f"cannot read forest file ({exc.strerror})") from None
+    if len(raw) > MAX_FOREST_BYTES:
+        raise LibraryFormatError(path, f"larger than the limit of {MAX_FOREST_BYTES:,} bytes")
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise LibraryFormatError(path, "cannot read forest file (not UTF-8 text)") from None
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
     except ValueError as exc:
         problem = exc.msg if isinstance(exc, json.JSONDecodeError) else str(exc)
         where = f" at line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else ""
         raise LibraryFormatError(path, f"malformed JSON ({problem}{where})") from None
-    return forest_from_dict(data, str(path), source=path.name)
+    except RecursionError:
+        raise LibraryFormatError(path, "malformed JSON (nested too deeply)") from None
+
+
+def load_forest(path) -> Forest:
+    path = Path(path)
+    return forest_from_dict(read_forest_json(path), str(path), source=path.name)
 
 
 def save_forest(forest: Forest, path) -> None:

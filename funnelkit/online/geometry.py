@@ -58,6 +58,65 @@ def validate_polygon(vertices) -> np.ndarray:
     return v
 
 
+def _maybe_bad(V: np.ndarray) -> np.ndarray:
+    """``(T,)``: which of the polygons ``V (T, k, 2)`` may fail :func:`validate_polygon`
+    (its checks, vectorised; a polygon flagged here is checked again one by one)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.all(np.isfinite(V), axis=(1, 2))
+        V = np.where(finite[:, None, None], V, 0.0)
+        edges = np.roll(V, -1, axis=1) - V
+        lengths = np.hypot(edges[..., 0], edges[..., 1])
+        scale = np.maximum(1.0, np.max(np.abs(V), axis=(1, 2)))
+        nxt = np.roll(edges, -1, axis=1)
+        cross = edges[..., 0] * nxt[..., 1] - edges[..., 1] * nxt[..., 0]
+        dot = np.sum(edges * nxt, axis=-1)
+        tol = CONVEXITY_TOL * scale * scale
+        turning = np.sum(np.arctan2(cross, dot), axis=1)
+        area = 0.5 * np.sum(V[..., 0] * np.roll(V[..., 1], -1, axis=1)
+                            - np.roll(V[..., 0], -1, axis=1) * V[..., 1], axis=1)
+        # A margin on each test, so that rounding never lets a bad polygon through.
+        return (
+            ~finite
+            | np.any(lengths <= 2e-12 * scale[:, None], axis=1)
+            | np.any(cross < -0.5 * tol[:, None], axis=1)
+            | (np.abs(turning - 2.0 * math.pi) > 0.5e-6)
+            | (area <= 2.0 * tol)
+        )
+
+
+def validate_polygons(polygons) -> tuple[np.ndarray, ...]:
+    """:func:`validate_polygon` of each polygon, batched by vertex count (a forest
+    of 100k trees is checked in well under a second); the error is the first bad
+    polygon's, with its index."""
+    arrays = []
+    for i, vertices in enumerate(polygons):
+        try:
+            v = np.array(vertices, dtype=float)
+        except (TypeError, ValueError):
+            raise PolygonError("vertices are not a list of [x, y] pairs of numbers", i) from None
+        if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+            try:
+                validate_polygon(v)
+            except PolygonError as exc:
+                raise PolygonError(exc.reason, i) from None
+        arrays.append(v)
+    groups: dict[int, list[int]] = {}
+    for i, v in enumerate(arrays):
+        groups.setdefault(len(v), []).append(i)
+    suspects = []
+    for index in groups.values():
+        flags = _maybe_bad(np.stack([arrays[i] for i in index]))
+        suspects.extend(np.asarray(index)[flags].tolist())
+    for i in sorted(suspects):
+        try:
+            validate_polygon(arrays[i])
+        except PolygonError as exc:
+            raise PolygonError(exc.reason, i) from None
+    for v in arrays:
+        v.setflags(write=False)
+    return tuple(arrays)
+
+
 def halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit outward normals ``A (k, 2)`` and offsets ``b (k,)``: inside iff ``A p <= b``."""
     edges = np.roll(vertices, -1, axis=0) - vertices

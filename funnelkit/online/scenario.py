@@ -15,13 +15,13 @@ flight of the scenario.
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from funnelkit.errors import ConfigError, LibraryFormatError
+from funnelkit.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.limits import MAX_SEED
 from funnelkit.online.forest import Forest
 from funnelkit.online.forestio import forest_from_dict
 
@@ -51,26 +51,57 @@ class FlownScenario:
     errors: dict  # label -> error text ("" when the flight did not crash)
 
 
+def _flight(path, k: int, item) -> ScenarioFlight:
+    from funnelkit.online.simulate import PLANNERS
+    from funnelkit.online.wind import WIND_MODES
+
+    where = f'"scenario.flights[{k}]"'
+    if not isinstance(item, dict) or not {"label", "planner", "wind"} <= set(item) \
+            or not set(item) <= {"label", "planner", "wind", "seed"}:
+        raise LibraryFormatError(path, f"{where}: expected an object with label, planner, wind "
+                                 "and (optionally) seed")
+    label, planner, wind, seed = (item["label"], item["planner"], item["wind"],
+                                  item.get("seed", 0))
+    if not isinstance(label, str) or not label:
+        raise LibraryFormatError(path, f"{where}.label: expected text, found {shown(label)}")
+    if planner not in PLANNERS:
+        raise LibraryFormatError(path, f"{where}.planner: expected one of {', '.join(PLANNERS)}, "
+                                 f"found {shown(planner)}")
+    if wind not in WIND_MODES:
+        raise LibraryFormatError(path, f"{where}.wind: expected one of {', '.join(WIND_MODES)}, "
+                                 f"found {shown(wind)}")
+    if type(seed) is not int or not 0 <= seed <= MAX_SEED:
+        raise LibraryFormatError(path, f"{where}.seed: expected an integer 0 <= seed <= "
+                                 f"{MAX_SEED}, found {shown(seed)}")
+    return ScenarioFlight(label, planner, wind, seed)
+
+
 def load_scenario(path) -> Scenario:
     """Read a scenario file; problems are one-line LibraryFormatErrors naming the key."""
+    from funnelkit.online.forestio import read_forest_json
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise LibraryFormatError(path, "no such scenario file") from None
-    except (OSError, ValueError) as exc:
-        raise LibraryFormatError(path, f"cannot read the scenario ({exc})") from None
+    data = read_forest_json(path)
     forest = forest_from_dict(data, str(path), source=path.name)
     spec = data.get("scenario")
     if not isinstance(spec, dict):
         raise LibraryFormatError(path, "missing the \"scenario\" object")
-    try:
-        flights = tuple(ScenarioFlight(str(f["label"]), str(f["planner"]), str(f["wind"]),
-                                       int(f.get("seed", 0))) for f in spec["flights"])
-        marked = tuple(int(i) for i in spec.get("marked", ()))
-        overrides = dict(spec.get("flight_settings", {}))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise LibraryFormatError(path, f"\"scenario\": malformed ({exc})") from None
+    unknown = sorted(set(spec) - {"title", "description", "marked", "flight_settings", "flights"})
+    if unknown:
+        raise LibraryFormatError(path, f'"scenario": key {shown(unknown[0])} is not part of '
+                                 "a scenario")
+    if not isinstance(spec.get("flights"), list):
+        raise LibraryFormatError(path, "\"scenario.flights\": expected a list of flights")
+    flights = tuple(_flight(path, k, item) for k, item in enumerate(spec["flights"]))
+    marked = spec.get("marked", [])
+    if not isinstance(marked, list) or any(type(i) is not int for i in marked):
+        raise LibraryFormatError(path, f"\"scenario.marked\": expected a list of tree indices, "
+                                 f"found {shown(marked)}")
+    marked = tuple(marked)
+    overrides = spec.get("flight_settings", {})
+    if not isinstance(overrides, dict):
+        raise LibraryFormatError(path, "\"scenario.flight_settings\": expected an object")
+    overrides = dict(overrides)
     if any(not 0 <= i < len(forest) for i in marked):
         raise LibraryFormatError(path, f"\"scenario.marked\": expected tree indices below "
                                  f"{len(forest)}, found {list(marked)}")
@@ -81,12 +112,15 @@ def load_scenario(path) -> Scenario:
 
 
 def scenario_settings(base, overrides: dict):
-    """The library's FlightSettings with the scenario's overrides."""
+    """The library's FlightSettings with the scenario's overrides, validated like a
+    config's ``flight:`` section."""
+    from funnelkit.online.settings import parse_flight_settings
+
     names = {f.name for f in dataclasses.fields(base)}
     unknown = sorted(set(overrides) - names)
     if unknown:
         raise ConfigError("scenario.flight_settings", f"unknown keys {unknown}")
-    return dataclasses.replace(base, **overrides)
+    return parse_flight_settings({**dataclasses.asdict(base), **overrides})
 
 
 def fly_scenario(scenario: Scenario, library, base_settings) -> FlownScenario:

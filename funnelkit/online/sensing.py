@@ -56,12 +56,10 @@ class Sensor:
         if not len(self.forest):
             return np.zeros(0, dtype=int)
         position = np.asarray(x[:2], dtype=float)
-        near = (
-            np.linalg.norm(self.forest.centers - position, axis=1) <= self.range + self.forest.radii
-        )
+        near = self.forest.grid.within(position, self.range)  # the trees in range, not all
         fresh = [
             i
-            for i in np.flatnonzero(near & ~self.known)
+            for i in near[~self.known[near]]
             if sees(self.forest.obstacles[i], position, float(x[2]), self.range)
         ]
         self.known[fresh] = True

@@ -12,7 +12,14 @@ import math
 from dataclasses import dataclass
 
 from funnelkit.config import _Section
-from funnelkit.errors import ConfigError
+from funnelkit.errors import ConfigError, shown
+from funnelkit.limits import (
+    MAX_COORDINATE_M,
+    MAX_FOREST_VERTICES,
+    MAX_PLANT_STEPS,
+    MAX_TREES,
+    MAX_VERTICES,
+)
 
 OBJECTIVES = ("progress", "margin")
 LOOK_AHEAD = ("outlet", "nominal")
@@ -62,10 +69,12 @@ def _range(section: _Section, name: str, default, *, integer=False, positive=Tru
         or any(isinstance(v, bool) or not isinstance(v, kind) for v in value)
     ):
         what = "integers" if integer else "numbers"
-        raise ConfigError(key, f"expected a number or a list [min, max] of {what}, found {value!r}")
+        raise ConfigError(
+            key, f"expected a number or a list [min, max] of {what}, found {shown(value)}"
+        )
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi or (positive and lo <= 0):
-        raise ConfigError(key, f"expected 0 < min <= max, found {value!r}")
+        raise ConfigError(key, f"expected 0 < min <= max, found {shown(value)}")
     return (int(lo), int(hi)) if integer else (float(lo), float(hi))
 
 
@@ -91,11 +100,52 @@ def parse_forest_settings(data) -> ForestSettings:
     if settings.vertices[0] < 3:
         raise ConfigError("forest.vertices", "expected at least 3 vertices per tree")
     if settings.clear_zone_m >= settings.length_m:
+    if settings.vertices[1] > MAX_VERTICES:
+        raise ConfigError(
+            "forest.vertices", f"expected at most {MAX_VERTICES} vertices per tree, found "
+            f"{settings.vertices[1]}"
+        )
         raise ConfigError("forest.clear_zone_m", "expected a clear zone shorter than length_m")
     return settings
+    for key, value in (
+        ("corridor_width_m", settings.corridor_width_m),
+        ("length_m", settings.length_m),
+        ("goal_y_m", settings.goal_y_m or 0.0),
+        ("tree_radius_m", settings.tree_radius_m[1]),
+    ):
+        if value > MAX_COORDINATE_M:
+            raise ConfigError(
+                f"forest.{key}", f"expected at most {MAX_COORDINATE_M:g} m, found {value:g}"
+            )
+    check_forest_size(settings, "forest.density_per_m2")
 
 
 def parse_flight_settings(data) -> FlightSettings:
+def expected_trees(settings: ForestSettings) -> float:
+    """The mean tree count of a forest generated with ``settings``."""
+    area = settings.corridor_width_m * (settings.length_m - settings.clear_zone_m)
+    return settings.density_per_m2 * area
+
+
+def check_forest_size(settings: ForestSettings, key: str) -> None:
+    """Refuse settings whose forests would exceed the tree or vertex limits
+    (:mod:`funnelkit.limits`); ``key`` names the option or config key to blame."""
+    trees = expected_trees(settings)
+    if trees > MAX_TREES:
+        raise ConfigError(
+            key,
+            f"a {settings.corridor_width_m:g} m x {settings.length_m:g} m forest at "
+            f"{settings.density_per_m2:g} trees/m^2 holds about {trees:.3g} trees; the limit "
+            f"is {MAX_TREES:,}",
+        )
+    if trees * settings.vertices[1] > MAX_FOREST_VERTICES:
+        raise ConfigError(
+            key,
+            f"about {trees:.3g} trees of up to {settings.vertices[1]} vertices exceed the "
+            f"limit of {MAX_FOREST_VERTICES:,} vertices per forest",
+        )
+
+
     section = _Section(data, "flight")
     d = FlightSettings
     settings = FlightSettings(
@@ -129,15 +179,21 @@ def parse_flight_settings(data) -> FlightSettings:
         raise ConfigError("flight.sim_step_s", "expected a step no longer than the control period")
     return settings
 
+    steps = settings.max_time_s / settings.sim_step_s
+    if steps > MAX_PLANT_STEPS:
+        raise ConfigError(
+            "flight.max_time_s",
+            f"max_time_s / sim_step_s = {steps:.3g} integration steps; the limit is "
+            f"{MAX_PLANT_STEPS:,} per flight",
+        )
 
-def settings_from_config_text(text: str) -> tuple[ForestSettings, FlightSettings]:
+def settings_from_config_text(
+    text: str, where: str = "<the config stored in the library>"
+) -> tuple[ForestSettings, FlightSettings]:
     """Read the ``forest:`` and ``flight:`` sections of a config's YAML text."""
-    import yaml
+    from funnelkit.yamltext import load_yaml
 
-    try:
-        data = yaml.safe_load(text) if text else {}
-    except yaml.YAMLError:
-        raise ConfigError("<yaml>", "the config stored in the library is malformed YAML") from None
+    data = load_yaml(text, where) if text else {}
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -260,13 +260,18 @@ class Flight:
         )
 
     def _tree_filter(self):
-        forest = self.forest
+        """``nearby(position, radius)``: the trees whose bounding disc is within
+        ``radius``, from the forest's grid, so the cost grows with the trees near the
+        plane.  An infinite radius (no clearance measured yet) is cut to the nearest
+        tree's bound plus twice a control step's travel: a tree farther than that
+        can neither be the nearest during the step nor be hit."""
+        grid = self.forest.grid
+        travel = 1.5 * self.library.v_max / self.settings.control_rate_hz
 
         def nearby(position, radius):
-            if not len(forest):
-                return np.zeros(0, dtype=int)
-            gap = np.linalg.norm(forest.centers - position, axis=1) - forest.radii
-            return np.flatnonzero(gap <= radius)
+            if not math.isfinite(radius):
+                radius = grid.nearest_bound(position) + 2.0 * travel
+            return grid.within(position, radius)
 
         return nearby
 

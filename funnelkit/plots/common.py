@@ -9,15 +9,16 @@ from funnelkit.errors import OutputError
 
 
 def save_figure(fig, path, **savefig_options) -> Path:
-    """Write ``fig`` to ``path``; an unwritable path is an OutputError."""
+    """Write ``fig`` to ``path``, atomically (a temporary file, then a rename: a
+    failure leaves no partial picture); an unwritable path is an OutputError."""
+    from funnelkit.libio import atomic_writer
+
     path = Path(path)
+    options = {"format": path.suffix[1:].lower() or "png", **savefig_options}
     try:
-        fig.savefig(path, **savefig_options)
-    except OSError as exc:
-        raise OutputError(
-            f"{path}: cannot write ({exc.strerror or exc}); "
-            "choose a path in an existing, writable directory"
-        ) from None
+        atomic_writer(path, lambda tmp: fig.savefig(tmp, **options))
+    except ValueError as exc:  # a suffix matplotlib cannot write
+        raise OutputError(f"{path}: cannot write ({exc})") from None
     return path
 
 

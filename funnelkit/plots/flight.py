@@ -64,10 +64,20 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     ax = fig.add_subplot(1, 1, 1)
     known = np.zeros(len(forest), dtype=bool)
     known[np.asarray(log.known, dtype=int)] = True
+    rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
+    xmin, xmax, ymin, ymax = forest.bounds
+    xmin, xmax = xmin - WALL_BAND_M, xmax + WALL_BAND_M  # the walls and a band beyond
+    if len(rows):  # widened to show all of the path
+        xmin, xmax = min(xmin, rows[:, 0].min() - 2.0), max(xmax, rows[:, 0].max() + 2.0)
+    y_range = (min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
     if len(forest):
+        # Only the trees in view are drawn: a forest file may hold many more.
+        c, r = forest.centers, forest.radii
+        shown = ((c[:, 0] + r >= xmin) & (c[:, 0] - r <= xmax)
+                 & (c[:, 1] + r >= y_range[0]) & (c[:, 1] - r <= y_range[1]))
         ax.add_collection(
             PolyCollection(
-                [v for v, k in zip(forest.obstacles, known) if not k],
+                [forest.obstacles[i] for i in np.flatnonzero(shown & ~known)],
                 facecolors="none",
                 edgecolors=UNKNOWN_COLOR,
                 linewidths=0.8,
@@ -75,7 +85,7 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         )
         ax.add_collection(
             PolyCollection(
-                [v for v, k in zip(forest.obstacles, known) if k],
+                [forest.obstacles[i] for i in np.flatnonzero(shown & known)],
                 facecolors=KNOWN_COLOR,
                 edgecolors="black",
                 linewidths=0.6,
@@ -86,15 +96,9 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         ax.add_collection(
             PolyCollection(shadows, facecolors=FUNNEL_COLOR, edgecolors="none", alpha=FUNNEL_ALPHA)
         )
-    rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
     if len(rows):
         ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
         ax.plot(rows[-1, 0], rows[-1, 1], marker="o", color=OUTCOME_COLORS.get(log.outcome, "k"))
-    xmin, xmax, ymin, ymax = forest.bounds
-    xmin, xmax = xmin - WALL_BAND_M, xmax + WALL_BAND_M  # the walls and a band beyond
-    if len(rows):  # widened to show all of the path
-        xmin, xmax = min(xmin, rows[:, 0].min() - 2.0), max(xmax, rows[:, 0].max() + 2.0)
-    y_range = (min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
     ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
     draw_walls(ax, forest, y_range)
     ax.plot(0.0, 0.0, marker="^", color="black")

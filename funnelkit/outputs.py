@@ -1,0 +1,147 @@
+"""Output paths are checked before any work starts: a command overwrites only
+its own kind of file (a library, a forest, a PNG) or folder (a flight's run
+folder, an evaluation folder), unless ``--force`` is given; it never
+overwrites a folder with a file, and it refuses a folder it cannot write.
+
+A file's kind is recognised by its content, not its name (``notes.txt`` with a
+library's HDF5 header is a library; ``lib.h5`` holding text is not).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from funnelkit.errors import OutputError
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+#: What a flight's run folder may hold (``funnelkit fly --out``).
+RUN_FILES = frozenset({"metrics.json", "flight.csv", "flight.png"})
+#: What an evaluation folder may hold (``funnelkit evaluate -o``).
+EVALUATION_FILES = frozenset({"results.csv", "summary.csv", "run.json",
+                              "success_vs_density.png", "latency.png", ".evaluate.lock"})
+#: Bytes of a JSON file read to recognise it.
+_JSON_PEEK = 64_000_000
+
+
+def _is_png(path: Path) -> bool:
+    with open(path, "rb") as handle:
+        return handle.read(len(PNG_MAGIC)) == PNG_MAGIC
+
+
+def _json_format(path: Path):
+    """The ``"format"`` of a JSON object file, or None."""
+    if path.stat().st_size > _JSON_PEEK:
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        return None
+    return data.get("format") if isinstance(data, dict) else None
+
+
+def _is_library(path: Path) -> bool:
+    from funnelkit.libio import is_library_file
+
+    return is_library_file(path)
+
+
+def _is_forest(path: Path) -> bool:
+    return _json_format(path) == "funnelkit.forest"
+
+
+def _is_metrics(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text()) if path.stat().st_size < _JSON_PEEK else None
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        return False
+    return isinstance(data, dict) and "outcome" in data and "library_sha256" in data
+
+
+FILE_KINDS = {
+    "library": ("a funnelkit library", _is_library),
+    "forest": ("a funnelkit forest", _is_forest),
+    "png": ("a PNG image", _is_png),
+}
+
+
+def probe_writable(folder: Path, path) -> None:
+    """Create and remove a file in ``folder``: the only sure test that it is writable
+    (permissions, read-only file systems, /proc)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".funnelkit-probe-", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write in {folder} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _writable_folder(folder: Path, path: Path) -> None:
+    if not folder.is_dir():
+        raise OutputError(f"{path}: cannot write, folder {folder} does not exist")
+    probe_writable(folder, path)
+
+
+def check_output_file(path, kind: str, force: bool = False) -> Path:
+    """Refuse ``path`` unless a new ``kind`` file may be written there (see the module
+    docstring); returns it as a Path."""
+    path = Path(path)
+    label, recognise = FILE_KINDS[kind]
+    _writable_folder(path.parent if str(path.parent) else Path("."), path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give a file name")
+    if path.exists() and not force:
+        try:
+            ours = path.is_file() and recognise(path)
+        except OSError:
+            ours = False
+        if not ours:
+            raise OutputError(f"{path}: exists and is not {label}; refusing to overwrite it "
+                              "(choose another path, or pass --force)")
+    return path
+
+
+def check_output_folder(path, kind: str, force: bool = False) -> Path:
+    """Refuse folder ``path`` unless it is absent, empty, or already a ``kind``
+    folder ("run" or "evaluation"), or ``force``; returns it as a Path."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{path}: exists and is not a folder")
+    parent = path.parent if str(path.parent) else Path(".")
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{path}: cannot create the folder ({parent} is not a folder)")
+    probe_writable(path if path.is_dir() else parent, path)
+    if not path.is_dir() or force:
+        return path
+    names = {p.name for p in path.iterdir() if not (p.name.startswith(".") and
+                                                   p.name.endswith(".tmp"))}
+    allowed, label = {"run": (RUN_FILES, "a flight's run folder"),
+                      "evaluation": (EVALUATION_FILES, "an evaluation folder")}[kind]
+    foreign = sorted(names - allowed)
+    ours = not foreign and (kind != "run" or "metrics.json" not in names
+                            or _is_metrics(path / "metrics.json"))
+    if not ours:
+        what = f"holds {foreign[0]!r}" if foreign else "holds a metrics.json not from funnelkit"
+        raise OutputError(f"{path}: {what}, so it is not {label}; refusing to write into it "
+                          "(choose another folder, or pass --force)")
+    return path
+
+
+def remove_new_outputs(folder: Path, before: set, created: bool) -> None:
+    """Undo a command's partial outputs: the files in ``folder`` that were not in
+    ``before``, then the folder itself if the command ``created`` it and it is empty."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    for entry in folder.iterdir():
+        if entry.name not in before and entry.is_file():
+            entry.unlink(missing_ok=True)
+    if created:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
