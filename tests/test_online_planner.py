@@ -13,7 +13,10 @@ from test_online_collision import funnel_min_ratio, random_polygon
 
 from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
-from funnelkit.online.nominal import NominalPlanner, segment_polygon_distance
+from funnelkit.online.clearance import PATH_TOL, path_clearance, simplified_path
+from funnelkit.online.collision import TreeSet as _TreeSet
+from funnelkit.online.forest import Forest as _Forest
+from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
 from funnelkit.online.planner import FunnelPlanner, composable_sequences, inlet_values
 from funnelkit.online.sections import outlet_pose_shape
@@ -45,13 +48,18 @@ def random_state(rng):
     )
 
 
-@given(seeds, st.sampled_from(["progress", "margin"]))
+@given(seeds, st.sampled_from(["progress", "margin"]), st.sampled_from(["outlet", "prefer-outlet"]))
 @settings(max_examples=30, deadline=None)
-def test_a_returned_plan_misses_every_known_tree_and_composes(lib, sections, seed, objective):
+def test_a_returned_plan_misses_every_known_tree_and_composes(
+    lib, sections, seed, objective, look_ahead
+):
     rng = np.random.default_rng(seed)
     x = random_state(rng)
     forest = random_forest(rng, x, int(rng.integers(1, 8)))
-    planner = FunnelPlanner(lib, sections, CollisionChecker(sections), objective=objective)
+    planner = FunnelPlanner(
+        lib, sections, CollisionChecker(sections), objective=objective, look_ahead=look_ahead,
+        preview=1,
+    )
     plan = planner.replan(x, TreeSet.of(forest)).plan
     if plan is None:
         return
@@ -61,10 +69,16 @@ def test_a_returned_plan_misses_every_known_tree_and_composes(lib, sections, see
     # The inlet: x lies in the first funnel placed at its own pose.
     assert f1.value(first.placement.to_own(x), 0.0) <= f1.rho[0]
     assert np.allclose(first.placement.to_world(f1.x0[0])[:2], x[:2])
+    # The second funnel is placed at the first one's nominal end.
+    end = first.placement.to_world(f1.x0[-1])
+    assert np.allclose(second.placement.to_world(f2.x0[0])[:3], end[:3])
     for v in forest.obstacles:
         assert funnel_min_ratio(f1, first.placement, v) >= 1.0
-        # The second funnel misses the trees wherever in the outlet the plane arrives.
         assert funnel_min_ratio(f2, second.placement, v) >= 1.0
+    assert plan.guaranteed or look_ahead == "prefer-outlet"
+    if not plan.guaranteed:
+        return
+    # Guaranteed: the second funnel misses the trees wherever in the outlet the plane arrives.
     L = np.linalg.cholesky(outlet_pose_shape(f1))
     for _ in range(4):
         u = rng.normal(size=3)
@@ -76,52 +90,77 @@ def test_a_returned_plan_misses_every_known_tree_and_composes(lib, sections, see
             assert funnel_min_ratio(f2, placed, v) >= 1.0
 
 
+def brute_force_keys(lib, sections, checker, x, trees, cap, look_ahead, preview, objective):
+    """Every plan (F_1, F_2) that is acceptable, with its ranking key (guaranteed,
+    depth, margin, progress at that depth), by placing and checking each funnel of
+    every sequence on its own."""
+    memo = {}
+
+    def check(row, placement):
+        key = (row, placement)
+        if key not in memo:
+            memo[key] = checker.check([PlacedFunnel(row, placement)], trees, cap)[0]
+        return memo[key]
+
+    def after(step_funnel, placement, j):
+        end = placement.to_world(lib.funnels[step_funnel].x0[-1])
+        return place(lib.funnels[j].x0[0], end[:3], lib.placement)
+
+    keys = {}
+    for i in range(len(lib.funnels)):
+        p1 = place(lib.funnels[i].x0[0], tuple(x[:3]), lib.placement)
+        if lib.funnels[i].value(p1.to_own(x), 0.0) > lib.funnels[i].rho[0]:
+            continue
+        c1 = check(i, p1)
+        if not c1.clear:
+            continue
+        for j in lib.successors(i):
+            p2 = after(i, p1, j)
+            nominal, grown = check(j, p2), check(int(sections.look_ahead(i, j)), p2)
+            c2 = grown if look_ahead == "outlet" else nominal
+            if not c2.clear:
+                continue
+            depth, progress = 2, p2.to_world(lib.funnels[j].x0[-1])[1] - x[1]
+            for k in lib.successors(j) if preview else ():
+                p3 = after(j, p2, k)
+                if check(k, p3).clear:
+                    reach = p3.to_world(lib.funnels[k].x0[-1])[1] - x[1]
+                    progress = reach if depth == 2 else max(progress, reach)
+                    depth = 3
+            margin = min(c1.margin, c2.margin) if objective == "margin" else 0.0
+            keys[(i, j)] = (bool(grown.clear), depth, margin, progress)
+    return keys
+
+
 @given(seeds)
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=15, deadline=None)
 def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections, seed):
     rng = np.random.default_rng(seed)
     x = random_state(rng)
-    trees = TreeSet.of(random_forest(rng, x, int(rng.integers(2, 7))))
+    trees = TreeSet.of(random_forest(rng, x, int(rng.integers(2, 9))))
     checker = CollisionChecker(sections)
     for objective in ("progress", "margin"):
-        planner = FunnelPlanner(lib, sections, checker, objective=objective)
-        result = planner.replan(x, trees)
-        inlet = inlet_values(lib, x) <= 1.0
-        levels = planner.sequence_tree(x, inlet)
-        scored = []
-        for leaf in range(len(levels[-1]["funnel"])):
-            nodes = [leaf, levels[1]["parent"][leaf]]
-            checks = []
-            for k, node in zip((1, 0), nodes):
-                lv = levels[k]
-                placement = place(
-                    lib.funnels[lv["funnel"][node]].x0[0], (*lv["position"][node], 0.0), "shift-xy"
+        for look_ahead in ("outlet", "prefer-outlet"):
+            for preview in (0, 1):
+                planner = FunnelPlanner(
+                    lib, sections, checker, objective=objective, look_ahead=look_ahead,
+                    preview=preview,
                 )
-                placement = type(placement)(
-                    float(lv["turn"][node]), tuple(lv["start"][node]), tuple(lv["position"][node])
+                cap = planner.margin_cap if objective == "margin" else None
+                keys = brute_force_keys(
+                    lib, sections, checker, x, trees, cap, look_ahead, preview, objective
                 )
-                checks.append(
-                    checker.check(
-                        [PlacedFunnel(int(lv["row"][node]), placement)],
-                        trees,
-                        margin_cap=planner.margin_cap if objective == "margin" else None,
-                    )[0]
-                )
-            if all(c.clear for c in checks):
-                progress = levels[1]["end"][leaf, 1] - x[1]
-                margin = min(c.margin for c in checks)
-                scored.append((margin, progress) if objective == "margin" else (progress,))
-        assert result.acceptable == len(scored)
-        if not scored:
-            assert result.plan is None
-            continue
-        best = max(scored)
-        got = (
-            (result.plan.margin, result.plan.progress)
-            if objective == "margin"
-            else (result.plan.progress,)
-        )
-        assert np.allclose(got, best)
+                result = planner.replan(x, trees)
+                assert result.acceptable == len(keys)
+                if not keys:
+                    assert result.plan is None
+                    continue
+                chosen = tuple(s.funnel for s in result.plan.steps)
+                key = keys[chosen]
+                best = max(keys.values())
+                assert key[:3] == best[:3] and np.isclose(key[3], best[3])
+                assert result.plan.guaranteed == key[0]
+                assert result.plan.depth == key[1]
 
 
 def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, sections):
@@ -148,9 +187,13 @@ def test_the_margin_objective_steers_away_from_a_tree(lib, sections):
         [random_polygon(np.random.default_rng(3), np.array([1.6, 12.0]), 0.6)],
     )
     checker = CollisionChecker(sections)
-    by_progress = FunnelPlanner(lib, sections, checker).replan(x, TreeSet.of(tree)).plan
+    by_progress = (
+        FunnelPlanner(lib, sections, checker, look_ahead="outlet").replan(x, TreeSet.of(tree)).plan
+    )
     by_margin = (
-        FunnelPlanner(lib, sections, checker, objective="margin").replan(x, TreeSet.of(tree)).plan
+        FunnelPlanner(lib, sections, checker, objective="margin", look_ahead="outlet")
+        .replan(x, TreeSet.of(tree))
+        .plan
     )
     cap = 9.0
     progress_margin = min(
@@ -176,14 +219,36 @@ def test_the_nominal_baseline_prefers_clearance_and_ignores_funnels(lib, section
 
 @given(seeds)
 @settings(max_examples=40, deadline=None)
-def test_segment_polygon_distance_against_dense_sampling(seed):
+def test_path_clearance_against_dense_sampling(seed):
+    """The vectorised clearance of a polyline is its distance to the trees and
+    walls minus PATH_TOL, by dense sampling of the polyline (an independent oracle)."""
     rng = np.random.default_rng(seed)
-    polygon = random_polygon(rng, rng.normal(size=2), rng.uniform(0.3, 1.5))
-    a, b = rng.normal(size=(1, 2)) * 3, rng.normal(size=(1, 2)) * 3
+    polygons = [random_polygon(rng, rng.normal(size=2) * 2, rng.uniform(0.3, 1.5)) for _ in range(3)]
+    forest = _Forest(goal_y=50.0, bounds=(-6.0, 6.0, -10.0, 60.0), obstacles=tuple(polygons))
+    trees = _TreeSet.of(forest)
+    path = np.cumsum(rng.normal(size=(4, 2)) * 1.5, axis=0)
     from funnelkit.online.geometry import distance_to_polygon
 
-    s = np.linspace(0, 1, 2001)[:, None]
-    dense = distance_to_polygon(polygon, a + s * (b - a)).min()
-    assert abs(segment_polygon_distance(a, b, polygon)[0] - dense) < 2e-3 * (
-        1 + np.linalg.norm(b - a)
-    )
+    s = np.linspace(0, 1, 801)[:, None]
+    dense = np.concatenate([a + s * (b - a) for a, b in zip(path[:-1], path[1:])])
+    wall = np.min(np.minimum(dense[:, 0] + 6.0, 6.0 - dense[:, 0]))
+    truth = max(0.0, min(wall, min(distance_to_polygon(p, dense).min() for p in polygons)))
+    got = path_clearance(path[None], trees, cap=100.0)[0]
+    assert abs(got - max(truth - PATH_TOL, 0.0)) < 2e-3 * (1 + np.abs(path).max())
+
+
+@given(seeds)
+@settings(max_examples=30, deadline=None)
+def test_simplified_path_stays_within_tolerance(seed):
+    """Every sample of the original polyline lies within PATH_TOL of the simplified one."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 1, 60)
+    points = np.stack([np.sin(3 * t * rng.uniform(0.2, 2)), 10 * t], axis=1) * rng.uniform(0.5, 3)
+    simple = simplified_path(points)
+    assert len(simple) <= len(points) and np.all(simple[0] == points[0])
+    a, b = simple[:-1], simple[1:]
+    d = b - a
+    rel = points[:, None] - a[None]
+    s = np.clip(np.sum(rel * d, -1) / np.maximum(np.sum(d * d, -1), 1e-300), 0, 1)
+    dist = np.linalg.norm(rel - s[..., None] * d, axis=-1).min(axis=1)
+    assert dist.max() <= PATH_TOL + 1e-12

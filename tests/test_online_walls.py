@@ -19,6 +19,7 @@ from funnelkit.libio import read_library
 from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
 from funnelkit.online.forestio import forest_from_dict, load_forest, save_forest
+from funnelkit.online.clearance import PATH_TOL
 from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
 from funnelkit.online.report import EXIT_CODES, flight_metrics
@@ -210,18 +211,19 @@ def test_the_baseline_counts_the_walls_in_its_clearance(lib, sections):
         return baseline.clearance(funnel, 0.0, (0.0, 0.0), (0.0, 0.0),
                                   TreeSet.of(Forest(100.0, bounds, trees)))
 
+    # Clearances are conservative by the simplified path's tolerance.
     assert clearance((-50, 50, 0, 100)) == 5.0  # the cap
-    assert clearance((-2.0, 3.0, 0, 100)) == pytest.approx(2.0)
-    assert clearance((-4.0, 1.5, 0, 100)) == pytest.approx(1.5)
+    assert clearance((-2.0, 3.0, 0, 100)) == pytest.approx(2.0 - PATH_TOL)
+    assert clearance((-4.0, 1.5, 0, 100)) == pytest.approx(1.5 - PATH_TOL)
     tree = np.array([[0.35, 8.0], [1.2, 8.0], [1.2, 9.0], [0.35, 9.0]])
-    assert clearance((-2.0, 3.0, 0, 100), trees=(tree,)) == pytest.approx(0.35, abs=1e-9)
+    assert clearance((-2.0, 3.0, 0, 100), trees=(tree,)) == pytest.approx(0.35 - PATH_TOL)
     # A path that reaches a wall has no clearance: the turn to +x crosses x = 1.
     right = int(np.argmax([f.x0[-1, 0] for f in lib.funnels]))
     assert lib.funnels[right].x0[-1, 0] > 1.0
     assert clearance((-50.0, 1.0, 0, 100), funnel=right) == 0.0
     near = TreeSet.of(Forest(100.0, (-1.0, 50.0, 0, 100), ()))
     plan = baseline.replan(x, near).plan
-    assert plan.margin == pytest.approx(1.0)  # the wall 1 m away, not the cap
+    assert plan.margin == pytest.approx(1.0 - PATH_TOL)  # the wall 1 m away, not the cap
 
 
 # -- flights ---------------------------------------------------------------------------

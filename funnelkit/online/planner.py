@@ -1,26 +1,43 @@
-"""ReplanFunnels of Algorithm 1: pick a sequence of ``H`` composable funnels.
+"""ReplanFunnels of Algorithm 1: pick a sequence of composable funnels.
 
-A sequence ``(F_1, ..., F_H)`` (consecutive pairs composable in the library's
-``/composable`` sense) is *acceptable* at state ``x`` when
+A sequence ``(F_1, ..., F_D)`` (consecutive pairs composable in the library's
+``/composable`` sense; ``D = horizon + preview``) is *acceptable* at state
+``x`` when
 
 1. *inlet*: ``x`` lies in ``F_1`` placed at ``x``'s own pose, and
-2. *no collision*: no funnel of the sequence meets a known tree or a wall of
-   the forest (QP (7), :mod:`collision`; the walls are always known).
+2. *no collision*: ``F_1 .. F_H`` (``H = horizon``) meet no known tree and no
+   wall of the forest (QP (7), :mod:`collision`; the walls are always known).
 
-``F_1`` is checked exactly where it will be flown.  ``F_k`` (``k >= 2``) is
-checked at the nominal end pose of ``F_{k-1}``, by default (``look_ahead:
-outlet``) with its sections grown for every pose the predecessor's outlet
-allows (:func:`sections.grown_sections`; from ``F_3`` on, the further pose
-errors are added as ``shift`` / ``turn``, see :mod:`collision`): then it is
-collision-free wherever in the outlet the plane arrives, so the plan is a
-guarantee with respect to the trees known when it was made.  ``look_ahead:
-nominal`` checks it at the nominal pose only (a heuristic).  Either way, when
-the plane actually switches to it, the flight checks it again, exactly, at
-the actual pose, and never switches to a funnel that fails or was not checked.
+``F_1`` is checked exactly where it will be flown, so it is certified: the
+plane flies it collision-free whatever the disturbance does.  ``F_k`` (``k >=
+2``) is checked at the nominal end pose of ``F_{k-1}``.  *Guaranteed* means
+more: ``F_2`` is also collision-free wherever in ``F_1``'s outlet the plane
+arrives (its sections grown for every pose the outlet allows,
+:func:`sections.grown_sections`), so a certified next funnel is waiting at the
+switch whatever the disturbance did.  The ``look_ahead`` setting says what is
+asked of ``F_2 .. F_H``:
 
-Preference: ``progress`` (largest nominal advance in +y, the paper's ordering;
-the first acceptable sequence wins) or ``margin`` (largest ``min V*/rho`` over
-the sequence, capped at ``margin_cap``; ties broken by progress).
+- ``outlet``: guaranteed, required (from ``F_3`` on, the further pose errors
+  are added as ``shift`` / ``turn``, see :mod:`collision`);
+- ``prefer-outlet`` (default): clear at the nominal pose, required; guaranteed
+  preferred over everything else (a plan without it is taken only when no
+  guaranteed sequence exists);
+- ``nominal``: clear at the nominal pose only.
+
+Whatever the mode, when the plane actually switches to a funnel, the flight
+checks it again, exactly, at the actual pose, and never enters a funnel that
+fails or was not checked: the collision guarantee never rests on a look-ahead.
+
+*Preview*: the ``preview`` levels after ``F_H`` are checked at nominal poses
+and only rank sequences (a sequence whose continuation is clear deeper is
+less likely to lead into a dead end); they are not part of the plan.
+
+Preference, lexicographic: guaranteed (``prefer-outlet``), then the deepest
+clear level (preview), then ``progress`` (nominal advance in +y at that level,
+the paper's ordering) or, with objective ``margin``, the largest ``min
+V*/rho`` over the plan (capped at ``margin_cap``) before progress.  The
+preview is evaluated lazily, best candidates first, and stops as soon as no
+remaining candidate can beat the best found (:meth:`FunnelPlanner.replan`).
 """
 
 from __future__ import annotations
@@ -37,7 +54,9 @@ from funnelkit.online.placement import Placement, pose_of
 from funnelkit.online.sections import LibrarySections
 
 #: How later funnels of a sequence are checked (see the module docstring).
-LOOK_AHEAD = ("outlet", "nominal")
+LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
+#: Plan leaves whose preview subtrees are checked per batch.
+PREVIEW_CHUNK = 8
 #: Slack on the inlet test ``V <= rho``: zero, the test is exact.
 INLET_TOL = 0.0
 
@@ -60,9 +79,15 @@ class PlanStep:
 
 @dataclass(frozen=True)
 class Plan:
+    """``guaranteed``: ``F_2`` is clear for every pose ``F_1``'s outlet allows
+    (see the module docstring); ``depth``: the deepest clear level, preview
+    included."""
+
     steps: tuple[PlanStep, ...]
     progress: float
     margin: float
+    guaranteed: bool = False
+    depth: int = 0
 
 
 @dataclass(frozen=True)
@@ -158,7 +183,8 @@ class FunnelPlanner:
         horizon: int = 2,
         objective: str = "progress",
         margin_cap: float = 9.0,
-        look_ahead: str = "outlet",
+        look_ahead: str = "prefer-outlet",
+        preview: int = 0,
     ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
@@ -167,6 +193,7 @@ class FunnelPlanner:
         self.sections = sections
         self.checker = checker
         self.horizon = horizon
+        self.preview = preview
         self.objective = objective
         self.margin_cap = margin_cap
         self._rotate = library.placement == "shift-xy-heading"
@@ -189,9 +216,11 @@ class FunnelPlanner:
         return place_batch(self.sections, self._rotate, pose, funnel)
 
     def sequence_tree(self, x: np.ndarray, inlet: np.ndarray) -> list[dict]:
-        """Every sequence prefix from state ``x`` (first funnels: those passing the
-        inlet test), placed but not checked: one dict of arrays per level, with
-        ``parent`` links into the level above."""
+        """Every sequence prefix of ``horizon + preview`` funnels from state ``x``
+        (first funnels: those passing the inlet test), placed but not checked:
+        one dict of arrays per level, with ``parent`` links into the level above.
+        Level 1 also holds the grown rows (``grown``, ``grown_shift``,
+        ``grown_spin``) that decide whether a plan is guaranteed."""
         funnel = np.flatnonzero(inlet)
         n = len(funnel)
         row, parent = funnel.copy(), np.full(n, -1)
@@ -199,7 +228,8 @@ class FunnelPlanner:
         shift, spin = np.zeros(n), np.zeros(n)  # pose errors the row does not cover
         err_shift, err_spin = np.zeros(n), np.zeros(n)  # all pose errors of the start
         levels = []
-        for level in range(self.horizon):
+        depth = self.horizon + self.preview
+        for level in range(depth):
             turn, start, position, end = self._children(pose, funnel)
             levels.append(
                 dict(
@@ -214,32 +244,40 @@ class FunnelPlanner:
                     end=end,
                 )
             )
-            if level == self.horizon - 1 or not len(funnel):
+            if level == depth - 1 or not len(funnel):
                 break
             kid_of, child = np.nonzero(self.library.composable[funnel])
             f_prev = funnel[kid_of]
-            # The child's row covers its parent's outlet; errors of the parent's
-            # own placement move the parent's end (by <= shift + spin * length)
-            # and turn the outlet (by <= spin) on top of it.
+            # The child's grown row covers its parent's outlet; errors of the
+            # parent's own placement move the parent's end (by <= shift + spin *
+            # length) and turn the outlet (by <= spin) on top of it.
             dev = err_shift[kid_of] + err_spin[kid_of] * self._length[f_prev]
-            shift = dev + err_spin[kid_of] * self.sections.outlet_shift[f_prev]
-            spin = err_spin[kid_of]
+            g_shift = dev + err_spin[kid_of] * self.sections.outlet_shift[f_prev]
+            g_spin = err_spin[kid_of]
             err_shift = dev + self.sections.outlet_shift[f_prev]
             err_spin = err_spin[kid_of] + self._turn_err[f_prev]
-            if self.look_ahead == "nominal":  # the nominal placement only (a heuristic)
-                row, shift, spin = child.copy(), np.zeros(len(child)), np.zeros(len(child))
-            else:
-                row = self.sections.look_ahead(f_prev, child)
+            grown = self.sections.look_ahead(f_prev, child)
+            zeros = np.zeros(len(child))
+            if self.look_ahead == "outlet" and level + 1 < self.horizon:
+                row, shift, spin = grown, g_shift, g_spin
+            else:  # the nominal placement
+                row, shift, spin = child.copy(), zeros, zeros
             funnel, pose, parent = child, end[kid_of], kid_of
+            if level == 0:
+                levels[0]["next"] = (grown, g_shift, g_spin)
         return levels
 
     def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
         """ReplanFunnels: the preferred acceptable sequence from ``x``, or none.
 
-        Every sequence is evaluated, level by level (one batched check per
+        The plan's levels are checked level by level (one batched check per
         level); a prefix that collides makes all its continuations unacceptable,
-        so they are not checked.  With the progress objective the result is the
-        first acceptable sequence in order of progress, as in Algorithm 1.
+        so they are not checked.  The candidates (clear plans) are then ranked
+        (module docstring); the preview below them is checked lazily, in chunks
+        of the best-ranked candidates, until no unchecked candidate can beat the
+        best found.  With the progress objective, no preview and ``outlet``, the
+        result is the first acceptable sequence in order of progress, as in
+        Algorithm 1.
         """
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
@@ -248,27 +286,28 @@ class FunnelPlanner:
         levels = self.sequence_tree(x, inlet)
         H = self.horizon
         plan, acceptable = None, 0
-        if len(levels) == H and len(levels[-1]["funnel"]):
+        if len(levels) >= H and len(levels[H - 1]["funnel"]):
             for k, lv in enumerate(levels):
                 n = len(lv["funnel"])
                 lv["state"] = np.zeros(n, dtype=np.int8)  # 0 unknown, 1 clear, -1 not
                 lv["margin"] = np.full(n, np.inf)
-                self._check_level(levels, k, np.arange(n), trees, cap)
+            for k in range(H):
+                self._check_level(levels, k, np.arange(len(levels[k]["funnel"])), trees, cap)
                 if k > 0:
-                    parent = lv["parent"]
-                    lv["margin"] = np.minimum(lv["margin"], levels[k - 1]["margin"][parent])
-            last = levels[-1]
-            leaves = np.flatnonzero(last["state"] == 1)
+                    lv = levels[k]
+                    lv["margin"] = np.minimum(lv["margin"], levels[k - 1]["margin"][lv["parent"]])
+            guaranteed = self._guaranteed(levels, trees)
+            leaves = np.flatnonzero(levels[H - 1]["state"] == 1)
             acceptable = len(leaves)
             if acceptable:
-                progress = last["end"][leaves, 1] - x[1]
-                if margin_mode:
-                    pick = np.lexsort((-progress, -last["margin"][leaves]))[0]
-                else:
-                    pick = np.argsort(-progress, kind="stable")[0]
-                best = int(leaves[pick])
+                best, depth = self._rank(levels, leaves, guaranteed, x, trees, margin_mode)
+                last = levels[H - 1]
                 plan = Plan(
-                    steps_of(levels, best), float(progress[pick]), float(last["margin"][best])
+                    steps_of(levels[:H], best),
+                    float(last["end"][best, 1] - x[1]),
+                    float(last["margin"][best]),
+                    bool(guaranteed[best]),
+                    depth,
                 )
         return ReplanResult(
             plan,
@@ -277,6 +316,96 @@ class FunnelPlanner:
             acceptable,
             time.perf_counter() - started,
         )
+
+    def _guaranteed(self, levels, trees: TreeSet) -> np.ndarray:
+        """Per plan leaf (level ``H - 1``): is its ``F_2`` clear for every pose of
+        ``F_1``'s outlet?  (With one funnel per plan there is nothing to ask.)"""
+        H = self.horizon
+        leaves = levels[H - 1]
+        if H == 1 or self.look_ahead == "nominal":
+            return np.zeros(len(leaves["funnel"]), dtype=bool)
+        if self.look_ahead == "outlet":
+            return leaves["state"] == 1
+        lv = levels[1]
+        grown, g_shift, g_spin = levels[0]["next"]
+        ids = np.flatnonzero(lv["state"] == 1)
+        ok = np.zeros(len(lv["funnel"]), dtype=bool)
+        if len(ids):
+            batch = PlacedBatch(
+                row=grown[ids],
+                turn=lv["turn"][ids],
+                start=lv["start"][ids],
+                position=lv["position"][ids],
+                first_interval=np.zeros(len(ids), dtype=int),
+                shift=g_shift[ids],
+                spin=g_spin[ids],
+            )
+            ok[ids] = self.checker.check_batch(batch, trees)[0]
+        for k in range(2, H):  # carry the level-1 ancestor's answer down
+            ok = ok[levels[k]["parent"]]
+        return ok
+
+    def _rank(self, levels, leaves, guaranteed, x, trees, margin_mode):
+        """The preferred plan leaf and its depth (see the module docstring)."""
+        H = self.horizon
+        last = levels[H - 1]
+        progress = last["end"][leaves, 1] - x[1]
+        tier = guaranteed[leaves].astype(float)
+        margin = last["margin"][leaves] if margin_mode else np.zeros(len(leaves))
+        if not self.preview or len(levels) <= H:
+            pick = np.lexsort((-progress, -margin, -tier))[0]
+            return int(leaves[pick]), H
+        # Lazy preview.  A leaf's value is (tier, depth, margin, progress at that
+        # depth); its best possible value (full depth, its deepest descendants'
+        # largest progress) is known without checking anything.
+        D = len(levels)
+        val = levels[D - 1]["end"][:, 1] - x[1]
+        for k in range(D - 1, H - 1, -1):
+            up = np.full(len(levels[k - 1]["funnel"]), -np.inf)
+            np.maximum.at(up, levels[k]["parent"], val)
+            val = up
+        full = np.isfinite(val[leaves])
+        ub_depth = np.where(full, D, H)
+        ub_progress = np.where(full, val[leaves], progress)
+        order = np.lexsort((-ub_progress, -margin, -ub_depth, -tier))
+        best_key, best_leaf, best_depth = None, None, H
+        for lo in range(0, len(order), PREVIEW_CHUNK):
+            c = order[lo]
+            if best_key is not None and best_key >= (tier[c], ub_depth[c], margin[c], ub_progress[c]):
+                break  # no candidate left can beat the best found
+            chunk = order[lo : lo + PREVIEW_CHUNK]
+            depth, reached = self._preview(levels, leaves[chunk], trees, x)
+            for c, d, r in zip(chunk, depth, reached):
+                key = (tier[c], int(d), margin[c], r)
+                if best_key is None or key > best_key:
+                    best_key, best_leaf, best_depth = key, int(leaves[c]), int(d)
+        return best_leaf, best_depth
+
+    def _preview(self, levels, ids, trees, x):
+        """For plan leaves ``ids``: the deepest level with a clear descendant
+        (``H`` if none) and the largest progress there.  Checks only descendants
+        of ``ids`` whose parents are clear."""
+        H = self.horizon
+        depth = np.full(len(ids), H)
+        reached = levels[H - 1]["end"][ids, 1] - x[1]
+        current, owner = ids, np.arange(len(ids))  # clear nodes, and their leaf
+        for k in range(H, len(levels)):
+            parent = levels[k]["parent"]
+            where = np.full(len(levels[k - 1]["funnel"]), -1)
+            where[current] = np.arange(len(current))
+            mine = np.flatnonzero(where[parent] >= 0)
+            self._check_level(levels, k, mine, trees, None)
+            clear = mine[levels[k]["state"][mine] == 1]
+            if not len(clear):
+                break
+            owner = owner[where[parent[clear]]]
+            best = np.full(len(ids), -np.inf)
+            np.maximum.at(best, owner, levels[k]["end"][clear, 1] - x[1])
+            got = np.isfinite(best)
+            depth[got] = k + 1
+            reached[got] = best[got]
+            current = clear
+        return depth, reached
 
     def _check_level(self, levels, k: int, ids: np.ndarray, trees: TreeSet, cap):
         """Check the unknown nodes ``ids`` of level ``k`` whose parent is clear."""

@@ -55,7 +55,7 @@ from funnelkit.library import Funnel, FunnelLibrary
 #: 1 + MERGE_TOL times each member's shape (see :func:`merge_sections`).
 MERGE_TOL = 0.1
 #: The same for look-ahead rows (already grown by the outlet's pose errors).
-MERGE_TOL_LOOK_AHEAD = 0.5
+MERGE_TOL_LOOK_AHEAD = 0.1
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from funnelkit.limits import (
 )
 
 OBJECTIVES = ("progress", "margin")
-LOOK_AHEAD = ("outlet", "nominal")
+LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
 CHECK_MODES = ("prune", "qp")
 
 
@@ -46,10 +46,11 @@ class FlightSettings:
     control_rate_hz: float = 100.0
     sim_step_s: float = 0.001
     horizon: int = 2
+    preview: int = 1
     sensor_range_m: float = 30.0
     max_time_s: float = 30.0
     objective: str = "progress"
-    look_ahead: str = "outlet"
+    look_ahead: str = "prefer-outlet"
     collision_check: str = "prune"
     margin_cap: float = 9.0
     nominal_clearance_cap_m: float = 5.0
@@ -99,14 +100,13 @@ def parse_forest_settings(data) -> ForestSettings:
     section.finish()
     if settings.vertices[0] < 3:
         raise ConfigError("forest.vertices", "expected at least 3 vertices per tree")
-    if settings.clear_zone_m >= settings.length_m:
     if settings.vertices[1] > MAX_VERTICES:
         raise ConfigError(
             "forest.vertices", f"expected at most {MAX_VERTICES} vertices per tree, found "
             f"{settings.vertices[1]}"
         )
+    if settings.clear_zone_m >= settings.length_m:
         raise ConfigError("forest.clear_zone_m", "expected a clear zone shorter than length_m")
-    return settings
     for key, value in (
         ("corridor_width_m", settings.corridor_width_m),
         ("length_m", settings.length_m),
@@ -118,9 +118,9 @@ def parse_forest_settings(data) -> ForestSettings:
                 f"forest.{key}", f"expected at most {MAX_COORDINATE_M:g} m, found {value:g}"
             )
     check_forest_size(settings, "forest.density_per_m2")
+    return settings
 
 
-def parse_flight_settings(data) -> FlightSettings:
 def expected_trees(settings: ForestSettings) -> float:
     """The mean tree count of a forest generated with ``settings``."""
     area = settings.corridor_width_m * (settings.length_m - settings.clear_zone_m)
@@ -146,12 +146,14 @@ def check_forest_size(settings: ForestSettings, key: str) -> None:
         )
 
 
+def parse_flight_settings(data) -> FlightSettings:
     section = _Section(data, "flight")
     d = FlightSettings
     settings = FlightSettings(
         control_rate_hz=section.number("control_rate_hz", d.control_rate_hz, positive=True),
         sim_step_s=section.number("sim_step_s", d.sim_step_s, positive=True),
         horizon=section.integer("horizon", d.horizon, minimum=1),
+        preview=section.integer("preview", d.preview, minimum=0),
         sensor_range_m=section.number("sensor_range_m", d.sensor_range_m, positive=True),
         max_time_s=section.number("max_time_s", d.max_time_s, positive=True),
         objective=section.choice("objective", OBJECTIVES, d.objective),
@@ -177,8 +179,6 @@ def check_forest_size(settings: ForestSettings, key: str) -> None:
         )
     if settings.sim_step_s > 1.0 / settings.control_rate_hz:
         raise ConfigError("flight.sim_step_s", "expected a step no longer than the control period")
-    return settings
-
     steps = settings.max_time_s / settings.sim_step_s
     if steps > MAX_PLANT_STEPS:
         raise ConfigError(
@@ -186,6 +186,8 @@ def check_forest_size(settings: ForestSettings, key: str) -> None:
             f"max_time_s / sim_step_s = {steps:.3g} integration steps; the limit is "
             f"{MAX_PLANT_STEPS:,} per flight",
         )
+    return settings
+
 
 def settings_from_config_text(
     text: str, where: str = "<the config stored in the library>"

@@ -115,10 +115,15 @@ class Flight:
                 objective,
                 settings.margin_cap,
                 settings.look_ahead,
+                settings.preview,
             )
         else:
             self.planner = NominalPlanner(
-                library, self.sections, settings.horizon, settings.nominal_clearance_cap_m
+                library,
+                self.sections,
+                settings.horizon,
+                settings.nominal_clearance_cap_m,
+                settings.preview,
             )
         self.wind = Wind(
             wind, self.model.bounds, seed, settings.wind_correlation_s, settings.wind_bias
