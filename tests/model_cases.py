@@ -1,0 +1,166 @@
+"""One row per registered model for the conformance suite (test_model_conformance.py).
+
+A row says what the :class:`Model` interface does not (yet) say of itself: how
+to build instances (one per uncertainty variant worth checking), the true
+uncertainty set written out independently of the model's vertices (members,
+extreme points and near misses), the typical size of states and of funnel
+deviations, and how the pipeline places the model (:mod:`funnelkit.online.placement`).
+Adding a model to :data:`funnelkit.models.MODELS` means adding its rows to
+:data:`CASES`; the suite fails for a registered model that has none.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from funnelkit.models.base import Model, UncertaintyBounds
+from funnelkit.models.plane2d import Plane2D, plane_uncertainty_description
+from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
+from funnelkit.online.placement import place, pose_of
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A placement: own-frame states and disturbances into the world, and back."""
+
+    to_world: Callable[[np.ndarray], np.ndarray]
+    to_own: Callable[[np.ndarray], np.ndarray]
+    theta_to_world: Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ModelCase:
+    """One model instance and the independent description of its uncertainty."""
+
+    label: str
+    model: Model
+    #: Typical |state| per coordinate for random states (angular ones are uniform).
+    state_scale: np.ndarray
+    #: Typical funnel half-widths per coordinate (units of the state).
+    deviation_scale: np.ndarray
+    #: Typical |input| per input.
+    input_scale: np.ndarray
+    #: ``members(rng, k)``: points of the true set, spread through it.
+    members: Callable[[np.random.Generator, int], np.ndarray]
+    #: ``extremes(rng, k)``: extreme points of the true set (its whole boundary if curved).
+    extremes: Callable[[np.random.Generator, int], np.ndarray]
+    #: ``outsiders(rng, k)``: points just outside the true set.
+    outsiders: Callable[[np.random.Generator, int], np.ndarray]
+    #: The set's own membership test (the one the pipeline uses).
+    contains: Callable[[np.ndarray], bool]
+    #: How far (in ``contains``' absolute tolerance) a vertex of ``theta_vertices(0)``
+    #: may lie outside the set: zero for a polytope, more for a circumscribed curve.
+    vertex_excess: float
+    #: ``linearize``'s ``D`` is ``df/dtheta[:, disturbance_columns]``.
+    disturbance_columns: tuple[int, ...]
+    #: The placement modes the pipeline allows for this instance.
+    placement_modes: tuple[str, ...]
+    #: ``frame_at(mode, start, x)``: the placement putting a funnel that starts
+    #: at own-frame ``start`` at the world state ``x`` (its pose).
+    frame_at: Callable[[str, np.ndarray, np.ndarray], Frame]
+    #: Optional: Monte Carlo's worst case ``(x, grad_V) -> theta`` maximising grad_V . f.
+    worst_case: Callable | None = None
+    #: Optional: Monte Carlo's random extreme points ``(rng, k) -> thetas``.
+    random_extremes: Callable | None = None
+    #: Optional: the S-procedure description ``extra -> (active, centre, radius, W_j)``.
+    sprocedure: Callable | None = None
+
+
+# -- plane2d ---------------------------------------------------------------------
+
+#: Speeds just outside the interval, winds just outside the disc or interval.
+PLANE_OUTSIDE = 1e-3
+
+
+def _plane_frame_at(mode: str, start: np.ndarray, x: np.ndarray) -> Frame:
+    p = place(start, pose_of(x), mode)
+
+    def theta_to_world(theta):
+        theta = np.asarray(theta, dtype=float)
+        return np.concatenate([theta[..., :1], p.vector_to_world(theta[..., 1:])], axis=-1)
+
+    return Frame(to_world=p.to_world, to_own=p.to_own, theta_to_world=theta_to_world)
+
+
+def plane_case(label: str, wind_set: str, wind_min: float, wind_max: float) -> ModelCase:
+    """The paper's plane: theta = (v, d_x, d_y), v in [v_min, v_max] and the wind
+    d in the disc of radius max(|wind_min|, |wind_max|) or in [wind_min, wind_max] x {0}."""
+    v_min, v_max = 9.5, 10.5
+    bounds = UncertaintyBounds(10.0, v_min, v_max, wind_min, wind_max, wind_set=wind_set)
+    model = Plane2D(bounds, input_min=[-20.0], input_max=[20.0])
+    radius = max(abs(wind_min), abs(wind_max))
+    disc = wind_set == "disc"
+
+    def winds(rng, k, on_boundary):
+        if disc:
+            angle = rng.uniform(0.0, 2.0 * math.pi, k)
+            r = radius * (np.ones(k) if on_boundary else np.sqrt(rng.uniform(0.0, 1.0, k)))
+            return np.stack([r * np.cos(angle), r * np.sin(angle)], axis=1)
+        if on_boundary:
+            dx = rng.choice([wind_min, wind_max], k)
+        else:
+            dx = rng.uniform(wind_min, wind_max, k)
+        return np.stack([dx, np.zeros(k)], axis=1)
+
+    def members(rng, k):
+        return np.column_stack([rng.uniform(v_min, v_max, k), winds(rng, k, False)])
+
+    def extremes(rng, k):
+        return np.column_stack([rng.choice([v_min, v_max], k), winds(rng, k, True)])
+
+    def outsiders(rng, k):
+        out = members(rng, k)
+        speed = rng.uniform(size=k) < 0.5
+        ends = rng.choice([v_min - PLANE_OUTSIDE, v_max + PLANE_OUTSIDE], k)
+        out[speed, 0] = ends[speed]
+        wind = ~speed
+        if disc:
+            angle = rng.uniform(0.0, 2.0 * math.pi, wind.sum())
+            unit = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+            out[wind, 1:] = (radius + PLANE_OUTSIDE) * unit
+        else:
+            past = rng.choice([wind_min - PLANE_OUTSIDE, wind_max + PLANE_OUTSIDE], k)
+            lateral = rng.choice([-PLANE_OUTSIDE, PLANE_OUTSIDE], k)
+            sideways = rng.uniform(size=k) < 0.5
+            out[wind & ~sideways, 1] = past[wind & ~sideways]
+            out[wind & sideways, 2] = lateral[wind & sideways]
+        return out
+
+    n_polygon = bounds.disc_polygon_vertices
+    return ModelCase(
+        label=label,
+        model=model,
+        state_scale=np.array([20.0, 20.0, math.pi, 1.0]),
+        deviation_scale=np.array([0.5, 0.5, 0.35, 1.0]),
+        input_scale=np.array([5.0]),
+        members=members,
+        extremes=extremes,
+        outsiders=outsiders,
+        contains=bounds.contains,
+        # A regular polygon circumscribing a circle of radius R has its vertices
+        # at R / cos(pi / n).
+        vertex_excess=radius * (1.0 / math.cos(math.pi / n_polygon) - 1.0) if disc else 0.0,
+        disturbance_columns=(1, 2, 0) if disc else (1, 0),
+        # A rotated x-interval wind is not an x-interval wind (config refuses it).
+        placement_modes=("shift-xy-heading", "shift-xy") if disc else ("shift-xy",),
+        frame_at=_plane_frame_at,
+        worst_case=lambda x, grad: worst_case_uncertainty(bounds, x, grad),
+        random_extremes=lambda rng, k: random_extreme_uncertainty(bounds, k, rng),
+        sprocedure=lambda extra: plane_uncertainty_description(model, extra),
+    )
+
+
+#: Each registered model's cases.  The zero-radius disc leaves the remainder
+#: alone in the disturbance polygon, so its bound is checked with no wind to hide it.
+CASES: dict[str, list[ModelCase]] = {
+    "plane2d": [
+        plane_case("plane2d-disc", "disc", -0.3, 0.3),
+        plane_case("plane2d-calm-disc", "disc", 0.0, 0.0),
+        plane_case("plane2d-interval", "x-interval", -0.3, 0.3),
+        plane_case("plane2d-skew-interval", "x-interval", -0.1, 0.4),
+    ],
+}
