@@ -228,6 +228,15 @@ def _model_fields(f: _Fields, root: RawGroup) -> dict:
         limits.append(f.reals(np.atleast_1d(value) if isinstance(value, np.ndarray) else value,
                               name, (None,)))
     out["input_min"], out["input_max"] = limits
+    # The model fixes the dimensions every dataset is read with: check them first.
+    cls = MODELS[model_name]
+    if out["state_names"] != tuple(cls.state_names):
+        raise f.fail(attr_label("/model", "state_names"), f"expected {list(cls.state_names)} "
+                     f"(the {model_name} model's), found {shown(list(out['state_names']))}")
+    for key in ("input_min", "input_max"):
+        if len(out[key]) != len(cls.input_names):
+            raise f.fail(attr_label("/model", key), f"expected {len(cls.input_names)} entries "
+                         f"(the {model_name} model's inputs), found {len(out[key])}")
     return out
 
 

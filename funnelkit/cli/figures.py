@@ -33,11 +33,6 @@ def figures_command(
         if out.is_dir():
             for name in FIGURE_FILES:
                 check_output_file(out / name, "png", force)
-        else:
-            try:
-                out.mkdir(parents=True)
-            except OSError as exc:
-                raise OutputError(f"{out}: cannot create the folder ({exc.strerror})") from None
         report = make_figures(out, library, scenarios)
         for name, facts in report.facts.items():
             for label, f in facts.items():

@@ -32,8 +32,8 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
         from funnelkit.config import read_config_text
 
         return settings_from_config_text(read_config_text(config), str(config))
-    if library is None and library_path is not None and Path(library_path).exists():
-        from funnelkit.libio import read_library
+    if library is None and library_path is not None:  # a missing library is an error,
+        from funnelkit.libio import read_library  # not a silent fall-back to the defaults
 
         library = read_library(library_path)
     return settings_from_config_text(library.config_yaml if library is not None else "")

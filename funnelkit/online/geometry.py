@@ -88,28 +88,25 @@ def validate_polygons(polygons) -> tuple[np.ndarray, ...]:
     """:func:`validate_polygon` of each polygon, batched by vertex count (a forest
     of 100k trees is checked in well under a second); the error is the first bad
     polygon's, with its index."""
-    arrays = []
+    arrays, suspects = [], []
     for i, vertices in enumerate(polygons):
         try:
             v = np.array(vertices, dtype=float)
         except (TypeError, ValueError):
-            raise PolygonError("vertices are not a list of [x, y] pairs of numbers", i) from None
-        if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
-            try:
-                validate_polygon(v)
-            except PolygonError as exc:
-                raise PolygonError(exc.reason, i) from None
+            v = None  # validate_polygon says why, if no earlier polygon is bad
         arrays.append(v)
+        if v is None or v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+            suspects.append(i)
     groups: dict[int, list[int]] = {}
     for i, v in enumerate(arrays):
-        groups.setdefault(len(v), []).append(i)
-    suspects = []
+        if v is not None and v.ndim == 2 and v.shape[1] == 2 and len(v) >= 3:
+            groups.setdefault(len(v), []).append(i)
     for index in groups.values():
         flags = _maybe_bad(np.stack([arrays[i] for i in index]))
         suspects.extend(np.asarray(index)[flags].tolist())
     for i in sorted(suspects):
         try:
-            validate_polygon(arrays[i])
+            validate_polygon(polygons[i] if arrays[i] is None else arrays[i])
         except PolygonError as exc:
             raise PolygonError(exc.reason, i) from None
     for v in arrays:

@@ -1,0 +1,291 @@
+"""Hostile forests, configs and options: refused at the door (exit 2, one line that
+names the key or option, no traceback), before any work, leaving every file as
+it was.
+
+Classes covered: forest files with values of the wrong type, out of range or
+inconsistent (a goal behind the start, a start outside the walls, keys outside
+the schema) and any JSON at all in place of a value; ``flight:`` and
+``forest:`` sections that ``build`` must refuse exactly when ``fly`` would;
+YAML alias bombs, recursive aliases and deep nesting (refused before they are
+expanded, never quoted); the documented limits (trees, vertices, density,
+flights, integration steps, samples, jobs); negative seeds; usage errors; and
+internal errors (their own exit code, one line, the traceback with --debug).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hostile_helpers import (
+    TINY_YAML,
+    assert_refused,
+    run_cli,
+    snapshot,
+    write_tiny_library,
+)
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from funnelkit.config import parse_config
+from funnelkit.errors import EXIT_INTERNAL, ConfigError, LibraryFormatError
+from funnelkit.online.forestio import forest_from_dict
+from funnelkit.online.settings import FlightSettings, ForestSettings, settings_from_config_text
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = (ROOT / "configs" / "small.yaml").read_text()
+HOSTILE = settings(max_examples=40, deadline=None,
+                   suppress_health_check=[HealthCheck.function_scoped_fixture])
+SQUARE = [[-1.0, 9.0], [1.0, 9.0], [1.0, 11.0], [-1.0, 11.0]]
+
+
+def forest_dict(**change):
+    data = {"format": "funnelkit.forest", "format_version": 1, "goal_y": 30.0,
+            "bounds": [-10.0, 10.0, 0.0, 30.0], "obstacles": [{"vertices": SQUARE}]}
+    data.update(change)
+    return data
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    path = tmp_path_factory.mktemp("tiny") / "tiny.h5"
+    write_tiny_library(path)
+    return path
+
+
+def billion_laughs(levels: int = 9) -> str:
+    lines = ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(lines) + "\n"
+
+
+# -- forests --------------------------------------------------------------------------
+TEXT = st.text(max_size=8)
+JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False)
+                    | TEXT, lambda inner: st.lists(inner, max_size=4)
+                    | st.dictionaries(TEXT, inner, max_size=3), max_leaves=12)
+NOT_NUMBER = st.one_of(st.none(), st.booleans(), TEXT, st.lists(st.integers(), max_size=2))
+HOSTILE_FORESTS = st.one_of(
+    st.tuples(st.just("goal_y"), st.one_of(NOT_NUMBER, st.floats(max_value=0.0),
+                                           st.floats(min_value=1.01e6, allow_infinity=False))),
+    st.tuples(st.just("bounds"), st.one_of(
+        NOT_NUMBER, st.lists(st.floats(-50, 50), max_size=3),
+        st.tuples(st.floats(0.0, 50), st.floats(0.0, 60), st.just(0.0), st.just(30.0)).map(list),
+        st.tuples(st.floats(-50, 0), st.floats(-60, 0.0), st.just(0.0), st.just(30.0)).map(list),
+        st.just([-10.0, 10.0, 30.0, 0.0]), st.just([True, 10, 0, 30]))),
+    st.tuples(st.just("format_version"), st.sampled_from([True, 1.0, "1", 2, None])),
+    st.tuples(st.just("obstacles"), st.one_of(
+        NOT_NUMBER.filter(lambda v: not isinstance(v, list) or v),
+        st.just([{"vertices": SQUARE, "radius": 1}]),
+        st.just([{"vertices": [[0, 0], [1, True], [0, 1]]}]),
+        st.just([{"vertices": [[0, 0], [1, 0, 0], [0, 1]]}]),
+        st.just([{"vertices": [[0, 0], [1e7, 0], [0, 1]]}]),
+        st.just([{"vertices": [[math.cos(2 * math.pi * k / 65), math.sin(2 * math.pi * k / 65)]
+                               for k in range(65)]}]))),
+)
+
+
+@HOSTILE
+@given(change=HOSTILE_FORESTS)
+def test_a_hostile_forest_value_is_refused_naming_its_key(change):
+    key, value = change
+    with pytest.raises(LibraryFormatError) as info:
+        forest_from_dict(forest_dict(**{key: value}), "f.json")
+    message = str(info.value)
+    assert "\n" not in message and len(message) < 400, message
+    assert key in message or (key == "obstacles" and "obstacles[0]" in message), message
+
+
+@HOSTILE
+@given(key=st.sampled_from(["goal_y", "bounds", "obstacles", "format_version", "extra"]),
+       value=JSON)
+def test_any_json_in_place_of_a_forest_value_loads_or_is_a_one_line_refusal(key, value):
+    try:
+        forest_from_dict(forest_dict(**{key: value}), "f.json")
+    except LibraryFormatError as exc:
+        assert "\n" not in str(exc) and len(str(exc)) < 400
+    else:
+        assert key != "extra"  # a key outside the schema is never accepted
+
+
+def test_a_goal_behind_the_start_is_refused_by_fly_and_nothing_is_written(tiny, tmp_path, capsys):
+    forest = tmp_path / "behind.json"
+    forest.write_text(json.dumps(forest_dict(goal_y=-5.0)))
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, "fly", "--library", tiny, "--forest", forest,
+                           "--out", tmp_path / "run")
+    assert_refused(code, err, 2, "goal_y", "ahead of the start")
+    assert snapshot(tmp_path) == before
+
+
+def test_forest_files_nested_too_deeply_or_too_large(tmp_path, monkeypatch):
+    from funnelkit.online import forestio
+
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(LibraryFormatError, match="malformed JSON"):
+        forestio.load_forest(deep)
+    monkeypatch.setattr(forestio, "MAX_TREES", 3)
+    many = forest_dict(obstacles=[{"vertices": [[x + p[0], p[1]] for p in SQUARE]}
+                                  for x in range(0, 40, 10)])
+    with pytest.raises(LibraryFormatError, match="limit is 3"):
+        forest_from_dict(many, "many.json")
+    monkeypatch.setattr(forestio, "MAX_FOREST_BYTES", 100)
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(forest_dict()))
+    with pytest.raises(LibraryFormatError, match="limit of 100 bytes"):
+        forestio.load_forest(path)
+
+
+# -- configs: build refuses what fly would refuse ----------------------------------------
+VALUE = st.one_of(st.none(), st.booleans(), st.integers(-10, 10**7), TEXT,
+                  st.floats(allow_nan=True, allow_infinity=True),
+                  st.lists(st.integers(-2, 70), max_size=3), st.sampled_from(
+                      ["progress", "margin", "outlet", "nominal", "prune", "qp"]))
+FLIGHT_KEYS = [f for f in FlightSettings.__dataclass_fields__] + ["bogus"]
+FOREST_KEYS = [f for f in ForestSettings.__dataclass_fields__] + ["bogus"]
+
+
+def _yaml_value(value):
+    return json.dumps(value) if not (isinstance(value, float) and not math.isfinite(value)) \
+        else {math.inf: ".inf", -math.inf: "-.inf"}.get(value, ".nan")
+
+
+@HOSTILE
+@given(section=st.sampled_from(["flight", "forest"]), data=st.data())
+def test_build_accepts_a_flight_or_forest_section_exactly_when_fly_does(section, data):
+    keys = FLIGHT_KEYS if section == "flight" else FOREST_KEYS
+    values = data.draw(st.dictionaries(st.sampled_from(keys), VALUE, min_size=1, max_size=3))
+    body = ", ".join(f"{k}: {_yaml_value(v)}" for k, v in values.items())
+    text = SMALL + f"{section}: {{{body}}}\n"
+    try:
+        settings_from_config_text(text)
+    except ConfigError as exc:
+        fly_error = exc
+    else:
+        fly_error = None
+    try:
+        parse_config(text)
+    except ConfigError as exc:
+        assert fly_error is not None, f"build refused what fly accepts: {exc}"
+        assert exc.key.startswith(f"{section}.") and "\n" not in str(exc), str(exc)
+    else:
+        assert fly_error is None, f"build accepted what fly refuses: {fly_error}"
+
+
+def test_build_refuses_a_bad_flight_section_before_any_work(tmp_path, capsys):
+    config = tmp_path / "c.yaml"
+    config.write_text(SMALL + "flight: {horizon: two}\n")
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, "build", config, "-o", tmp_path / "x.h5")
+    assert_refused(code, err, 2, "flight.horizon")
+    assert snapshot(tmp_path) == before
+
+
+# -- YAML that expands ---------------------------------------------------------------
+BOMBS = {
+    "billion laughs": billion_laughs() + "model: *l8\n",
+    "laughs as an unknown key's value": SMALL + billion_laughs(),
+    "recursive alias": SMALL + "flight: &f {horizon: *f}\n",
+    "deep nesting": "model: " + "[" * 50_000 + "]" * 50_000 + "\n",
+}
+
+
+@pytest.mark.parametrize("text", list(BOMBS.values()), ids=list(BOMBS))
+def test_yaml_bombs_are_refused_before_expansion_and_never_quoted(tmp_path, capsys, text):
+    config = tmp_path / "bomb.yaml"
+    config.write_text(text)
+    lib = tmp_path / "lib.h5"
+    write_tiny_library(lib)
+    before = snapshot(tmp_path)
+    for command in (["build", config, "-o", tmp_path / "x.h5"],
+                    ["fly", "--library", lib, "--config", config, "--out", tmp_path / "run"],
+                    ["forest", "seed1", "--config", config, "-o", tmp_path / "f.json",
+                     "--library", lib]):
+        code, _, err = run_cli(capsys, *command)
+        line = assert_refused(code, err, 2, "bomb.yaml")
+        assert "lol" not in line and len(line) < 300, line
+    assert snapshot(tmp_path) == before
+
+
+def test_a_huge_wrong_value_is_not_printed_in_full(tmp_path, capsys):
+    config = tmp_path / "c.yaml"
+    config.write_text(SMALL + "controller: {gamma: [" + ", ".join(["12345"] * 5000) + "]}\n")
+    code, _, err = run_cli(capsys, "build", config, "-o", tmp_path / "x.h5")
+    line = assert_refused(code, err, 2, "controller.gamma")
+    assert len(line) < 300, line
+
+
+# -- limits, seeds, usage ------------------------------------------------------------------
+@pytest.mark.parametrize("args, words", [
+    (["evaluate", "--density", "1e6"], ["--density", "200,000"]),
+    (["evaluate", "--density", "0.01", "--forests", "1000000"], ["--forests"]),
+    (["evaluate", "--density", "0.01", "--jobs", "1000"], ["--jobs"]),
+    (["evaluate", "--density", "0.01", "--seed", "-3"], ["--seed"]),
+    (["fly", "--seed", "-1"], ["--seed"]),
+    (["fly", "--forest", "seed99999999999999999999999"], ["--forest"]),
+    (["verify", "{lib}", "--seed", "-1"], ["--seed"]),
+    (["verify", "{lib}", "--samples", "10000000"], ["--samples"]),
+    (["build", "{config}", "--jobs", "100000"], ["--jobs"]),
+    (["fly", "--bogus"], ["--bogus"]),
+    (["fly", "--wind", "storm"], ["--wind"]),
+])
+def test_options_beyond_the_limits_are_one_line_and_leave_no_trace(tiny, tmp_path, capsys, args,
+                                                                   words):
+    values = {"lib": tiny, "config": ROOT / "configs" / "small.yaml"}
+    args = [a.format(**values) for a in args]
+    if args[0] in ("evaluate", "fly"):
+        args += ["--library", str(tiny), "-o" if args[0] == "evaluate" else "--out",
+                 str(tmp_path / "out")]
+    code, _, err = run_cli(capsys, *args)
+    assert_refused(code, err, 2, *words)
+    assert snapshot(tmp_path) == {}  # no folder, no lock file
+
+
+@pytest.mark.parametrize("section, words", [
+    ("forest: {density_per_m2: 500.0}", ["forest.density_per_m2", "200,000"]),
+    ("forest: {vertices: [4, 65]}", ["forest.vertices", "64"]),
+    ("forest: {length_m: 1.0e9}", ["forest.length_m"]),
+    ("flight: {max_time_s: 100000.0}", ["flight.max_time_s", "1,000,000"]),
+])
+def test_config_sections_beyond_the_limits(tmp_path, capsys, section, words):
+    config = tmp_path / "c.yaml"
+    config.write_text(SMALL + section + "\n")
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, "build", config, "-o", tmp_path / "x.h5")
+    assert_refused(code, err, 2, *words)
+    assert snapshot(tmp_path) == before
+
+
+def test_usage_errors_in_a_real_process_are_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "funnelkit", "verify", "x.h5", "--samples",
+                             "0"], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert_refused(result.returncode, result.stderr, 2, "--samples")
+
+
+# -- internal errors ------------------------------------------------------------------------
+def test_an_internal_error_has_its_own_code_one_line_and_a_debug_traceback(tiny, tmp_path,
+                                                                          capsys, monkeypatch):
+    from funnelkit.online import simulate
+
+    def broken(self, *args, **kwargs):
+        raise TypeError("a bug in the flight")
+
+    monkeypatch.setattr(simulate.Flight, "__init__", broken)
+    args = ["fly", "--library", tiny, "--out", tmp_path / "run", "--no-plot"]
+    code, _, err = run_cli(capsys, *args)
+    line = assert_refused(code, err, EXIT_INTERNAL, "internal error", "a bug in the flight",
+                          "--debug")
+    assert EXIT_INTERNAL not in (1, 2, 3, 4, 5) and "Traceback" not in line
+    code, _, err = run_cli(capsys, "--debug", *args)
+    assert code == EXIT_INTERNAL and "Traceback" in err and "a bug in the flight" in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_fixtures_themselves_are_valid():
+    parse_config(SMALL + TINY_YAML)
+    assert len(forest_from_dict(forest_dict(), "f.json")) == 1
