@@ -64,6 +64,9 @@ def _run_dask(fn: Callable, items: list, address: str) -> Iterator[tuple[int, ob
         client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         raise SchedulerError(f"cannot reach the Dask scheduler at {address} ({exc})") from None
+    except (ValueError, TypeError) as exc:  # a malformed address: 'host' without a port, ...
+        raise SchedulerError(f"--scheduler {address!r} is not a scheduler address such as "
+                             f"tcp://127.0.0.1:8786 ({exc})") from None
     try:
         futures = client.map(fn, items, pure=False)
         index = {future.key: k for k, future in enumerate(futures)}

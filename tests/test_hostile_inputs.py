@@ -289,3 +289,55 @@ def test_an_internal_error_has_its_own_code_one_line_and_a_debug_traceback(tiny,
 def test_the_fixtures_themselves_are_valid():
     parse_config(SMALL + TINY_YAML)
     assert len(forest_from_dict(forest_dict(), "f.json")) == 1
+
+
+# -- the records an evaluation resumes from, and scenario files ------------------------------
+@pytest.mark.parametrize("name, text, words", [
+    ("results.csv", None, ["results.csv", "not a results file"]),
+    ("results.csv", "library,density\nx,1\n", ["results.csv", "columns"]),
+    ("run.json", "[" * 100_000 + "]" * 100_000, ["run.json"]),
+    ("run.json", json.dumps({"format": "funnelkit.evaluation", "seed": 0, "libraries": [1]}),
+     ["run.json", "libraries"]),
+])
+def test_hostile_evaluation_records_are_refused_on_resume(tiny, tmp_path, capsys, name, text,
+                                                         words):
+    from funnelkit.online.runner import RESULT_COLUMNS
+
+    out = tmp_path / "eval"
+    out.mkdir()
+    if text is None:  # a field beyond the csv module's limit
+        text = ",".join(RESULT_COLUMNS) + "\n" + "x" * 200_000 + "\n"
+    (out / name).write_text(text)
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, "evaluate", "--library", tiny, "--forests", "1", "--density",
+                           "0.01", "--planner", "funnel", "--jobs", "1", "--resume", "-o", out)
+    assert_refused(code, err, 2, *words)
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("flight, words", [
+    ({"label": "a", "planner": "funnel", "wind": "zero", "seed": -1}, ["seed"]),
+    ({"label": "a", "planner": "funnel", "wind": "zero", "seed": True}, ["seed"]),
+    ({"label": "a", "planner": "rrt", "wind": "zero"}, ["planner"]),
+    ({"label": "a", "planner": "funnel"}, ["flights[0]"]),
+])
+def test_hostile_scenario_flights_are_refused(tiny, tmp_path, capsys, flight, words):
+    scenarios = tmp_path / "scenarios"
+    scenarios.mkdir()
+    for name in ("fig4", "fig5"):
+        (scenarios / f"{name}.json").write_text(json.dumps(forest_dict(
+            scenario={"title": name, "flights": [flight]})))
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, "figures", "--library", tiny, "--scenarios", scenarios,
+                           "-o", tmp_path / "figs")
+    assert_refused(code, err, 2, "fig4.json", *words)
+    assert snapshot(tmp_path) == before
+
+
+def test_scenario_flight_settings_are_validated_like_a_config(tiny, tmp_path):
+    from funnelkit.online.scenario import scenario_settings
+
+    with pytest.raises(ConfigError, match="flight.horizon"):
+        scenario_settings(FlightSettings(), {"horizon": "two"})
+    with pytest.raises(ConfigError, match="flight.max_time_s"):
+        scenario_settings(FlightSettings(), {"max_time_s": 1e9})

@@ -21,7 +21,7 @@ import math
 import os
 from pathlib import Path
 
-from funnelkit.errors import ConfigError, LibraryFormatError, OutputError
+from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
 from funnelkit.libio import atomic_writer
 from funnelkit.online.runner import KEY_COLUMNS, RESULT_COLUMNS
 
@@ -86,7 +86,14 @@ def read_results(path) -> list[dict]:
         raise LibraryFormatError(path, f"cannot read the results ({exc})") from None
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]  # the flight being written when it stopped
-    reader = csv.reader(io.StringIO(text))
+    try:
+        return _rows(path, csv.reader(io.StringIO(text)))
+    except csv.Error as exc:  # a field beyond csv's limit, a NUL byte, ...
+        raise LibraryFormatError(path, f"not a results file this funnelkit wrote ({exc})") \
+            from None
+
+
+def _rows(path, reader) -> list[dict]:
     header = next(reader, None)
     if header is None:
         return []
@@ -101,7 +108,7 @@ def read_results(path) -> list[dict]:
         try:
             rows.append({c: _parse(c, f) for c, f in zip(RESULT_COLUMNS, fields)})
         except ValueError as exc:
-            raise LibraryFormatError(path, f"line {line}: {exc}") from None
+            raise LibraryFormatError(path, f"line {line}: {shown(str(exc))}") from None
     return rows
 
 
@@ -167,11 +174,17 @@ def read_manifest(path) -> dict | None:
         return None
     try:
         data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise LibraryFormatError(path, f"cannot read the evaluation record ({exc})") from None
+    except (OSError, ValueError, RecursionError) as exc:
+        raise LibraryFormatError(path, f"cannot read the evaluation record ({shown(str(exc))})") \
+            from None
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
         raise LibraryFormatError(path, f"not a funnelkit evaluation record (\"format\" is not "
                                  f"\"{MANIFEST_FORMAT}\")")
+    for key, kind in (("libraries", dict), ("runs", list), ("forest_settings", dict)):
+        if key in data and not isinstance(data[key], kind):
+            raise LibraryFormatError(path, f"\"{key}\": expected a JSON "
+                                     f"{'object' if kind is dict else 'list'}, found "
+                                     f"{shown(data[key])}")
     return data
 
 
