@@ -120,3 +120,23 @@ def test_the_batched_polygon_check_agrees_with_the_single_one(polygons, regular)
     else:
         assert expected is None
         assert all(np.array_equal(a, np.asarray(b, dtype=float)) for a, b in zip(checked, polygons))
+
+
+@settings(max_examples=60, deadline=None)
+@given(k=st.integers(3, 12), radius=st.floats(1e-3, 20.0),
+       offset=st.tuples(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6)),
+       flip=st.booleans())
+def test_a_tree_is_valid_wherever_it_stands(k, radius, offset, flip):
+    """The verdict does not depend on the tree's position: a small tree 1,000 km away is
+    as valid as at the origin (generated forests reach 10^6 m), and a clockwise one is
+    refused everywhere."""
+    angle = 2.0 * np.pi * np.arange(k) / k
+    polygon = radius * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    if flip:
+        polygon = polygon[::-1]
+    for where in (polygon, polygon + np.asarray(offset)):
+        if flip:
+            with pytest.raises(PolygonError, match="clockwise"):
+                validate_polygons([where])
+        else:
+            validate_polygons([where])

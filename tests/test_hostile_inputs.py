@@ -341,3 +341,27 @@ def test_scenario_flight_settings_are_validated_like_a_config(tiny, tmp_path):
         scenario_settings(FlightSettings(), {"horizon": "two"})
     with pytest.raises(ConfigError, match="flight.max_time_s"):
         scenario_settings(FlightSettings(), {"max_time_s": 1e9})
+
+
+@settings(max_examples=30, deadline=None)
+@given(width=st.floats(0.5, 2e6), length=st.floats(0.5, 2e6), radius=st.floats(1e-4, 3.0),
+       density=st.floats(0.0, 0.05), seed=st.integers(0, 2**32))
+def test_a_forest_the_settings_accept_is_a_forest_file_fly_accepts(width, length, radius,
+                                                                   density, seed):
+    """``forest seedN -o F`` never writes what ``fly --forest F`` refuses."""
+    from funnelkit.online.forest import generate_forest
+    from funnelkit.online.forestio import forest_to_dict
+    from funnelkit.online.settings import parse_forest_settings
+
+    if density * width * length > 2_000:
+        density = 2_000 / (width * length)  # keep the example quick
+    section = {"corridor_width_m": width, "length_m": length, "clear_zone_m": 0.1 * length,
+               "tree_radius_m": [radius, radius], "density_per_m2": density}
+    try:
+        forest_settings = parse_forest_settings(section)
+    except ConfigError as exc:
+        assert exc.key.startswith("forest.")
+        return
+    forest = generate_forest(forest_settings, seed)
+    again = forest_from_dict(json.loads(json.dumps(forest_to_dict(forest))), "f.json")
+    assert len(again) == len(forest)

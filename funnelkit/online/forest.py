@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from funnelkit.arrays import ArrayValidationError, checked_array
+from funnelkit.errors import ConfigError
+from funnelkit.limits import MAX_TREES
 from funnelkit.online.geometry import validate_polygons
 from funnelkit.online.settings import ForestSettings
 from funnelkit.online.spatial import TreeGrid
@@ -121,6 +123,9 @@ def generate_forest(settings: ForestSettings, seed: int) -> Forest:
     half = 0.5 * settings.corridor_width_m
     y_lo, y_hi = settings.clear_zone_m, settings.length_m
     count = int(rng.poisson(settings.density_per_m2 * 2.0 * half * (y_hi - y_lo)))
+    if count > MAX_TREES:  # parse_forest_settings makes this (almost) impossible
+        raise ConfigError("forest.density_per_m2", f"seed {seed} draws {count:,} trees; the "
+                          f"limit is {MAX_TREES:,}")
     obstacles = []
     for _ in range(count):
         radius = rng.uniform(*settings.tree_radius_m)

@@ -37,9 +37,13 @@ def validate_polygon(vertices) -> np.ndarray:
         raise PolygonError(f"expected at least 3 vertices, found {len(v)}")
     if not np.all(np.isfinite(v)):
         raise PolygonError("vertices hold NaN or infinite values")
+    # In the polygon's own frame (its box's centre), so that the verdict and the
+    # tolerances do not depend on where the tree stands (a tree 1 km away is as
+    # valid as the same tree at the origin).
+    local = v - 0.5 * (v.min(axis=0) + v.max(axis=0))
     edges = np.roll(v, -1, axis=0) - v
     lengths = np.hypot(edges[:, 0], edges[:, 1])
-    scale = max(1.0, float(np.max(np.abs(v))))
+    scale = max(1.0, float(np.max(np.abs(local))))
     if np.any(lengths <= 1e-12 * scale):
         raise PolygonError("has repeated consecutive vertices")
     nxt = np.roll(edges, -1, axis=0)
@@ -47,7 +51,8 @@ def validate_polygon(vertices) -> np.ndarray:
     dot = np.sum(edges * nxt, axis=1)
     tol = CONVEXITY_TOL * scale * scale
     turning = float(np.sum(np.arctan2(cross, dot)))
-    area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    area = 0.5 * float(np.sum(local[:, 0] * np.roll(local[:, 1], -1)
+                              - np.roll(local[:, 0], -1) * local[:, 1]))
     if np.all(cross <= tol) and area < 0:
         raise PolygonError("vertices are clockwise; list them counter-clockwise")
     if np.any(cross < -tol) or abs(turning - 2.0 * math.pi) > 1e-6:
@@ -64,16 +69,17 @@ def _maybe_bad(V: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.all(np.isfinite(V), axis=(1, 2))
         V = np.where(finite[:, None, None], V, 0.0)
+        local = V - 0.5 * (V.min(axis=1) + V.max(axis=1))[:, None]
         edges = np.roll(V, -1, axis=1) - V
         lengths = np.hypot(edges[..., 0], edges[..., 1])
-        scale = np.maximum(1.0, np.max(np.abs(V), axis=(1, 2)))
+        scale = np.maximum(1.0, np.max(np.abs(local), axis=(1, 2)))
         nxt = np.roll(edges, -1, axis=1)
         cross = edges[..., 0] * nxt[..., 1] - edges[..., 1] * nxt[..., 0]
         dot = np.sum(edges * nxt, axis=-1)
         tol = CONVEXITY_TOL * scale * scale
         turning = np.sum(np.arctan2(cross, dot), axis=1)
-        area = 0.5 * np.sum(V[..., 0] * np.roll(V[..., 1], -1, axis=1)
-                            - np.roll(V[..., 0], -1, axis=1) * V[..., 1], axis=1)
+        area = 0.5 * np.sum(local[..., 0] * np.roll(local[..., 1], -1, axis=1)
+                            - np.roll(local[..., 0], -1, axis=1) * local[..., 1], axis=1)
         # A margin on each test, so that rounding never lets a bad polygon through.
         return (
             ~finite

@@ -21,6 +21,8 @@ from funnelkit.limits import (
     MAX_VERTICES,
 )
 
+#: Smallest tree radius (m) a generated forest may ask for (smaller polygons degenerate).
+MIN_TREE_RADIUS_M = 1e-3
 OBJECTIVES = ("progress", "margin")
 LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
 CHECK_MODES = ("prune", "qp")
@@ -108,16 +110,21 @@ def parse_forest_settings(data) -> ForestSettings:
     if settings.clear_zone_m >= settings.length_m:
         raise ConfigError("forest.clear_zone_m", "expected a clear zone shorter than length_m")
     for key, value in (
-        ("corridor_width_m", settings.corridor_width_m),
-        ("length_m", settings.length_m),
+    # Every vertex of a generated tree lies within the limit a forest file is read with.
+    radius = settings.tree_radius_m[1]
+        ("corridor_width_m", 0.5 * settings.corridor_width_m + radius),
+        ("length_m", settings.length_m + radius),
         ("goal_y_m", settings.goal_y_m or 0.0),
-        ("tree_radius_m", settings.tree_radius_m[1]),
     ):
         if value > MAX_COORDINATE_M:
             raise ConfigError(
-                f"forest.{key}", f"expected at most {MAX_COORDINATE_M:g} m, found {value:g}"
+                f"forest.{key}", f"expected trees and goal within {MAX_COORDINATE_M:g} m of the "
+                f"start, found {value:g} m"
             )
     check_forest_size(settings, "forest.density_per_m2")
+    if settings.tree_radius_m[0] < MIN_TREE_RADIUS_M:
+        raise ConfigError("forest.tree_radius_m", f"expected radii of at least "
+                          f"{MIN_TREE_RADIUS_M:g} m, found {settings.tree_radius_m[0]:g}")
     return settings
 
 
@@ -130,12 +137,15 @@ def expected_trees(settings: ForestSettings) -> float:
 def check_forest_size(settings: ForestSettings, key: str) -> None:
     """Refuse settings whose forests would exceed the tree or vertex limits
     (:mod:`funnelkit.limits`); ``key`` names the option or config key to blame."""
-    trees = expected_trees(settings)
+    # The Poisson count exceeds its mean by 6 standard deviations with odds below 1e-9,
+    # so a forest these settings pass is (almost surely) one a forest file may hold.
+    mean = expected_trees(settings)
+    trees = mean + 6.0 * math.sqrt(mean)
     if trees > MAX_TREES:
         raise ConfigError(
             key,
             f"a {settings.corridor_width_m:g} m x {settings.length_m:g} m forest at "
-            f"{settings.density_per_m2:g} trees/m^2 holds about {trees:.3g} trees; the limit "
+            f"{settings.density_per_m2:g} trees/m^2 holds about {mean:.3g} trees; the limit "
             f"is {MAX_TREES:,}",
         )
     if trees * settings.vertices[1] > MAX_FOREST_VERTICES:
