@@ -81,3 +81,10 @@ class NumericalError(FunnelkitError):
 
 class UnverifiedFunnelError(NumericalError):
     """A funnel's certificate failed its post-solve check."""
+
+
+class InternalError(FunnelkitError):
+    """An unexpected exception (a bug) that a stage caught and recorded before
+    reporting it; ``__cause__`` holds it, for ``--debug``."""
+
+    exit_code = EXIT_INTERNAL

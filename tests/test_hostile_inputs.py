@@ -365,3 +365,26 @@ def test_a_forest_the_settings_accept_is_a_forest_file_fly_accepts(width, length
     forest = generate_forest(forest_settings, seed)
     again = forest_from_dict(json.loads(json.dumps(forest_to_dict(forest))), "f.json")
     assert len(again) == len(forest)
+
+
+def test_a_bug_mid_flight_is_exit_70_with_its_metrics_and_a_numerical_one_exit_3(
+        tiny, tmp_path, capsys, monkeypatch):
+    from funnelkit.online.simulate import Flight
+
+    rk4 = Flight._rk4
+    for error, code, words in ((TypeError("a bug in the plant"), EXIT_INTERNAL,
+                                ["internal error", "a bug in the plant", "--debug"]),
+                               (FloatingPointError("overflow"), 3, ["overflow"])):
+        calls = {"n": 0}
+
+        def failing(self, *args, error=error, calls=calls):
+            calls["n"] += 1
+            if calls["n"] > 50:
+                raise error
+            return rk4(self, *args)
+
+        monkeypatch.setattr(Flight, "_rk4", failing)
+        out = tmp_path / type(error).__name__
+        result, _, err = run_cli(capsys, "fly", "--library", tiny, "--out", out, "--no-plot")
+        assert_refused(result, err, code, "metrics", *words)
+        assert json.loads((out / "metrics.json").read_text())["outcome"] == "error"

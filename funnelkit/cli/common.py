@@ -43,6 +43,20 @@ def debugging() -> bool:
     return _STATE["debug"] or os.environ.get("FUNNELKIT_DEBUG", "") not in ("", "0")
 
 
+#: The reader of stdout closed it (``funnelkit inspect LIB | head``): 128 + SIGPIPE.
+EXIT_BROKEN_PIPE = 141
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe, point stdout at /dev/null so that Python's final flush
+    does not print another error."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
 def one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -69,8 +83,14 @@ def guarded():
     except typer.Exit:
         raise
     except FunnelkitError as exc:
+        if debugging() and exc.__cause__ is not None:  # a recorded bug: its traceback
+            cause = exc.__cause__
+            traceback.print_exception(type(cause), cause, cause.__traceback__, file=sys.stderr)
         typer.echo(f"error: {one_line(exc)}", err=True)
         raise typer.Exit(exc.exit_code) from None
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        _silence_stdout()
+        raise typer.Exit(EXIT_BROKEN_PIPE) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(130) from None
@@ -104,6 +124,9 @@ def run_app(argv=None) -> int:
         return 130
     except typer.Exit as exc:
         return exc.exit_code
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except Exception as exc:  # outside any command's guard
         return internal_error(exc)
     return code if isinstance(code, int) else 0

@@ -8,12 +8,14 @@ import traceback
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from funnelkit.cli.common import app, guarded
 from funnelkit.errors import (
     ConfigError,
     FunnelkitError,
+    InternalError,
     LibraryFormatError,
     NumericalError,
     shown,
@@ -159,7 +161,7 @@ def fly_command(
     """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
 
     Exit code: 0 goal, 1 collision or left_forest, 4 no_safe_plan, 5 timeout; 2 bad input,
-    3 numerical failure.
+    3 numerical failure, 70 internal error.
     """
     code = 0
     with guarded():
@@ -232,11 +234,17 @@ def _fly(
     if failure is not None:
         if isinstance(failure, FunnelkitError):
             raise failure
-        raise NumericalError(
-            "flight",
-            f"crashed at t = {log.time:.3f} s ({extra['error']})",
-            f"metrics in {folder / 'metrics.json'}",
-        )
+        if isinstance(failure, (ArithmeticError, np.linalg.LinAlgError)):
+            raise NumericalError(
+                "flight",
+                f"crashed at t = {log.time:.3f} s ({extra['error']})",
+                f"metrics in {folder / 'metrics.json'}",
+            )
+        raise InternalError(  # a bug, not a numerical failure: exit code 70
+            f"internal error: the flight crashed at t = {log.time:.3f} s ({extra['error']}); "
+            f"metrics in {folder / 'metrics.json'}; rerun with `funnelkit --debug ...` for the "
+            "traceback"
+        ) from failure
     for warning in log.warnings:
         typer.echo(f"warning: {warning}", err=True)
     plan = metrics["plan_time_ms"]
