@@ -79,13 +79,13 @@ def is_library_file(path) -> bool:
 
 def write_library(library: FunnelLibrary, path) -> None:
     """Write ``library`` atomically; it is first checked as the reader will check it
-    (:func:`funnelkit.libschema.check_library`), so nothing unreadable is written.
+    (:func:`funnelkit.libcheck.check_library`), so nothing unreadable is written.
     ``config_sha256`` is the hash of ``config_yaml`` (computed here)."""
     import dataclasses
 
     import h5py
 
-    from funnelkit.libschema import check_library
+    from funnelkit.libcheck import check_library
 
     sha = hashlib.sha256(library.config_yaml.encode()).hexdigest()
     library = dataclasses.replace(library, config_sha256=sha)
