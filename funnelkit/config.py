@@ -203,9 +203,10 @@ class _Section:
         return _Section(self.get(name, default), self.key(name))
 
     def finish(self):
-        unknown = sorted(set(self.data) - self.used)
+        # Keys are compared as text: YAML keys may be numbers, null or booleans too.
+        unknown = sorted((k for k in self.data if k not in self.used), key=repr)
         if unknown:
-            raise ConfigError(self.key(unknown[0]), "unknown key")
+            raise ConfigError(self.key(shown(unknown[0]).strip("'")), "unknown key")
 
 
 # -- the loader -----------------------------------------------------------------

@@ -388,3 +388,13 @@ def test_a_bug_mid_flight_is_exit_70_with_its_metrics_and_a_numerical_one_exit_3
         result, _, err = run_cli(capsys, "fly", "--library", tiny, "--out", out, "--no-plot")
         assert_refused(result, err, code, "metrics", *words)
         assert json.loads((out / "metrics.json").read_text())["outcome"] == "error"
+
+
+@pytest.mark.parametrize("extra, keys", [
+    ("1: 2\nfoo: 3\n", ("1", "foo")), ("flight: {1: 2, x: 3}\n", ("flight.1", "flight.x")),
+    ("null: 1\n", ("None",)), ("forest: {[1, 2]: 3}\n", ("<yaml>",)),
+])
+def test_keys_that_are_not_text_are_refused_not_crashes(extra, keys):
+    with pytest.raises(ConfigError) as info:
+        parse_config(SMALL + extra)
+    assert info.value.key in keys and "\n" not in str(info.value)
