@@ -109,9 +109,9 @@ def parse_forest_settings(data) -> ForestSettings:
         )
     if settings.clear_zone_m >= settings.length_m:
         raise ConfigError("forest.clear_zone_m", "expected a clear zone shorter than length_m")
-    for key, value in (
     # Every vertex of a generated tree lies within the limit a forest file is read with.
     radius = settings.tree_radius_m[1]
+    for key, value in (
         ("corridor_width_m", 0.5 * settings.corridor_width_m + radius),
         ("length_m", settings.length_m + radius),
         ("goal_y_m", settings.goal_y_m or 0.0),
@@ -121,10 +121,10 @@ def parse_forest_settings(data) -> ForestSettings:
                 f"forest.{key}", f"expected trees and goal within {MAX_COORDINATE_M:g} m of the "
                 f"start, found {value:g} m"
             )
-    check_forest_size(settings, "forest.density_per_m2")
     if settings.tree_radius_m[0] < MIN_TREE_RADIUS_M:
         raise ConfigError("forest.tree_radius_m", f"expected radii of at least "
                           f"{MIN_TREE_RADIUS_M:g} m, found {settings.tree_radius_m[0]:g}")
+    check_forest_size(settings, "forest.density_per_m2")
     return settings
 
 
