@@ -152,25 +152,25 @@ def forest_to_dict(forest: Forest) -> dict:
     }
 
 
-def read_forest_json(path):
-    """The JSON data of a forest (or scenario) file, bounded in size; problems are
-    one-line LibraryFormatErrors."""
+def read_forest_json(path, what: str = "forest"):
+    """The JSON data of a forest (or, ``what="scenario"``, scenario) file, bounded in
+    size; problems are one-line LibraryFormatErrors."""
     path = Path(path)
     try:
         with open(path, "rb") as handle:
             raw = handle.read(MAX_FOREST_BYTES + 1)
     except FileNotFoundError:
-        raise LibraryFormatError(path, "no such forest file") from None
+        raise LibraryFormatError(path, f"no such {what} file") from None
     except IsADirectoryError:
-        raise LibraryFormatError(path, "is a folder, not a forest file") from None
+        raise LibraryFormatError(path, f"is a folder, not a {what} file") from None
     except OSError as exc:
-        raise LibraryFormatError(path, f"cannot read forest file ({exc.strerror})") from None
+        raise LibraryFormatError(path, f"cannot read {what} file ({exc.strerror})") from None
     if len(raw) > MAX_FOREST_BYTES:
         raise LibraryFormatError(path, f"larger than the limit of {MAX_FOREST_BYTES:,} bytes")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise LibraryFormatError(path, "cannot read forest file (not UTF-8 text)") from None
+        raise LibraryFormatError(path, f"cannot read {what} file (not UTF-8 text)") from None
     try:
         return json.loads(text, parse_constant=_reject_constant)
     except ValueError as exc:

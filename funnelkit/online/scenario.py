@@ -81,7 +81,7 @@ def load_scenario(path) -> Scenario:
     from funnelkit.online.forestio import read_forest_json
 
     path = Path(path)
-    data = read_forest_json(path)
+    data = read_forest_json(path, "scenario")
     forest = forest_from_dict(data, str(path), source=path.name)
     spec = data.get("scenario")
     if not isinstance(spec, dict):
