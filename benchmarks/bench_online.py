@@ -1,10 +1,14 @@
-"""Benchmark: latency of a full replan (ReplanFunnels over all sequences) with
-the default library at the default forest density.  Prints figures; asserts
-nothing.
+"""Benchmark: what a replan costs a flight, for both planners.  Prints figures;
+asserts nothing.
 
-The states are the ones real flights replan from: each seed's forest is flown
-once (funnel planner, random wind), every replan's state and known trees are
-recorded, then each recorded replan is timed again ``--repeat`` times.
+Each forest is flown as ``evaluate`` flies it (the library's own flight
+settings, walls, random wind, one process), and every replan the flight
+makes is timed where it happens: that is what ``plan_time_ms`` in
+``metrics.json`` reports.  The funnel planner's replans are then replayed
+from their recorded states and known trees, in the same process, once with
+the garbage collector on and once with it off, to show how much of a
+flight's latency is the replan itself and how much the flight around it
+(cold caches after the simulation steps, garbage-collector pauses).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import gc
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,91 +26,89 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.libio import read_library  # noqa: E402
-from funnelkit.online.collision import CollisionChecker  # noqa: E402
 from funnelkit.online.forest import generate_forest  # noqa: E402
-from funnelkit.online.planner import FunnelPlanner  # noqa: E402
-from funnelkit.online.sections import library_sections  # noqa: E402
-from funnelkit.online.settings import settings_from_config_text  # noqa: E402
+from funnelkit.online.runner import flight_seeds, load_library  # noqa: E402
 from funnelkit.online.simulate import Flight  # noqa: E402
 
 
-def recorded_replans(library, forest_settings, flight_settings, seeds):
-    cases = []
-    for seed in seeds:
+def fly(library, forest_settings, flight_settings, planner, seeds, record=False):
+    """In-flight replan times (ms) of one flight per seed, and (``record``) the
+    replans' inputs."""
+    times, cases = [], []
+    for k in seeds:
+        forest_seed, wind_seed = flight_seeds(0, k)
         flight = Flight(
-            library,
-            generate_forest(forest_settings, seed),
-            flight_settings,
-            "funnel",
-            "random",
-            seed,
+            library, generate_forest(forest_settings, forest_seed), flight_settings, planner,
+            "random", wind_seed,
         )
-        replan = flight.planner.replan
+        if record:
+            replan = flight.planner.replan
 
-        def spy(x, trees, replan=replan):
-            cases.append((np.array(x, copy=True), trees))
-            return replan(x, trees)
+            def spy(x, trees, replan=replan):
+                cases.append((np.array(x, copy=True), trees))
+                return replan(x, trees)
 
-        flight.planner.replan = spy
-        flight.run()
-    return cases
+            flight.planner.replan = spy
+        log = flight.run()
+        times += log.replan_ms
+    return np.array(times), cases
 
 
-def time_replans(planner, cases, repeat):
-    planner.replan(*cases[0])  # warm up (OSQP set-up, caches)
-    times, sequences, acceptable = [], [], []
-    gc.disable()
+def replay(planner, cases, collect: bool) -> np.ndarray:
+    times = []
+    if not collect:
+        gc.disable()
     try:
-        for _ in range(repeat):
-            for x, trees in cases:
-                start = time.perf_counter()
-                result = planner.replan(x, trees)
-                times.append(time.perf_counter() - start)
-                sequences.append(result.sequences)
-                acceptable.append(result.acceptable)
+        for x, trees in cases:
+            start = time.perf_counter()
+            planner.replan(x, trees)
+            times.append(time.perf_counter() - start)
     finally:
         gc.enable()
-    return 1e3 * np.array(times), np.mean(sequences), np.mean(acceptable)
+    return 1e3 * np.array(times)
+
+
+def line(label: str, ms: np.ndarray) -> str:
+    return (
+        f"  {label:<34s} median {np.median(ms):6.2f} ms   p99 {np.percentile(ms, 99):6.2f} ms"
+        f"   max {ms.max():6.2f} ms   ({len(ms)} replans)"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--library", default=str(ROOT / "libraries" / "plane2d.h5"))
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--flights", type=int, default=8)
+    parser.add_argument("--density", default="0.006,0.04")
     args = parser.parse_args()
-    library = read_library(args.library)
-    forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
-    cases = recorded_replans(library, forest_settings, flight_settings, range(args.seeds))
-    trees = np.mean([len(t) for _, t in cases])
-    sections = library_sections(library)
+    loaded = load_library(args.library)
+    library, flight_settings = loaded.library, loaded.flight_settings
+    from funnelkit.online.settings import settings_from_config_text
+
+    forest_defaults, _ = settings_from_config_text(library.config_yaml)
+    s = flight_settings
     print(
-        f"online replan latency: {len(library.funnels)} funnels, "
-        f"horizon {flight_settings.horizon}, "
-        f"density {forest_settings.density_per_m2} trees/m^2, {len(cases)} recorded replans "
-        f"from {args.seeds} flights x {args.repeat} repeats, {trees:.1f} known trees on average, "
-        f"{os.cpu_count()} cores"
+        f"online replan latency, as flights pay it: {len(library.funnels)} funnels, "
+        f"horizon {s.horizon} + preview {s.preview}, look-ahead {s.look_ahead}, "
+        f"improve every {s.improve_every_s:g} s, {args.flights} flights per density, "
+        f"random wind, walls, {os.cpu_count()} cores"
     )
-    for objective, mode in (("progress", "prune"), ("margin", "prune"), ("progress", "qp")):
-        checker = CollisionChecker(sections, mode=mode)
-        planner = FunnelPlanner(
-            library,
-            sections,
-            checker,
-            flight_settings.horizon,
-            objective,
-            flight_settings.margin_cap,
-            flight_settings.look_ahead,
-        )
-        ms, sequences, acceptable = time_replans(planner, cases, args.repeat)
-        qps = checker.stats.qps / max(1, len(ms) + 1)
-        label = f"objective {objective}, check {mode}"
-        print(
-            f"  full replan, {label:<28s} median {np.median(ms):6.2f} ms   "
-            f"p99 {np.percentile(ms, 99):6.2f} ms   max {ms.max():6.2f} ms   "
-            f"({sequences:.0f} sequences, {acceptable:.0f} acceptable, {qps:.1f} QPs per replan)"
-        )
+    seeds = range(args.flights)
+    for density in (float(d) for d in args.density.split(",")):
+        forest_settings = replace(forest_defaults, density_per_m2=density)
+        print(f"density {density:g} trees/m^2")
+        funnel_ms, cases = fly(library, forest_settings, s, "funnel", seeds, record=True)
+        nominal_ms, _ = fly(library, forest_settings, s, "nominal", seeds)
+        print(line("funnel planner, in flight", funnel_ms))
+        print(line("nominal baseline, in flight", nominal_ms))
+        planner = Flight(
+            library, generate_forest(forest_settings, 0), s, "funnel", "random", 0
+        ).planner
+        planner.replan(*cases[0])  # warm up (OSQP set-up, caches)
+        print(line("funnel, replayed (gc on)", replay(planner, cases, collect=True)))
+        print(line("funnel, replayed (gc off)", replay(planner, cases, collect=False)))
+        ratio = np.median(nominal_ms) / np.median(funnel_ms)
+        print(f"  baseline / funnel planner, median: {ratio:.1f}x")
 
 
 if __name__ == "__main__":

@@ -173,6 +173,18 @@ class TreeSet:
             forest.walls,
         )
 
+    def near(self, position, radius: float) -> TreeSet:
+        """The trees whose bounding discs come within ``radius`` of ``position``
+        (the walls are kept): what a check that reaches no further needs."""
+        gap = np.hypot(self.centers[:, 0] - position[0], self.centers[:, 1] - position[1])
+        keep = np.flatnonzero(gap - self.radii <= radius)
+        if len(keep) == len(self.index):
+            return self
+        return TreeSet(
+            self.index[keep], self.normals[keep], self.offsets[keep], self.edge_mask[keep],
+            self.corners[keep], self.centers[keep], self.radii[keep], self.walls,
+        )
+
     def __len__(self) -> int:
         """The number of known trees (the walls are not counted)."""
         return len(self.index)
@@ -455,6 +467,21 @@ class CollisionChecker:
         """Every section of every placement against every wall (:mod:`walls`);
         wall ``k`` is obstacle ``T + k`` in ``worst``."""
         todo = np.flatnonzero(~hit)
+        if not len(todo):
+            return
+        # Placements whose whole box (scaled like the sections') stays inside
+        # every wall pushed out by their largest eps are clear of the walls, with
+        # margin >= the cap: skip them.
+        scale = float(np.sqrt(max(cap, 1.0))) if margin_cap is not None else 1.0
+        _, whole = self._boxes(scale)
+        f = batch.row[todo]
+        nxo, nyo, b_own = walls_to_own(
+            walls, batch.turn[todo], batch.start[todo], batch.position[todo]
+        )  # (Q, W) each
+        eps_max = self._grow_max[f] + batch.shift[todo] + batch.spin[todo] * self._reach_max[f]
+        lowest = box_support_min(nxo, nyo, whole[f][:, None, :])
+        near = np.any(lowest <= b_own + eps_max[:, None], axis=1)
+        todo = todo[near]
         if not len(todo):
             return
         f = batch.row[todo]

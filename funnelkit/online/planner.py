@@ -149,6 +149,19 @@ def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funne
     return turn, start[:, :2], pose[:, :2], end_pose
 
 
+def sequence_reach(sections: LibrarySections, depth: int) -> float:
+    """A bound (m) on how far from its start any funnel of a ``depth``-long
+    sequence reaches, in any check row, with every pose error of the
+    look-ahead (``shift``, ``turn``; see :meth:`FunnelPlanner.sequence_tree`)."""
+    length = float(np.max(np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)))
+    reach = float(np.max(np.where(sections.valid, sections.reach, 0.0)))
+    shift, turn = float(np.max(sections.outlet_shift)), float(np.max(sections.outlet_turn))
+    # Each level's start is within `length` of its predecessor's nominal one,
+    # and the pose errors move it by at most shift + turn * (distance so far).
+    errors = (depth - 1) * (shift + turn * depth * (length + shift))
+    return (depth - 1) * length + reach + errors
+
+
 def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
     """The plan steps from the root to ``leaf`` of the last level (parent links)."""
     steps = []
@@ -208,6 +221,7 @@ class FunnelPlanner:
         for _ in range(horizon - 1):
             paths = comp @ paths
         self._paths = paths.astype(int)
+        self.reach = sequence_reach(sections, horizon + preview)
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return _inlet(self._x00, self._S0, self._rho0, self._rotate, x)
@@ -282,6 +296,7 @@ class FunnelPlanner:
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
+        trees = trees.near(x[:2], self.reach)  # no checked funnel reaches the others
         inlet = self.inlet_values(x) <= 1.0 + INLET_TOL
         levels = self.sequence_tree(x, inlet)
         H = self.horizon

@@ -49,6 +49,7 @@ class FlightSettings:
     sim_step_s: float = 0.001
     horizon: int = 2
     preview: int = 1
+    improve_every_s: float = 0.1
     sensor_range_m: float = 30.0
     max_time_s: float = 30.0
     objective: str = "progress"
@@ -164,6 +165,7 @@ def parse_flight_settings(data) -> FlightSettings:
         sim_step_s=section.number("sim_step_s", d.sim_step_s, positive=True),
         horizon=section.integer("horizon", d.horizon, minimum=1),
         preview=section.integer("preview", d.preview, minimum=0),
+        improve_every_s=section.number("improve_every_s", d.improve_every_s, nonnegative=True),
         sensor_range_m=section.number("sensor_range_m", d.sensor_range_m, positive=True),
         max_time_s=section.number("max_time_s", d.max_time_s, positive=True),
         objective=section.choice("objective", OBJECTIVES, d.objective),

@@ -79,9 +79,15 @@ class FlightLog:
     flown: list = field(default_factory=list)  # (funnel index, placement, t_start, t_end)
     known: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     fallbacks: int = 0
+    improvements: int = 0  # switches to a better plan found by looking again (improve_every_s)
     warnings: list = field(default_factory=list)
     qps: int = 0
     uncertified: int = 0  # funnels entered that meet a known tree (the nominal planner's gambles)
+
+
+def _quality(plan) -> tuple[bool, int]:
+    """How far a plan reaches: guaranteed next funnel, and its clear depth."""
+    return (bool(plan.guaranteed), int(plan.depth))
 
 
 class Flight:
@@ -99,6 +105,7 @@ class Flight:
     ):
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner {planner!r}")
+        self.planner_name = planner
         self.library = library
         self.forest = forest
         self.settings = settings
@@ -171,38 +178,57 @@ class Flight:
             log.outcome = "no_safe_plan"
             return log
         steps, t_start = list(plan.steps), 0.0
+        quality, last_try = _quality(plan), t
+        best = (self.planner_name == "funnel", s.horizon + s.preview)
         self._enter(steps[0], t)
         dt = 1.0 / s.control_rate_hz
         nearby = self._tree_filter()
         while True:
             funnel = lib.funnels[steps[0].funnel]
             tau = t - t_start
+            replanned = False
             if self.sensor.update(x).size:
                 interval = int(
                     np.clip(np.searchsorted(funnel.t, tau, side="right") - 1, 0, len(funnel.t) - 2)
                 )
                 clear = self.planner.check_plan(steps, self._trees(), interval)
                 if not all(clear):
-                    plan = self._replan(x)
+                    plan, replanned, last_try = self._replan(x), True, t
                     if plan is not None:
                         steps, t_start, tau = list(plan.steps), t, 0.0
+                        quality = _quality(plan)
                         self._enter(steps[0], t)
                     elif clear[0]:
-                        steps = steps[:1]
+                        steps, quality = steps[:1], (False, 1)
                     else:
                         log.outcome = "no_safe_plan"
                         break
+            if (
+                not replanned
+                and s.improve_every_s > 0
+                and quality < best
+                and t - last_try >= s.improve_every_s - TIME_TOL
+                and tau < funnel.duration - TIME_TOL
+            ):
+                # The plan is short of a guaranteed, full-depth one: look again
+                # from here, and switch only to a better plan.
+                plan, last_try = self._replan(x), t
+                if plan is not None and _quality(plan) > quality:
+                    steps, t_start, tau = list(plan.steps), t, 0.0
+                    quality = _quality(plan)
+                    log.improvements += 1
+                    self._enter(steps[0], t)
             if tau >= funnel.duration - TIME_TOL:
-                plan = self._replan(x)
+                plan, last_try = self._replan(x), t
                 if plan is not None:
-                    steps = list(plan.steps)
+                    steps, quality = list(plan.steps), _quality(plan)
                 else:
                     nxt = self._fallback(x, steps[1]) if len(steps) > 1 else None
                     if nxt is None:
                         log.outcome = "no_safe_plan"
                         break
                     log.fallbacks += 1
-                    steps = [nxt]
+                    steps, quality = [nxt], (False, 1)
                 t_start, tau = t, 0.0
                 self._enter(steps[0], t)
             step = steps[0]
