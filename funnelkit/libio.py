@@ -132,7 +132,7 @@ def write_funnel(group, funnel: Funnel) -> None:
             group.create_dataset(key, data=np.asarray(value, dtype=float))
         elif isinstance(value, (str, int, float, bool, np.floating, np.integer)):
             group.attrs[key] = value
-        elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        elif _is_text_list(value):
             import h5py
 
             group.create_dataset(key, data=np.array(value, dtype=h5py.string_dtype()))
@@ -222,3 +222,10 @@ def read_library(path) -> FunnelLibrary:
     except (KeyError, OSError, ValueError, TypeError, RuntimeError) as exc:
         raise LibraryFormatError(path, f"unreadable library ({exc})".replace("\n", " ")) from None
     return library_from_raw(root, path)
+
+
+def _is_text_list(value) -> bool:
+    """A list, tuple or 1-d array of text (``read_library`` returns arrays)."""
+    if isinstance(value, np.ndarray) and value.ndim != 1:
+        return False
+    return isinstance(value, (list, tuple, np.ndarray)) and all(isinstance(v, str) for v in value)

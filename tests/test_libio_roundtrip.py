@@ -126,12 +126,6 @@ def test_the_comparison_sees_a_changed_field(tmp_path):
 
 
 @pytest.mark.skipif(not SHIPPED.exists(), reason="the shipped library is not built")
-@pytest.mark.xfail(
-    strict=True,
-    reason="libio bug: read_library returns a text diagnostic (solve_status) as a numpy "
-    "array, and write_funnel writes text diagnostics only from lists or tuples, so a "
-    "rewrite silently drops it",
-)
 def test_the_shipped_library_survives_a_rewrite(tmp_path):
     library = read_library(SHIPPED)
     path = tmp_path / "copy.h5"

@@ -11,14 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_online_collision import funnel_min_ratio, random_polygon
 
+from funnelkit.online.clearance import PATH_TOL, path_clearance, simplified_path
 from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
-from funnelkit.online.clearance import PATH_TOL, path_clearance, simplified_path
-from funnelkit.online.collision import TreeSet as _TreeSet
-from funnelkit.online.forest import Forest as _Forest
 from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
-from funnelkit.online.planner import FunnelPlanner, composable_sequences, inlet_values
+from funnelkit.online.planner import FunnelPlanner, composable_sequences
 from funnelkit.online.sections import outlet_pose_shape
 
 seeds = st.integers(0, 2**31 - 1)
@@ -223,9 +221,11 @@ def test_path_clearance_against_dense_sampling(seed):
     """The vectorised clearance of a polyline is its distance to the trees and
     walls minus PATH_TOL, by dense sampling of the polyline (an independent oracle)."""
     rng = np.random.default_rng(seed)
-    polygons = [random_polygon(rng, rng.normal(size=2) * 2, rng.uniform(0.3, 1.5)) for _ in range(3)]
-    forest = _Forest(goal_y=50.0, bounds=(-6.0, 6.0, -10.0, 60.0), obstacles=tuple(polygons))
-    trees = _TreeSet.of(forest)
+    polygons = [
+        random_polygon(rng, rng.normal(size=2) * 2, rng.uniform(0.3, 1.5)) for _ in range(3)
+    ]
+    forest = Forest(goal_y=50.0, bounds=(-6.0, 6.0, -10.0, 60.0), obstacles=tuple(polygons))
+    trees = TreeSet.of(forest)
     path = np.cumsum(rng.normal(size=(4, 2)) * 1.5, axis=0)
     from funnelkit.online.geometry import distance_to_polygon
 

@@ -16,10 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.libio import read_library
+from funnelkit.online.clearance import PATH_TOL
 from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
 from funnelkit.online.forestio import forest_from_dict, load_forest, save_forest
-from funnelkit.online.clearance import PATH_TOL
 from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
 from funnelkit.online.report import EXIT_CODES, flight_metrics

@@ -386,7 +386,8 @@ class FunnelPlanner:
         best_key, best_leaf, best_depth = None, None, H
         for lo in range(0, len(order), PREVIEW_CHUNK):
             c = order[lo]
-            if best_key is not None and best_key >= (tier[c], ub_depth[c], margin[c], ub_progress[c]):
+            bound = (tier[c], ub_depth[c], margin[c], ub_progress[c])
+            if best_key is not None and best_key >= bound:
                 break  # no candidate left can beat the best found
             chunk = order[lo : lo + PREVIEW_CHUNK]
             depth, reached = self._preview(levels, leaves[chunk], trees, x)
