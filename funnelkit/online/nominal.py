@@ -24,7 +24,6 @@ from funnelkit.online.placement import pose_of
 from funnelkit.online.planner import Plan, PlanStep, ReplanResult, place_batch, steps_of
 from funnelkit.online.sections import LibrarySections
 
-
 #: Clearance cap (m) of preview levels: only "is the path clear" is asked there.
 PREVIEW_CAP = 1e-3
 
