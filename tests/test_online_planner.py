@@ -16,7 +16,7 @@ from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.forest import Forest
 from funnelkit.online.nominal import NominalPlanner
 from funnelkit.online.placement import place
-from funnelkit.online.planner import FunnelPlanner, composable_sequences
+from funnelkit.online.planner import FunnelPlanner, composable_sequences, inlet_values
 from funnelkit.online.sections import outlet_pose_shape
 
 seeds = st.integers(0, 2**31 - 1)
@@ -252,3 +252,16 @@ def test_simplified_path_stays_within_tolerance(seed):
     s = np.clip(np.sum(rel * d, -1) / np.maximum(np.sum(d * d, -1), 1e-300), 0, 1)
     dist = np.linalg.norm(rel - s[..., None] * d, axis=-1).min(axis=1)
     assert dist.max() <= PATH_TOL + 1e-12
+
+
+@given(seeds)
+@settings(max_examples=30, deadline=None)
+def test_the_inlet_test_is_the_funnel_placed_at_the_state(lib, seed):
+    """Every coordinate the placement does not shift counts, whatever the model:
+    the vectorised test equals V(x)/rho of each funnel placed at x's pose."""
+    rng = np.random.default_rng(seed)
+    x = random_state(rng) + np.array([0.0, 0.0, 0.0, rng.normal(scale=0.3)])
+    values = inlet_values(lib, x)
+    for f, value in zip(lib.funnels, values):
+        placement = place(f.x0[0], tuple(x[:3]), lib.placement)
+        assert np.isclose(value, f.value(placement.to_own(x), 0.0) / f.rho[0], rtol=1e-9)

@@ -78,6 +78,17 @@ def place(start: np.ndarray, pose, mode: str) -> Placement:
     )
 
 
+def shifted_coordinates(cyclic, angular, mode: str) -> np.ndarray:
+    """Which state coordinates a placement moves a funnel along: all cyclic ones
+    for ``shift-xy-heading``, the cyclic non-angular ones (the position) for
+    ``shift-xy``.  Placed at a state's pose, the state's deviation there is zero;
+    the inlet test is over every other coordinate."""
+    if mode not in PLACEMENTS:
+        raise ValueError(f"unknown placement {mode!r}")
+    cyclic = np.asarray(cyclic, dtype=bool)
+    return cyclic if mode == "shift-xy-heading" else cyclic & ~np.asarray(angular, dtype=bool)
+
+
 def pose_of(x: np.ndarray) -> tuple[float, float, float]:
     return float(x[0]), float(x[1]), float(x[2])
 

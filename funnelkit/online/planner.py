@@ -49,8 +49,9 @@ import numpy as np
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.library import FunnelLibrary
+from funnelkit.models import model_for_library
 from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
-from funnelkit.online.placement import Placement, pose_of
+from funnelkit.online.placement import Placement, pose_of, shifted_coordinates
 from funnelkit.online.sections import LibrarySections
 
 #: How later funnels of a sequence are checked (see the module docstring).
@@ -112,21 +113,28 @@ def composable_sequences(library: FunnelLibrary, horizon: int) -> list[tuple[int
 def inlet_values(library: FunnelLibrary, x: np.ndarray) -> np.ndarray:
     """``V_i(x, 0) / rho_i(0)`` for every funnel placed at ``x``'s pose.
 
-    Placed at ``x``'s own pose, a funnel's start matches ``x`` in position (and,
-    for ``shift-xy-heading``, in heading): only the remaining coordinates count.
+    Placed at ``x``'s own pose, a funnel's start matches ``x`` in the
+    coordinates the placement shifts (:func:`placement.shifted_coordinates`):
+    every other coordinate counts, whatever the model.
     """
-    x00 = np.array([f.x0[0] for f in library.funnels])
-    S0 = np.array([f.S[0] for f in library.funnels])
-    rho0 = np.array([f.rho[0] for f in library.funnels])
-    return _inlet(x00, S0, rho0, library.placement == "shift-xy-heading", x)
+    return InletTest(library)(x)
 
 
-def _inlet(x00, S0, rho0, rotate: bool, x) -> np.ndarray:
-    dev = np.zeros_like(x00)
-    if not rotate:
-        dev[:, 2] = wrap_angle(x[2] - x00[:, 2])
-    dev[:, 3] = x[3] - x00[:, 3]
-    return np.einsum("fi,fij,fj->f", dev, S0, dev) / rho0
+class InletTest:
+    """The inlet test of every funnel of a library, vectorised."""
+
+    def __init__(self, library: FunnelLibrary):
+        model = model_for_library(library)
+        self.x00 = np.array([f.x0[0] for f in library.funnels])
+        self.A0 = np.array([f.S[0] / f.rho[0] for f in library.funnels])
+        self.free = ~shifted_coordinates(model.cyclic, model.angular, library.placement)
+        self.angular = np.asarray(model.angular, dtype=bool)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        dev = np.asarray(x, dtype=float)[None, :] - self.x00
+        dev[:, self.angular] = wrap_angle(dev[:, self.angular])
+        dev[:, ~self.free] = 0.0
+        return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
 
 
 def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray):
@@ -212,9 +220,7 @@ class FunnelPlanner:
         self._rotate = library.placement == "shift-xy-heading"
         self._turn_err = sections.outlet_turn if self._rotate else np.zeros(sections.count)
         self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
-        self._x00 = np.array([f.x0[0] for f in library.funnels])
-        self._S0 = np.array([f.S[0] for f in library.funnels])
-        self._rho0 = np.array([f.rho[0] for f in library.funnels])
+        self._inlet = InletTest(library)
         # Number of sequences of `horizon` funnels starting with each funnel.
         paths = np.ones(sections.count)
         comp = library.composable.astype(float)
@@ -224,7 +230,7 @@ class FunnelPlanner:
         self.reach = sequence_reach(sections, horizon + preview)
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
-        return _inlet(self._x00, self._S0, self._rho0, self._rotate, x)
+        return self._inlet(x)
 
     def _children(self, pose: np.ndarray, funnel: np.ndarray):
         return place_batch(self.sections, self._rotate, pose, funnel)

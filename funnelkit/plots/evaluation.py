@@ -1,5 +1,5 @@
-"""Pictures of a batch evaluation: the goal rate against tree density (with
-Wilson 95% bands) and the distribution of replanning times."""
+"""Pictures of a batch evaluation: the goal and crash rates against tree
+density (with Wilson 95% bands) and the distribution of replanning times."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from funnelkit.online.stats import SummaryRow
+from funnelkit.online.stats import SummaryRow, wilson_interval
 from funnelkit.plots.common import save_figure
 
 DPI = 130
@@ -23,38 +23,51 @@ def _save(fig: Figure, path) -> Path:
     return save_figure(fig, path)
 
 
+#: The rows of the density figure: a label and how a summary row gives its count.
+RATE_ROWS = (
+    ("goal rate", lambda s: s.rates["goal"].count),
+    ("crash rate (collision or left_forest)",
+     lambda s: s.rates["collision"].count + s.rates["left_forest"].count),
+)
+
+
 def plot_success_vs_density(summary: list[SummaryRow], path) -> Path:
-    """Goal rate against density, one panel per wind mode, one line per
-    (library, planner), shaded by its Wilson 95% interval."""
+    """Goal rate (top) and crash rate (collision or wall, bottom) against density,
+    one column per wind mode, one line per (library, planner), shaded by its
+    Wilson 95% interval."""
     winds = list(dict.fromkeys(s.wind for s in summary))
     panels = max(1, len(winds))
-    fig = Figure(figsize=(4.8 * panels, 4.0), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(4.8 * panels, 7.2), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, panels, squeeze=False, sharey=True)[0]
+    grid = fig.subplots(len(RATE_ROWS), panels, squeeze=False, sharex=True, sharey="row")
     lines = list(dict.fromkeys((s.library, s.planner) for s in summary))
     colors = {line: f"C{k}" for k, line in enumerate(lines)}
-    for ax, wind in zip(axes, winds):
-        for library, planner in lines:
-            group = sorted((s for s in summary if (s.wind, s.library, s.planner)
-                            == (wind, library, planner)), key=lambda s: s.density)
-            if not group:
-                continue
-            density = np.array([s.density for s in group])
-            rate = np.array([s.rates["goal"].value for s in group])
-            lo = np.array([s.rates["goal"].lo for s in group])
-            hi = np.array([s.rates["goal"].hi for s in group])
-            color = colors[(library, planner)]
-            n = sorted({s.flights for s in group})
-            label = f"{library}, {planner} (n = {'/'.join(map(str, n))})"
-            ax.plot(density, rate, PLANNER_STYLES.get(planner, ":"), marker="o", markersize=3,
-                    color=color, label=label)
-            ax.fill_between(density, lo, hi, color=color, alpha=BAND_ALPHA, linewidth=0)
-        ax.set_title(f"wind {wind}", fontsize=10)
-        ax.set_xlabel("tree density (trees / m$^2$)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("goal rate (Wilson 95% band)")
-    axes[0].legend(fontsize=7, loc="lower left")
+    for row, (what, count_of) in enumerate(RATE_ROWS):
+        for ax, wind in zip(grid[row], winds):
+            for library, planner in lines:
+                group = sorted((s for s in summary if (s.wind, s.library, s.planner)
+                                == (wind, library, planner)), key=lambda s: s.density)
+                if not group:
+                    continue
+                density = np.array([s.density for s in group])
+                counts = [count_of(s) for s in group]
+                rate = np.array([c / s.flights for c, s in zip(counts, group)])
+                band = np.array([wilson_interval(c, s.flights) for c, s in zip(counts, group)])
+                color = colors[(library, planner)]
+                n = sorted({s.flights for s in group})
+                label = f"{library}, {planner} (n = {'/'.join(map(str, n))})"
+                ax.plot(density, rate, PLANNER_STYLES.get(planner, ":"), marker="o",
+                        markersize=3, color=color, label=label)
+                ax.fill_between(density, band[:, 0], band[:, 1], color=color,
+                                alpha=BAND_ALPHA, linewidth=0)
+            if row == 0:
+                ax.set_title(f"wind {wind}", fontsize=10)
+            if row == len(RATE_ROWS) - 1:
+                ax.set_xlabel("tree density (trees / m$^2$)")
+            ax.grid(alpha=0.3)
+        grid[row, 0].set_ylabel(f"{what}\n(Wilson 95% band)", fontsize=9)
+    grid[0, 0].set_ylim(-0.02, 1.02)
+    grid[0, 0].legend(fontsize=7, loc="lower left")
     return _save(fig, path)
 
 
