@@ -59,6 +59,17 @@ class LibraryFormatError(FunnelkitError):
         super().__init__(f"{path}: {problem}")
 
 
+class ArgumentError(FunnelkitError, ValueError):
+    """An argument of the Python API (:mod:`funnelkit.api`) is out of range; the
+    message names it."""
+
+    def __init__(self, name: str, problem: str):
+        self._init_args = (name, problem)
+        self.name = name
+        self.problem = problem
+        super().__init__(f"argument '{name}': {problem}")
+
+
 class OutputError(FunnelkitError):
     """An output path cannot be written."""
 

@@ -1,0 +1,432 @@
+"""Use funnelkit from your own code: load (or build) a funnel library, replan
+around obstacles with Algorithm 1, and ask a planned funnel whether a state is
+inside it and which input to apply.
+
+    library = load("libraries/plane2d.h5")
+    planner = Planner(library)
+    plan = planner.replan(state, obstacles, walls=(-15.0, 15.0))   # None: no safe plan
+    u = plan.first.control(state, t)        # t: seconds since entering the funnel
+
+This module is a thin layer over the stages the CLI uses: :func:`build` runs
+the offline pipeline of ``funnelkit build`` (imported only when called, so the
+online side never loads CasADi or cvxpy); :class:`Planner` is
+:class:`~funnelkit.online.planner.FunnelPlanner` over
+:func:`~funnelkit.online.sections.library_sections` and a
+:class:`~funnelkit.online.collision.CollisionChecker`; a
+:class:`PlannedFunnel` evaluates the funnel as the flight does
+(:class:`~funnelkit.online.tracking.PlacedTrack`) and clips the input with the
+model's ``saturate``.  Every error is a one-line
+:class:`~funnelkit.errors.FunnelkitError`.
+
+*Which funnel is certified.*  ``plan.first`` is placed at the state's own pose
+and checked exactly there: flown from a state inside it, the robot stays in
+it and clear of the obstacles given, whatever the disturbance (within the
+library's bounds) does.  The later funnels of a plan are placed at the
+nominal end pose of their predecessor; Algorithm 1 does not fly them there
+but replans when the first funnel ends (or when new obstacles appear), and
+the new first funnel is again placed at the actual pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from funnelkit.arrays import checked_array
+from funnelkit.errors import ArgumentError, ConfigError, UnverifiedFunnelError, shown
+from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.limits import MAX_JOBS
+from funnelkit.models import Model, model_for_library
+from funnelkit.online.collision import CollisionChecker, TreeSet
+from funnelkit.online.forest import Forest
+from funnelkit.online.placement import Placement, place, pose_of
+from funnelkit.online.planner import FunnelPlanner, PlanStep
+from funnelkit.online.sections import LibrarySections, library_sections
+from funnelkit.online.settings import (
+    FlightSettings,
+    parse_flight_settings,
+    settings_from_config_text,
+)
+from funnelkit.online.tracking import PlacedTrack
+from funnelkit.online.walls import wall_halfplanes
+
+#: A time this far (s) outside ``[0, duration]`` is taken as the nearer end.
+TIME_TOL = 1e-9
+#: The planner settings a :class:`Planner` may override (the config's ``flight:`` keys).
+PLANNER_OPTIONS = ("horizon", "preview", "objective", "look_ahead", "collision_check",
+                   "margin_cap")
+
+
+def load(path) -> Library:
+    """Read and validate the library file at ``path`` (LibraryFormatError if it is not one)."""
+    from funnelkit.libio import read_library
+
+    return Library(read_library(path), Path(path))
+
+
+def build(
+    config,
+    output,
+    *,
+    jobs: int = 1,
+    resume: bool = False,
+    allow_unverified: bool = False,
+    force: bool = False,
+    reporter=None,
+) -> Library:
+    """Build a library from the YAML ``config`` and write it to ``output``, as
+    ``funnelkit build CONFIG -o OUTPUT`` does; returns it as read back.
+
+    ``jobs`` funnels are built in parallel processes; ``resume`` reuses the
+    funnels an interrupted build left in ``OUTPUT.ckpt/``.  A funnel that fails
+    its certificate check raises UnverifiedFunnelError and nothing is written,
+    unless ``allow_unverified``.  ``output`` must be new or a funnelkit library
+    (``force``: anything).  ``reporter``: an object with ``stage(name, total) ->
+    advance(n=1)`` and ``log(message)`` for progress (default: silent).
+    """
+    from funnelkit.config import load_config
+    from funnelkit.libio import write_library
+    from funnelkit.outputs import check_output_file
+
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise ArgumentError("jobs", f"expected an integer in [1, {MAX_JOBS}], found {shown(jobs)}")
+    cfg = load_config(config)
+    output = check_output_file(output, "library", force)
+    # The offline stage (CasADi, cvxpy) is imported here only.
+    from funnelkit.offline.build import (
+        build_library,
+        check_checkpoint_dir,
+        checkpoint_dir,
+        remove_checkpoint,
+    )
+
+    check_checkpoint_dir(output)
+    library, _ = build_library(cfg, jobs=jobs, output=output, resume=resume, reporter=reporter)
+    unverified = [f.name for f in library.funnels if not f.verified]
+    if unverified and not allow_unverified:
+        raise UnverifiedFunnelError(
+            "build",
+            f"funnel(s) {', '.join(unverified)} failed the certificate check; nothing written",
+            f"pass allow_unverified=True to write anyway; checkpoint kept in "
+            f"{checkpoint_dir(output)}",
+        )
+    write_library(library, output)
+    remove_checkpoint(output)
+    return load(output)
+
+
+def _checked_time(t, duration: float) -> float:
+    try:
+        value = float(t)
+    except (TypeError, ValueError):
+        raise ArgumentError("t", f"expected a time in seconds, found {shown(t)}") from None
+    if not -TIME_TOL <= value <= duration + TIME_TOL:  # NaN fails too
+        raise ArgumentError(
+            "t", f"expected a time in [0, {duration:.6g}] s (since the funnel was entered), "
+            f"found {shown(t)}"
+        )
+    return min(max(value, 0.0), duration)
+
+
+class Library:
+    """A loaded funnel library: its data (:class:`~funnelkit.library.FunnelLibrary`),
+    its model (dynamics, input limits) and the check data every planner on it shares."""
+
+    def __init__(self, data: FunnelLibrary, path: Path | None = None):
+        if not isinstance(data, FunnelLibrary):
+            raise ArgumentError(
+                "data", f"expected a FunnelLibrary (or use funnelkit.load(path)), found "
+                f"{shown(data)}"
+            )
+        self.data = data
+        self.path = path
+        self.model: Model = model_for_library(data)
+
+    def __repr__(self) -> str:
+        where = f"{str(self.path)!r}, " if self.path is not None else ""
+        return f"Library({where}{len(self)} funnels, placement {self.data.placement})"
+
+    def __len__(self) -> int:
+        return len(self.data.funnels)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.data.names)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(self.model.state_names)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(self.model.input_names)
+
+    @property
+    def input_min(self) -> np.ndarray:
+        """The plant's lower input limits ``(m,)`` (read-only)."""
+        return self.model.input_min
+
+    @property
+    def input_max(self) -> np.ndarray:
+        return self.model.input_max
+
+    @cached_property
+    def sections(self) -> LibrarySections:
+        """Swept sections of every funnel (computed once, shared by the planners)."""
+        return library_sections(self.data)
+
+    def index(self, funnel) -> int:
+        """The library index of ``funnel``, given by name or index."""
+        names = self.names
+        if isinstance(funnel, str) and funnel in names:
+            return names.index(funnel)
+        if isinstance(funnel, (int, np.integer)) and not isinstance(funnel, bool):
+            if 0 <= funnel < len(names):
+                return int(funnel)
+        raise ArgumentError(
+            "funnel", f"expected a name of {shown(list(names))} or an index below {len(names)}, "
+            f"found {shown(funnel)}"
+        )
+
+    def funnel(self, funnel) -> Funnel:
+        """The funnel (own frame, stored arrays) named or numbered ``funnel``."""
+        return self.data.funnels[self.index(funnel)]
+
+    def checked_state(self, state) -> np.ndarray:
+        """``state`` as a finite ``(n,)`` float array (ArrayValidationError if not)."""
+        return checked_array("state", state, (self.model.n_states,), readonly=False)
+
+    def place(self, funnel, state) -> PlannedFunnel:
+        """``funnel`` (name or index) placed at ``state``'s pose, as the planner
+        places a first funnel.  Not checked against any obstacle (see
+        :meth:`Planner.is_clear`)."""
+        index = self.index(funnel)
+        x = self.checked_state(state)
+        placement = place(self.data.funnels[index].x0[0], pose_of(x), self.data.placement)
+        return PlannedFunnel(self, index, placement)
+
+
+class PlannedFunnel:
+    """A library funnel placed in the world: ``{x : V(to_own(x), t) <= rho(t)}``
+    with its controller ``u = u0(t) - K(t) (to_own(x) - x0(t))``.
+
+    ``t`` is the funnel's own time, seconds since it was entered, in ``[0,
+    duration]``; everything is linearly interpolated between the stored samples.
+    ``start_time``: when the funnel starts, in seconds after the replan that
+    planned it.  ``certified``: checked exactly where it is placed (a plan's
+    first funnel; see the module docstring).
+    """
+
+    def __init__(
+        self,
+        library: Library,
+        index: int,
+        placement: Placement,
+        start_time: float = 0.0,
+        certified: bool = False,
+    ):
+        self.library = library
+        self.index = int(index)
+        self.funnel: Funnel = library.data.funnels[self.index]
+        self.placement = placement
+        self.start_time = float(start_time)
+        self.certified = bool(certified)
+        self._track = PlacedTrack(self.funnel, placement)
+
+    def __repr__(self) -> str:
+        p = self.placement
+        return (
+            f"PlannedFunnel({self.name!r}, position=({p.position[0]:.4g}, {p.position[1]:.4g}), "
+            f"turn={p.turn:.4g}, start_time={self.start_time:.4g}, certified={self.certified})"
+        )
+
+    @property
+    def name(self) -> str:
+        return self.funnel.name
+
+    @property
+    def duration(self) -> float:
+        """Seconds from entering the funnel to its outlet."""
+        return self.funnel.duration
+
+    def _evaluate(self, state, t):
+        x = self.library.checked_state(state)
+        tau = self.funnel.t[0] + _checked_time(t, self.duration)
+        return self._track.evaluate(x, tau)
+
+    def ratio(self, state, t: float) -> float:
+        """``V(x, t) / rho(t)`` at world state ``state``: at most 1 inside the funnel."""
+        return self._evaluate(state, t)[0]
+
+    def contains(self, state, t: float) -> bool:
+        """Is ``state`` (world frame) in the funnel at time ``t``, ``V <= rho``?"""
+        return self.ratio(state, t) <= 1.0
+
+    def control(self, state, t: float, clip: bool = True) -> np.ndarray:
+        """The input ``(m,)`` for world state ``state`` at time ``t``: the funnel's
+        feedback ``u0 - K (x - x0)``, clipped to the library's input limits as the
+        plant clips it (``clip=False``: the demand itself).  Inside the funnel
+        the library certifies the demand within the limits, so clipping only
+        matters outside."""
+        demand = np.asarray(self._evaluate(state, t)[1], dtype=float)
+        return self.library.model.saturate(demand) if clip else demand
+
+    def nominal_state(self, t: float) -> np.ndarray:
+        """The funnel's nominal state ``x0(t)`` in the world frame."""
+        tau = self.funnel.t[0] + _checked_time(t, self.duration)
+        return self.placement.to_world(self.funnel.interpolate("x0", tau))
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """A sequence of composable placed funnels chosen by Algorithm 1.
+
+    ``guaranteed``: the second funnel is also clear wherever in the first
+    funnel's outlet the robot arrives; ``depth``: the deepest level found clear
+    (preview included); ``progress``: nominal advance (m) in the direction of
+    flight (+y for the plane); ``margin``: the least ``V*/rho`` over the plan's
+    funnels and obstacles (objective ``margin`` only, capped at ``margin_cap``;
+    ``inf`` otherwise); ``seconds``: the replan's wall time.
+    """
+
+    funnels: tuple[PlannedFunnel, ...]
+    guaranteed: bool
+    depth: int
+    progress: float
+    margin: float
+    seconds: float
+
+    @property
+    def first(self) -> PlannedFunnel:
+        """The funnel to fly now (certified; see the module docstring)."""
+        return self.funnels[0]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in self.funnels)
+
+
+def known_obstacles(obstacles, walls=None) -> TreeSet:
+    """Obstacles as the collision checker reads them: ``obstacles``, convex
+    polygons listed counter-clockwise (``(k, 2)`` vertex arrays, metres), and
+    ``walls = (x_min, x_max)``, the half-planes ``x <= x_min`` and ``x >= x_max``
+    (``None``: no walls)."""
+    if isinstance(obstacles, (str, bytes)):
+        obstacles = None  # a string is iterable, but no list of polygons
+    try:
+        polygons = tuple(obstacles)
+    except TypeError:
+        raise ArgumentError(
+            "obstacles", f"expected a list of (k, 2) vertex arrays, found {shown(obstacles)}"
+        ) from None
+    # The Forest only validates the polygons and packs them as TreeSet reads
+    # them; its bounds and goal line are not used here.
+    trees = TreeSet.of(Forest(goal_y=0.0, bounds=(0.0, 1.0, 0.0, 1.0), obstacles=polygons))
+    if walls is None:
+        rows = np.zeros((0, 3))
+    else:
+        x_min, x_max = checked_array("walls", walls, (2,))
+        if not x_min < x_max:
+            raise ArgumentError("walls", f"expected (x_min, x_max) with x_min < x_max, found "
+                                f"{shown(list(walls))}")
+        rows = wall_halfplanes((x_min, x_max, 0.0, 1.0))
+    return dataclasses.replace(trees, walls=rows)
+
+
+class Planner:
+    """Algorithm 1's ReplanFunnels over a loaded library.
+
+    The planner settings default to the ``flight:`` section stored in the
+    library (what ``funnelkit fly`` uses); each keyword overrides one, with the
+    config's meaning: ``horizon`` (funnels planned), ``preview`` (levels that
+    only rank plans), ``objective`` (``progress`` or ``margin``),
+    ``look_ahead`` (``outlet``, ``prefer-outlet`` or ``nominal``),
+    ``collision_check`` (``prune`` or ``qp``), ``margin_cap``.
+    """
+
+    def __init__(
+        self,
+        library: Library,
+        *,
+        horizon: int | None = None,
+        preview: int | None = None,
+        objective: str | None = None,
+        look_ahead: str | None = None,
+        collision_check: str | None = None,
+        margin_cap: float | None = None,
+    ):
+        if not isinstance(library, Library):
+            raise ArgumentError(
+                "library", f"expected a Library (funnelkit.load(path)), found {shown(library)}"
+            )
+        given = dict(horizon=horizon, preview=preview, objective=objective,
+                     look_ahead=look_ahead, collision_check=collision_check,
+                     margin_cap=margin_cap)
+        self.library = library
+        self.settings = _planner_settings(library, {k: v for k, v in given.items()
+                                                    if v is not None})
+        s = self.settings
+        self.checker = CollisionChecker(library.sections, mode=s.collision_check)
+        self._planner = FunnelPlanner(
+            library.data, library.sections, self.checker, s.horizon, s.objective,
+            s.margin_cap, s.look_ahead, s.preview,
+        )
+
+    def replan(self, state, obstacles, walls=None) -> Plan | None:
+        """The preferred acceptable sequence of funnels from world state ``state``
+        around ``obstacles`` and ``walls`` (see :func:`known_obstacles`), or
+        ``None`` when no sequence is acceptable (the state is in no funnel's
+        inlet, or every sequence meets an obstacle)."""
+        x = self.library.checked_state(state)
+        result = self._planner.replan(x, known_obstacles(obstacles, walls))
+        plan = result.plan
+        if plan is None:
+            return None
+        funnels, start = [], 0.0
+        for k, step in enumerate(plan.steps):
+            funnels.append(PlannedFunnel(self.library, step.funnel, step.placement, start, k == 0))
+            start += funnels[-1].duration
+        return Plan(tuple(funnels), plan.guaranteed, plan.depth, plan.progress, plan.margin,
+                    result.seconds)
+
+    def is_clear(self, funnel: PlannedFunnel, obstacles, walls=None, t: float = 0.0) -> bool:
+        """Is ``funnel``, exactly where it is placed, clear of ``obstacles`` and
+        ``walls`` from the sample interval holding time ``t`` on (the part still
+        to fly)?  Certified: ``True`` holds between samples too."""
+        if not isinstance(funnel, PlannedFunnel) or funnel.library is not self.library:
+            raise ArgumentError(
+                "funnel", "expected a PlannedFunnel of this planner's library (from replan or "
+                f"Library.place), found {shown(funnel)}"
+            )
+        tau = funnel.funnel.t[0] + _checked_time(t, funnel.duration)
+        times = funnel.funnel.t
+        interval = int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
+        step = PlanStep(funnel.index, funnel.placement)
+        return self._planner.check_plan([step], known_obstacles(obstacles, walls), interval)[0]
+
+
+def _planner_settings(library: Library, given: dict) -> FlightSettings:
+    """The library's stored flight settings with the keywords ``given`` replacing
+    some; a bad keyword is an ArgumentError naming it."""
+    stored = settings_from_config_text(library.data.config_yaml)[1]
+    try:
+        return parse_flight_settings({**dataclasses.asdict(stored), **given})
+    except ConfigError as exc:
+        name = exc.key.split(".", 1)[-1]
+        if name in given:
+            raise ArgumentError(name, exc.problem) from None
+        raise
+
+
+__all__ = [
+    "Library",
+    "Plan",
+    "PlannedFunnel",
+    "Planner",
+    "build",
+    "known_obstacles",
+    "load",
+]
