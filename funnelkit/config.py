@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from funnelkit.choices import PLACEMENTS
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_FUNNELS
 from funnelkit.models.base import UncertaintyBounds
@@ -27,7 +28,7 @@ MAX_TRAJECTORY_SAMPLES = 1000
 #: Vertices of the polygon that stands for the wind disc, at most.
 MAX_DISC_VERTICES = 64
 WIND_SETS = ("x-interval", "disc")
-PLACEMENTS = ("shift-xy-heading", "shift-xy")
+
 UNCERTAINTY_METHODS = ("vertices", "s-procedure")
 CERTIFICATES = ("interval", "samples")
 SHAPES = ("free", "riccati")

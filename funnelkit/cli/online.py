@@ -176,9 +176,9 @@ def _fly(
     library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
     force=False,
 ) -> int:
+    from funnelkit.choices import OBJECTIVES
     from funnelkit.libio import file_sha256, read_library
     from funnelkit.online.report import EXIT_CODES, flight_metrics
-    from funnelkit.online.settings import OBJECTIVES
     from funnelkit.online.simulate import PLANNERS, Flight
     from funnelkit.online.wind import WIND_MODES
 

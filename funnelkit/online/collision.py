@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from funnelkit.choices import CHECK_MODES  # prune: the exact prune, then QP (7); qp: QP (7) only
 from funnelkit.online.forest import Forest
 from funnelkit.online.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.placement import Placement
@@ -56,9 +57,6 @@ from funnelkit.online.qp import build_section_qp, certified_bound
 from funnelkit.online.sections import LibrarySections
 from funnelkit.online.walls import box_support_min, swept_wall_values, walls_to_own
 
-#: ``prune``: the exact prune, then QP (7) for what it leaves undecided;
-#: ``qp``: QP (7) for every pair that the bounding boxes leave.
-CHECK_MODES = ("prune", "qp")
 #: Columns of the packed section table.
 _COLUMNS = (
     "ox",

@@ -21,9 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
+from funnelkit.choices import PLACEMENTS
 from funnelkit.online.geometry import rotation
-
-PLACEMENTS = ("shift-xy-heading", "shift-xy")
 
 
 @dataclass(frozen=True)

@@ -48,14 +48,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
+from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
 from funnelkit.online.placement import Placement, pose_of, shifted_coordinates
 from funnelkit.online.sections import LibrarySections
 
-#: How later funnels of a sequence are checked (see the module docstring).
-LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
 #: Plan leaves whose preview subtrees are checked per batch.
 PREVIEW_CHUNK = 8
 #: Slack on the inlet test ``V <= rho``: zero, the test is exact.

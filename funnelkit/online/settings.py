@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES
 from funnelkit.config import _Section
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import (
@@ -23,9 +24,6 @@ from funnelkit.limits import (
 
 #: Smallest tree radius (m) a generated forest may ask for (smaller polygons degenerate).
 MIN_TREE_RADIUS_M = 1e-3
-OBJECTIVES = ("progress", "margin")
-LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
-CHECK_MODES = ("prune", "qp")
 
 
 @dataclass(frozen=True)

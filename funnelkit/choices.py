@@ -1,0 +1,11 @@
+"""The choice lists of the settings, defined once.  Each is read by the config
+or settings parser that validates it and by the module that acts on it."""
+
+#: composability.placement: how a funnel is placed at a pose (online/placement.py).
+PLACEMENTS = ("shift-xy-heading", "shift-xy")
+#: flight.objective: the planner's preference after guarantee and depth.
+OBJECTIVES = ("progress", "margin")
+#: flight.look_ahead: what is asked of a plan's later funnels (online/planner.py).
+LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
+#: flight.collision_check: the exact prune then QP (7), or QP (7) for every pair.
+CHECK_MODES = ("prune", "qp")
