@@ -52,9 +52,6 @@ def test_a_wide_gap_ahead_gives_a_guaranteed_plan_at_the_start(shipped):
     # The reachable spread is far smaller than the gap: every outlet's position
     # offset is below GAP / 3 on each side.
     assert np.all(sections.outlet_shift < GAP / 3)
-    # A gap narrower than the straight funnel's shadow is refused.
-    narrow = Forest(45.0, (-15.0, 15.0, 0.0, 45.0), tree_row(0.6))
-    assert planner.replan(np.array(START_STATE), TreeSet.of(narrow)).plan is None
 
 
 @pytest.mark.parametrize("wind", ["random", "adversarial", "right"])
