@@ -84,6 +84,19 @@ def path_clearance(world: np.ndarray, trees, cap: float, tol: float = PATH_TOL) 
         near = np.hypot(gap[..., 0], gap[..., 1]) - trees.radii[None] < best[:, None]
         qi, ti = np.nonzero(near)
         if len(qi):
+            # The distance from a path to a tree lies within its bounding disc's
+            # radius of the distance to the disc's centre: keep only the pairs
+            # whose lower bound beats every path's best upper bound.
+            a, d = world[qi, :-1], np.diff(world[qi], axis=1)  # (C, S, 2)
+            c = trees.centers[ti][:, None, :]
+            centre = _point_segment(
+                c[..., 0], c[..., 1], a[..., 0], a[..., 1], d[..., 0], d[..., 1]
+            ).min(axis=1)  # (C,)
+            r = trees.radii[ti]
+            upper = best.copy()
+            np.minimum.at(upper, qi, centre + r)
+            keep = centre - r < upper[qi]
+            qi, ti = qi[keep], ti[keep]
             np.minimum.at(best, qi, _pair_distance(world[qi], trees, ti))
     return np.maximum(best - tol, 0.0)
 

@@ -249,6 +249,14 @@ class CollisionChecker:
         self._box_cache = {}
         self.stats = CheckStats()
 
+    def prepare(self, sizes, margin_cap: float | None = None) -> None:
+        """Do the one-time set-up before a flight, not in its first replans: the
+        OSQP set-up for trees of ``sizes`` edges and the bounding boxes."""
+        self.solver.prepare(sizes)
+        self._boxes(1.0)
+        if margin_cap is not None:
+            self._boxes(float(np.sqrt(max(margin_cap, 1.0))))
+
     def check(self, placed, trees: TreeSet, margin_cap: float | None = None) -> list[CheckResult]:
         """Check a list of PlacedFunnel; ``margin_cap`` set: also compute margins."""
         placed = list(placed)

@@ -55,6 +55,11 @@ class OsqpSectionSolver:
             self._solvers[K] = solver
         return solver
 
+    def prepare(self, sizes) -> None:
+        """Set up the solvers for polygons of ``sizes`` edges ahead of time."""
+        for K in sizes:
+            self._solver(int(K))
+
     def solve(self, qp: SectionQP):
         """Return ``(y, objective, status, iterations)``; ``objective`` is ``|w - s d|^2``."""
         K = len(qp.row_scale)

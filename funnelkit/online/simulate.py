@@ -112,6 +112,8 @@ class Flight:
         self.model = model_for_library(library)
         self.sections = library_sections(library)
         self.checker = CollisionChecker(self.sections, mode=settings.collision_check)
+        sizes = np.unique(forest.edge_mask.sum(axis=1)) if len(forest) else []
+        self.checker.prepare(sizes, settings.margin_cap)
         objective = objective or settings.objective
         if planner == "funnel":
             self.planner = FunnelPlanner(
