@@ -62,3 +62,13 @@ def test_the_plane_flies_through_the_gap(shipped, wind):
     rows = np.array([r[1:3] for r in log.rows])
     at_row = rows[np.argmin(np.abs(rows[:, 1] - ROW_Y))]
     assert abs(at_row[0]) < GAP / 2  # through the gap, not round the row
+
+
+def test_the_log_counts_guaranteed_plans(shipped):
+    empty = Forest(45.0, (-15.0, 15.0, 0.0, 45.0), [])
+    log = Flight(shipped, empty, FlightSettings(), "funnel", "random", 1).run()
+    assert log.outcome == "goal" and log.replans > 0
+    assert log.plans_guaranteed == log.replans  # nothing in the way: every plan is
+    crowded = Flight(shipped, Forest(45.0, (-15.0, 15.0, 0.0, 45.0), tree_row(GAP)),
+                     FlightSettings(), "nominal", "random", 1).run()
+    assert crowded.plans_guaranteed == 0  # the baseline never claims one

@@ -75,6 +75,8 @@ def flight_metrics(
         "funnel_exits_fine": int(log.funnel_exits_fine),
         "max_V_over_rho": float(log.max_ratio),
         "fallbacks": int(log.fallbacks),
+        "plans_guaranteed": int(log.plans_guaranteed),
+        "improvements": int(log.improvements),
         "qps": int(log.qps),
         "funnels_flown_not_clear": int(log.uncertified),
         "saturated_steps": int(log.saturated_steps),

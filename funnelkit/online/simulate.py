@@ -80,6 +80,7 @@ class FlightLog:
     known: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     fallbacks: int = 0
     improvements: int = 0  # switches to a better plan found by looking again (improve_every_s)
+    plans_guaranteed: int = 0  # replans whose plan had a guaranteed next funnel
     warnings: list = field(default_factory=list)
     qps: int = 0
     uncertified: int = 0  # funnels entered that meet a known tree (the nominal planner's gambles)
@@ -155,6 +156,7 @@ class Flight:
     def _replan(self, x):
         result = self.planner.replan(x, self._trees())
         self.log.replans += 1
+        self.log.plans_guaranteed += bool(result.plan is not None and result.plan.guaranteed)
         self.log.replan_ms.append(1e3 * result.seconds)
         return result.plan
 
