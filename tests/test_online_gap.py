@@ -72,3 +72,13 @@ def test_the_log_counts_guaranteed_plans(shipped):
     crowded = Flight(shipped, Forest(45.0, (-15.0, 15.0, 0.0, 45.0), tree_row(GAP)),
                      FlightSettings(), "nominal", "random", 1).run()
     assert crowded.plans_guaranteed == 0  # the baseline never claims one
+
+
+def test_no_looking_again_for_a_guarantee_the_planner_never_gives(shipped):
+    """With look_ahead nominal no plan is guaranteed, so a clear full-depth plan
+    is already the best: the flight does not keep replanning for more."""
+    empty = Forest(45.0, (-15.0, 15.0, 0.0, 45.0), [])
+    settings = FlightSettings(look_ahead="nominal")
+    log = Flight(shipped, empty, settings, "funnel", "random", 1).run()
+    assert log.outcome == "goal" and log.plans_guaranteed == 0 and log.improvements == 0
+    assert log.replans <= 6  # one per funnel flown (about 4.5 s of 1 s funnels), not every 0.1 s

@@ -183,7 +183,11 @@ class Flight:
             return log
         steps, t_start = list(plan.steps), 0.0
         quality, last_try = _quality(plan), t
-        best = (self.planner_name == "funnel", s.horizon + s.preview)
+        # The best plan this planner can return: guaranteed only where it asks.
+        can_guarantee = (
+            self.planner_name == "funnel" and s.look_ahead != "nominal" and s.horizon > 1
+        )
+        best = (can_guarantee, s.horizon + s.preview)
         self._enter(steps[0], t)
         dt = 1.0 / s.control_rate_hz
         nearby = self._tree_filter()
