@@ -119,9 +119,8 @@ def _pair_distance(paths: np.ndarray, trees, ti: np.ndarray) -> np.ndarray:
     # Disjoint convex sets: the distance is attained at an endpoint of one of them.
     v = trees.corners[ti]  # (C, K, 2), padding repeats the first corner
     e = np.roll(v, -1, axis=1) - v
-    ends = paths  # every segment endpoint is a path vertex
-    to_edges = _point_segment(
-        ends[:, :, None, 0], ends[:, :, None, 1],
+    to_edges = _point_segment(  # every segment endpoint is a path vertex
+        paths[:, :, None, 0], paths[:, :, None, 1],
         v[:, None, :, 0], v[:, None, :, 1], e[:, None, :, 0], e[:, None, :, 1],
     )  # (C, P, K)
     to_segments = _point_segment(

@@ -133,6 +133,8 @@ class TreeSet:
     pack: np.ndarray = None
 
     def __post_init__(self):
+        if self.pack is not None:  # sliced from a TreeSet that computed it (near)
+            return
         n = self.normals
         count = self.edge_mask.sum(axis=1) if len(self.index) else np.zeros(0, dtype=int)
         K = n.shape[1]
@@ -181,6 +183,7 @@ class TreeSet:
         return TreeSet(
             self.index[keep], self.normals[keep], self.offsets[keep], self.edge_mask[keep],
             self.corners[keep], self.centers[keep], self.radii[keep], self.walls,
+            self.pack[keep],
         )
 
     def __len__(self) -> int:

@@ -47,10 +47,11 @@ class NominalPlanner:
         self._rotate = library.placement == "shift-xy-heading"
         self._paths = padded_paths([simplified_path(f.x0[:, :2]) for f in library.funnels])
         self._samples = [f.x0[:, :2] for f in library.funnels]
+        self._tails = {}  # (funnel, first sample) -> simplified path from that sample on
 
-    def _world(self, funnel, turn, start, position) -> np.ndarray:
-        """Placed nominal paths ``(Q, P, 2)`` of ``funnel (Q,)``."""
-        rel = self._paths[funnel] - start[:, None, :]
+    def _world(self, funnel, turn, start, position, paths=None) -> np.ndarray:
+        """Placed nominal paths ``(Q, P, 2)`` of ``funnel (Q,)`` (or of ``paths``)."""
+        rel = (self._paths[funnel] if paths is None else paths) - start[:, None, :]
         c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
         return np.stack(
             [c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], axis=-1
@@ -62,12 +63,17 @@ class NominalPlanner:
         """Distance (m, capped) from the placed nominal path (from sample
         ``first_interval`` on) to the known trees and the walls (0: the path
         meets a tree or reaches a wall)."""
-        path = simplified_path(self._samples[funnel][first_interval:])
-        rel = path - np.asarray(start)
-        c, s = np.cos(turn), np.sin(turn)
-        world = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
-        world += np.asarray(position)
-        return float(path_clearance(world[None], trees, self.cap)[0])
+        key = (int(funnel), int(first_interval))
+        if key not in self._tails:  # flights ask again at every newly sensed tree
+            self._tails[key] = simplified_path(self._samples[funnel][first_interval:])
+        world = self._world(
+            None,
+            np.array([turn]),
+            np.asarray(start, float)[None],
+            np.asarray(position, float)[None],
+            self._tails[key][None],
+        )
+        return float(path_clearance(world, trees, self.cap)[0])
 
     def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
         started = time.perf_counter()

@@ -307,7 +307,7 @@ class FunnelPlanner:
         H = self.horizon
         plan, acceptable = None, 0
         if len(levels) >= H and len(levels[H - 1]["funnel"]):
-            for k, lv in enumerate(levels):
+            for lv in levels:
                 n = len(lv["funnel"])
                 lv["state"] = np.zeros(n, dtype=np.int8)  # 0 unknown, 1 clear, -1 not
                 lv["margin"] = np.full(n, np.inf)
