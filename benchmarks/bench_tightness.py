@@ -255,7 +255,7 @@ def simulate_reach(
 ) -> Reach:
     """Fly ``samples`` trajectories per funnel (worst cases first, the rest
     random: half constant, half switching), all integrated together."""
-    bounds, h, steps = model.bounds, plan.h, plan.steps
+    uncertainty, h, steps = model.uncertainty, plan.h, plan.steps
     worst = plan_worst_cases(plan)
     starts = YAW_RATE_STARTS
     n_worst = starts * len(worst.strategy)
@@ -280,8 +280,8 @@ def simulate_reach(
     )
     x = funnel.x0[0] + offsets[:, None] * yaw
 
-    theta = np.empty((samples, 3))
-    theta[n_worst:] = random_extreme_uncertainty(bounds, n_random, rng)
+    theta = np.empty((samples, uncertainty.dim))
+    theta[n_worst:] = random_extreme_uncertainty(uncertainty, n_random, rng)
     rates = np.exp(rng.uniform(math.log(SWITCH_RATE_MIN), math.log(SWITCH_RATE_MAX), n_switch))
     switch_probability = -np.expm1(-rates * h)
     angular = np.flatnonzero(funnel.angular)
@@ -311,9 +311,9 @@ def simulate_reach(
         if k == steps:
             break
         at = np.where(about_nominal[:, None], plan.x0[j], x[:n_worst])
-        theta[:n_worst] = worst_case_uncertainty(bounds, at, worst.steer[k, steer_of])
+        theta[:n_worst] = worst_case_uncertainty(model, at, worst.steer[k, steer_of])
         flips = np.flatnonzero(rng.random(n_switch) < switch_probability) + switching.start
-        theta[flips] = random_extreme_uncertainty(bounds, len(flips), rng)
+        theta[flips] = random_extreme_uncertainty(uncertainty, len(flips), rng)
         np.maximum(input_seen, np.abs(demand(x, j)).max(axis=1), out=input_seen)
         k1 = f(x, j)
         k2 = f(x + 0.5 * h * k1, j + 1)
@@ -411,9 +411,10 @@ def main() -> None:
         model = model_for_library(library)
         lo, hi = library_input_limits(library)
         limit = float(np.max(np.maximum(np.abs(lo), np.abs(hi))))
+        params = library.parameters
         print(
-            f"{path}: {len(library.funnels)} funnels, v in [{library.v_min:g}, "
-            f"{library.v_max:g}] m/s, wind {library.wind_set} of radius "
+            f"{path}: {len(library.funnels)} funnels, v in [{params['v_min']:g}, "
+            f"{params['v_max']:g}] m/s, wind {params['wind_set']} of radius "
             f"{model.bounds.wind_radius:g} m/s, input limit {limit:g} rad/s^2, "
             f"{args.samples} trajectories per funnel"
         )

@@ -205,7 +205,10 @@ class Library:
         :meth:`Planner.is_clear`)."""
         index = self.index(funnel)
         x = self.checked_state(state)
-        placement = place(self.data.funnels[index].x0[0], pose_of(x), self.data.placement)
+        heading = self.model.heading_index
+        placement = place(
+            self.data.funnels[index].x0[0], pose_of(x, heading), self.data.placement, heading
+        )
         return PlannedFunnel(self, index, placement)
 
 
@@ -309,11 +312,12 @@ class Plan:
         return tuple(f.name for f in self.funnels)
 
 
-def known_obstacles(obstacles, walls=None) -> TreeSet:
+def known_obstacles(obstacles, walls=None, axis: int = 0) -> TreeSet:
     """Obstacles as the collision checker reads them: ``obstacles``, convex
     polygons listed counter-clockwise (``(k, 2)`` vertex arrays, metres), and
-    ``walls = (x_min, x_max)``, the half-planes ``x <= x_min`` and ``x >= x_max``
-    (``None``: no walls)."""
+    ``walls = (lo, hi)``, the half-planes ``p[axis] <= lo`` and ``p[axis] >= hi``
+    (``None``: no walls; ``axis`` 0 for the plane's sides, 1 for the
+    quadrotor's floor and ceiling, the model's lateral axis)."""
     if isinstance(obstacles, (str, bytes)):
         obstacles = None  # a string is iterable, but no list of polygons
     try:
@@ -332,7 +336,8 @@ def known_obstacles(obstacles, walls=None) -> TreeSet:
         if not x_min < x_max:
             raise ArgumentError("walls", f"expected (x_min, x_max) with x_min < x_max, found "
                                 f"{shown(list(walls))}")
-        rows = wall_halfplanes((x_min, x_max, 0.0, 1.0))
+        bounds = (x_min, x_max, 0.0, 1.0) if axis == 0 else (0.0, 1.0, x_min, x_max)
+        rows = wall_halfplanes(bounds, axis)
     return dataclasses.replace(trees, walls=rows)
 
 
@@ -369,6 +374,7 @@ class Planner:
         self.settings = _planner_settings(library, {k: v for k, v in given.items()
                                                     if v is not None})
         s = self.settings
+        self._lateral = 1 - library.model.progress_axis  # the axis the walls bound
         self.checker = CollisionChecker(library.sections, mode=s.collision_check)
         self._planner = FunnelPlanner(
             library.data, library.sections, self.checker, s.horizon, s.objective,
@@ -381,7 +387,7 @@ class Planner:
         ``None`` when no sequence is acceptable (the state is in no funnel's
         inlet, or every sequence meets an obstacle)."""
         x = self.library.checked_state(state)
-        result = self._planner.replan(x, known_obstacles(obstacles, walls))
+        result = self._planner.replan(x, known_obstacles(obstacles, walls, self._lateral))
         plan = result.plan
         if plan is None:
             return None
@@ -405,7 +411,7 @@ class Planner:
         times = funnel.funnel.t
         interval = int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
         step = PlanStep(funnel.index, funnel.placement)
-        return self._planner.check_plan([step], known_obstacles(obstacles, walls), interval)[0]
+        return self._planner.check_plan([step], known_obstacles(obstacles, walls, self._lateral), interval)[0]
 
 
 def _planner_settings(library: Library, given: dict) -> FlightSettings:

@@ -12,17 +12,16 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from funnelkit.choices import PLACEMENTS
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_FUNNELS
-from funnelkit.models.base import UncertaintyBounds
+from funnelkit.models import MODELS as MODEL_CLASSES
 
-MODELS = ("plane2d",)
+MODELS = tuple(MODEL_CLASSES)
 #: Collocation samples per trajectory, and extra tail samples per funnel, at most.
 MAX_TRAJECTORY_SAMPLES = 1000
 #: Vertices of the polygon that stands for the wind disc, at most.
@@ -45,11 +44,24 @@ class TrajectoryConfig:
     start: tuple[float, ...]
     samples: int
     R: float
-    input_bound: float
-    psidot_bound: float
+    #: The plant's input limits (one per input); ``input_bound: b`` gives ``[-b, b]``.
+    input_min: tuple[float, ...]
+    input_max: tuple[float, ...]
+    #: ``|x_k| <= bound`` on the trajectory, by state name (the plane's ``psidot_bound``).
+    state_bounds: dict
     duration_bounds: tuple[float, float]
     defect_tol: float
     library: tuple[TrajectorySpec, ...]
+    #: The fraction of each input's range kept free for feedback on the trajectory.
+    input_margin: float = 0.0
+
+    @property
+    def planning_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The input limits the trajectory optimiser uses: the plant's, shrunk by
+        ``input_margin`` of the range on each side."""
+        lo, hi = np.array(self.input_min), np.array(self.input_max)
+        room = self.input_margin * (hi - lo)
+        return lo + room, hi - room
 
 
 @dataclass(frozen=True)
@@ -75,17 +87,24 @@ class FunnelConfig:
     tail_fraction: float = 0.1
     certificate: str = "samples"  # the paper's condition at the time samples; or "interval"
     shape: str = "riccati"  # M = S_riccati / rho; or "free" (needs certificate: interval)
-    shape_weights: tuple[float, ...] = (1.0, 1.0, 100.0, 1.0)  # path frame, for tr(W M^-1)
+    shape_weights: tuple[float, ...] = ()  # path frame, for tr(W M^-1) (model's default)
     max_step_change: float = 0.05  # shell half-thickness: M changes by at most this per step
     input_limits: bool = True  # every funnel lies where its controller is unsaturated
     mirror: bool = True  # compute one side of a mirror-symmetric library, mirror the other
     chain_margin: float = 0.0  # > 0: non-cyclic extent <= inlet, tapering to this fraction at T
+    #: "box": the inlet is x0_des; "invariant": the robust invariant ellipsoid of the
+    #: linearised closed loop at the start, times inlet_scale, on the coordinates the
+    #: placement does not shift (x0_des keeps the shifted ones' half-widths).
+    inlet: str = "box"
+    inlet_scale: float = 2.0
+    placement: str = "shift-xy-heading"  # the library's (composability.placement)
 
 
 @dataclass(frozen=True)
 class BuildConfig:
     model: str
-    bounds: UncertaintyBounds
+    #: The model's parameters (:meth:`funnelkit.models.base.Model.config_parameters`).
+    parameters: dict
     trajectories: TrajectoryConfig
     controller: ControllerConfig
     funnel: FunnelConfig
@@ -222,25 +241,20 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     data = load_yaml(text, where)
     root = _Section(data, "")
     model = root.choice("model", MODELS, "plane2d")
-    n = 4
+    cls = MODEL_CLASSES[model]
+    n, m = len(cls.state_names), len(cls.input_names)
+    defaults = cls.config_defaults
 
     unc = root.sub("uncertainty", {})
-    bounds = UncertaintyBounds(
-        v_nominal=unc.number("v_nominal", 10.0, positive=True),
-        v_min=unc.number("v_min", 9.5, positive=True),
-        v_max=unc.number("v_max", 10.5, positive=True),
-        wind_min=unc.number("wind_min", -0.3),
-        wind_max=unc.number("wind_max", 0.3),
-        wind_set=unc.choice("wind_set", WIND_SETS, "disc"),
-        disc_polygon_vertices=unc.integer(
-            "disc_polygon_vertices", 8, minimum=3, maximum=MAX_DISC_VERTICES
-        ),
-    )
+    par = root.sub("parameters", {})
+    try:
+        parameters = cls.config_parameters(par, unc)
+    except ValueError as exc:
+        key, _, problem = str(exc).partition(": ")
+        section = "uncertainty" if key in unc.data or key not in par.data else "parameters"
+        raise ConfigError(f"{section}.{key}", problem or str(exc)) from None
     unc.finish()
-    if not bounds.v_min <= bounds.v_nominal <= bounds.v_max:
-        raise ConfigError("uncertainty.v_nominal", "expected v_min <= v_nominal <= v_max")
-    if not bounds.wind_min <= 0.0 <= bounds.wind_max:
-        raise ConfigError("uncertainty.wind_min", "expected wind_min <= 0 <= wind_max")
+    par.finish()
 
     tr = root.sub("trajectories")
     specs = []
@@ -269,26 +283,50 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     duration_bounds = tr.vector("duration_bounds", 2, [0.2, 5.0])
     if not 0 < duration_bounds[0] < duration_bounds[1]:
         raise ConfigError("trajectories.duration_bounds", "expected 0 < min < max")
+    if "input_bound" in tr.data or not ("input_min" in tr.data or "input_max" in tr.data):
+        bound = tr.number("input_bound", 20.0, positive=True)
+        input_min, input_max = (-bound,) * m, (bound,) * m
+    else:
+        input_min, input_max = tr.vector("input_min", m), tr.vector("input_max", m)
+        if not all(lo < hi for lo, hi in zip(input_min, input_max)):
+            raise ConfigError("trajectories.input_max", "expected input_min < input_max")
+    bounds_data = tr.get("state_bounds", {})
+    if not isinstance(bounds_data, dict):
+        raise ConfigError("trajectories.state_bounds", "expected a mapping of state names to "
+                          "bounds")
+    sb = _Section(bounds_data, "trajectories.state_bounds")
+    state_bounds = {}
+    for name in sorted(bounds_data, key=str):
+        if name not in cls.state_names:
+            raise ConfigError(sb.key(str(name)), f"expected one of the {model} model's states "
+                              f"({', '.join(cls.state_names)})")
+        state_bounds[name] = sb.number(name, positive=True)
+    if "psidot" in cls.state_names and "psidot" not in state_bounds:  # the plane's own key
+        state_bounds["psidot"] = tr.number("psidot_bound", 3.0, positive=True)
     trajectories = TrajectoryConfig(
-        start=tr.vector("start", n, [0.0, 0.0, math.pi / 2, 0.0]),
+        start=tr.vector("start", n, list(defaults["start"])),
         samples=tr.integer("samples", 41, minimum=3, maximum=MAX_TRAJECTORY_SAMPLES),
         R=tr.number("R", 0.1, positive=True),
-        input_bound=tr.number("input_bound", 20.0, positive=True),
-        psidot_bound=tr.number("psidot_bound", 3.0, positive=True),
+        input_min=tuple(input_min),
+        input_max=tuple(input_max),
+        state_bounds=state_bounds,
         duration_bounds=duration_bounds,
         defect_tol=tr.number("defect_tol", 1e-6, positive=True),
         library=tuple(specs),
+        input_margin=tr.number("input_margin", 0.0, nonnegative=True),
     )
+    if not trajectories.input_margin < 0.5:
+        raise ConfigError("trajectories.input_margin", "expected a fraction below 0.5")
     tr.finish()
 
     co = root.sub("controller", {})
     controller = ControllerConfig(
-        Q=co.matrix("Q", n, [10.0, 0.1, 10.0, 1.0]),
-        R=co.matrix("R", 1, [0.1]),
+        Q=co.matrix("Q", n, list(defaults["Q"])),
+        R=co.matrix("R", m, [0.1] * m),
         gamma=co.number("gamma", 5.0, positive=True),
         S_T=None
         if co.get("S_T", None) == "steady"
-        else co.matrix("S_T", n, [100.0, 0.5, 100.0, 300.0]),
+        else co.matrix("S_T", n, list(defaults["S_T"])),
         steady_horizon=co.number("steady_horizon", 5.0, positive=True),
     )
     co.finish()
@@ -297,7 +335,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     rho0 = fu.get("rho0", None)
     if rho0 is not None:
         rho0 = fu.number("rho0", positive=True)
-    default_x0_des = [0.02, 0.02, 0.02, 0.4]
+    default_x0_des = list(defaults["x0_des"])
     x0_des = fu.get("x0_des", default_x0_des)
     if (
         isinstance(x0_des, list)
@@ -323,11 +361,13 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
         tail_fraction=fu.number("tail_fraction", 0.1, positive=True),
         certificate=fu.choice("certificate", CERTIFICATES, "samples"),
         shape=fu.choice("shape", SHAPES, "riccati"),
-        shape_weights=fu.vector("shape_weights", n, [1.0, 1.0, 100.0, 1.0]),
+        shape_weights=fu.vector("shape_weights", n, list(defaults["shape_weights"])),
         max_step_change=fu.number("max_step_change", 0.05, positive=True),
         input_limits=fu.boolean("input_limits", True),
         chain_margin=fu.number("chain_margin", 0.0, nonnegative=True),
         mirror=fu.boolean("mirror", True),
+        inlet=fu.choice("inlet", ("box", "invariant"), "box"),
+        inlet_scale=fu.number("inlet_scale", 2.0, positive=True),
     )
     if min(funnel.shape_weights) <= 0:
         raise ConfigError("funnel.shape_weights", "expected positive weights")
@@ -346,13 +386,24 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
         raise ConfigError("funnel.multiplier_degree", "expected an even degree")
 
     comp = root.sub("composability", {})
-    placement = comp.choice("placement", PLACEMENTS, "shift-xy-heading")
+    placement = comp.choice("placement", cls.placements, cls.placements[0])
     comp.finish()
-    if placement == "shift-xy-heading" and bounds.wind_set != "disc":
+    funnel = replace(funnel, placement=placement)
+    if funnel.inlet == "invariant" and funnel.shape != "free":
+        raise ConfigError("funnel.inlet", "the invariant inlet needs funnel.shape: free")
+    if placement == "shift-xy-heading" and parameters.get("wind_set", "disc") != "disc":
         raise ConfigError(
             "composability.placement",
             "shift-xy-heading rotates funnels, so it needs uncertainty.wind_set: disc "
             "(an x-interval wind is not invariant under rotation)",
+        )
+    order_limit = 3  # the interval certificate proves quartics: deviation degree <= 3
+    if funnel.certificate == "interval" and cls.deviation_degree(funnel.taylor_order) > 3:
+        raise ConfigError(
+            "funnel.taylor_order",
+            f"the interval certificate needs a deviation of degree <= {order_limit}; the "
+            f"{model} model's is {cls.deviation_degree(funnel.taylor_order)} at order "
+            f"{funnel.taylor_order}",
         )
 
     extra = {}
@@ -366,7 +417,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     _check_online_sections(data)
     return BuildConfig(
         model=model,
-        bounds=bounds,
+        parameters=parameters,
         trajectories=trajectories,
         controller=controller,
         funnel=funnel,
@@ -412,10 +463,8 @@ def load_config(path) -> BuildConfig:
 
 
 def make_model(config: BuildConfig):
-    """The config's model, with input limits ``[-input_bound, input_bound]`` on every input."""
-    from funnelkit.models.plane2d import Plane2D
-
-    cls = {"plane2d": Plane2D}[config.model]
-    bound = config.trajectories.input_bound
-    inputs = len(cls.input_names)
-    return cls(config.bounds, input_min=(-bound,) * inputs, input_max=(bound,) * inputs)
+    """The config's model, with the plant's input limits (``trajectories.input_bound``,
+    or ``input_min`` and ``input_max``)."""
+    cls = MODEL_CLASSES[config.model]
+    tr = config.trajectories
+    return cls.from_parameters(config.parameters, tr.input_min, tr.input_max)

@@ -36,13 +36,17 @@ def check_library(library: FunnelLibrary, where) -> None:
     if len(library.input_min) != len(cls.input_names):
         raise fail(attr_label("/model", "input_min"), f"expected {len(cls.input_names)} entries "
                    f"(the {library.model} model's inputs), found {len(library.input_min)}")
-    if not 0.0 < library.v_min <= library.v_nominal <= library.v_max:
-        raise fail(attr_label("/model", "v_nominal"), f"expected 0 < v_min <= v_nominal <= v_max, "
-                   f"found {library.v_min:g}, {library.v_nominal:g}, {library.v_max:g}")
-    if not library.wind_min <= 0.0 <= library.wind_max:
-        raise fail(attr_label("/model", "wind_min"), f"expected wind_min <= 0 <= wind_max, found "
-                   f"{library.wind_min:g}, {library.wind_max:g}")
-    if library.placement == "shift-xy-heading" and library.wind_set != "disc":
+    try:
+        model = cls.from_parameters(library.parameters, library.input_min, library.input_max)
+    except (KeyError, ValueError) as exc:
+        problem = f"missing parameter {exc}" if isinstance(exc, KeyError) else str(exc)
+        key = problem.split(":")[0] if isinstance(exc, ValueError) else "/model"
+        raise fail(attr_label("/model", key) if key in cls.parameter_kinds else "/model",
+                   problem.split(": ", 1)[-1]) from None
+    if library.placement not in model.placements:
+        raise fail(attr_label("/composable", "placement"), f"the {library.model} model allows "
+                   f"{', '.join(model.placements)}, found {shown(library.placement)}")
+    if library.placement == "shift-xy-heading" and model.uncertainty.disturbance != "disc":
         raise fail(attr_label("/composable", "placement"), "shift-xy-heading rotates funnels, so "
                    "it needs /model wind_set 'disc'")
     if not library.funnels:

@@ -100,10 +100,13 @@ def write_library(library: FunnelLibrary, path) -> None:
             h5.attrs["config_sha256"] = library.config_sha256
             h5.attrs["funnelkit_version"] = library.funnelkit_version
             model = h5.create_group("model")
-            for key in ("v_nominal", "v_min", "v_max", "wind_min", "wind_max"):
-                model.attrs[key] = float(getattr(library, key))
+            # The model's own parameters, by name and kind (Model.parameter_kinds).
+            from funnelkit.models import MODELS
+
+            for key, kind in MODELS[library.model].parameter_kinds.items():
+                value = library.parameters[key]
+                model.attrs[key] = str(value) if kind == "text" else float(value)
             model.attrs["state_names"] = np.array(library.state_names, dtype=h5py.string_dtype())
-            model.attrs["wind_set"] = library.wind_set
             model.attrs["input_min"] = np.array(library.input_min, dtype=float)
             model.attrs["input_max"] = np.array(library.input_max, dtype=float)
             h5.create_dataset(

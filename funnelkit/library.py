@@ -166,6 +166,20 @@ class Funnel:
         radius = np.sqrt(rho * np.maximum(spread[:-1], spread[1:]))
         return np.max(u + radius, axis=0)
 
+    def input_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lo, hi)`` (m,) on ``u0 - K xbar`` over the whole funnel,
+        between samples too (same interval bound as :meth:`max_input_demand`)."""
+        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))
+        spread = np.maximum(np.einsum("irk,ikr->ir", self.K, S_inv_Kt), 0.0)  # (N, m)
+        if len(self.t) == 1:
+            radius = np.sqrt(self.rho[0] * spread[0])
+            return self.u0[0] - radius, self.u0[0] + radius
+        rho = np.maximum(self.rho[:-1], self.rho[1:])[:, None]
+        radius = np.sqrt(rho * np.maximum(spread[:-1], spread[1:]))
+        lo = np.minimum(self.u0[:-1], self.u0[1:]) - radius
+        hi = np.maximum(self.u0[:-1], self.u0[1:]) + radius
+        return np.min(lo, axis=0), np.max(hi, axis=0)
+
 
 @dataclass(frozen=True)
 class FunnelLibrary:
@@ -173,12 +187,10 @@ class FunnelLibrary:
 
     model: str
     state_names: tuple[str, ...]
-    v_nominal: float
-    v_min: float
-    v_max: float
-    wind_min: float
-    wind_max: float
-    wind_set: str
+    #: The model's named parameters (:attr:`funnelkit.models.base.Model.parameter_kinds`),
+    #: as stored in ``/model``: the plane's speed and wind bounds, the quadrotor's
+    #: mass, arm, inertia, gravity and disturbance radius.
+    parameters: dict
     funnels: tuple[Funnel, ...]
     composable: np.ndarray
     placement: str
@@ -200,6 +212,7 @@ class FunnelLibrary:
         object.__setattr__(self, "composable", comp)
         object.__setattr__(self, "funnels", tuple(self.funnels))
         object.__setattr__(self, "state_names", tuple(self.state_names))
+        object.__setattr__(self, "parameters", dict(self.parameters))
         lower = checked_array("input_min", self.input_min, (None,))
         upper = checked_array("input_max", self.input_max, (len(lower),))
         if not np.all(lower < upper):

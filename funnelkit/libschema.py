@@ -37,8 +37,8 @@ DIAGNOSTIC_DATASETS = ("solve_time_s", "gram_min_eig", "residual", "remainder", 
 ROOT_ATTRS = ("format", "format_version", "model", "config_yaml", "config_sha256",
               "funnelkit_version")
 ROOT_MEMBERS = ("model", "funnel_names", "funnels", "composable", "extras")
-MODEL_REALS = ("v_nominal", "v_min", "v_max", "wind_min", "wind_max")
-MODEL_ATTRS = MODEL_REALS + ("state_names", "wind_set", "input_min", "input_max")
+#: ``/model`` attributes every model has; the rest are its ``parameter_kinds``.
+MODEL_COMMON = ("state_names", "input_min", "input_max")
 FUNNEL_ATTRS = ("verified", "min_gram_eig", "max_residual", "angular")
 #: Funnel attributes the build writes besides FUNNEL_ATTRS, with their kind.
 DIAGNOSTIC_ATTRS = {
@@ -207,19 +207,21 @@ def _header(f: _Fields, root: RawGroup) -> None:
 
 
 def _model_fields(f: _Fields, root: RawGroup) -> dict:
-    from funnelkit.config import WIND_SETS
     from funnelkit.models import MODELS
 
     model_name = f.text(*f.attr(root, "model", "/"), choices=tuple(MODELS))
+    cls = MODELS[model_name]
     group = root.members["model"]
     if not isinstance(group, RawGroup):
         raise f.fail("/model", "expected a group")
-    f.only(group.attrs, MODEL_ATTRS, "/model", "attribute")
+    f.only(group.attrs, MODEL_COMMON + tuple(cls.parameter_kinds), "/model", "attribute")
     out = {"model": model_name}
-    for key in MODEL_REALS:
-        out[key] = f.real(*f.attr(group, key, "/model"))
+    parameters = {}
+    for key, kind in cls.parameter_kinds.items():
+        value, name = f.attr(group, key, "/model")
+        parameters[key] = f.text(value, name) if kind == "text" else f.real(value, name)
+    out["parameters"] = parameters
     out["state_names"] = tuple(f.strings(*f.attr(group, "state_names", "/model")))
-    out["wind_set"] = f.text(*f.attr(group, "wind_set", "/model"), choices=WIND_SETS)
     limits = []
     for key in ("input_min", "input_max"):
         value, name = f.attr(group, key, "/model")
@@ -227,7 +229,6 @@ def _model_fields(f: _Fields, root: RawGroup) -> dict:
                               name, (None,)))
     out["input_min"], out["input_max"] = limits
     # The model fixes the dimensions every dataset is read with: check them first.
-    cls = MODELS[model_name]
     if out["state_names"] != tuple(cls.state_names):
         raise f.fail(attr_label("/model", "state_names"), f"expected {list(cls.state_names)} "
                      f"(the {model_name} model's), found {shown(list(out['state_names']))}")
@@ -337,7 +338,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
 
 
 def _composable(f: _Fields, root: RawGroup, F: int) -> tuple[np.ndarray, str]:
-    from funnelkit.config import PLACEMENTS
+    from funnelkit.choices import PLACEMENTS
 
     node = f.dataset(root, "composable", "")
     value = node.value

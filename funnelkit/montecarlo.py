@@ -1,4 +1,4 @@
-"""Monte Carlo check of funnels against the true nonlinear plane dynamics.
+"""Monte Carlo check of funnels against the true nonlinear dynamics of any model.
 
 The SOS certificate is computed on a Taylor model of the dynamics with a
 polygon around the wind set.  This module is the independent check: start
@@ -36,7 +36,7 @@ from funnelkit.arrays import wrap_angle
 from funnelkit.errors import ConfigError
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
-from funnelkit.models.base import Model, UncertaintyBounds
+from funnelkit.models.base import Model
 
 #: Relative slack on ``V <= rho``: absorbs rounding, since the samples start on the boundary.
 ESCAPE_SLACK = 1e-9
@@ -97,50 +97,23 @@ def sample_boundary(funnel: Funnel, samples: int, rng: np.random.Generator) -> n
     return funnel.x0[0] + math.sqrt(funnel.rho[0]) * directions @ inverse_root
 
 
-def worst_case_uncertainty(
-    bounds: UncertaintyBounds, x: np.ndarray, grad_V: np.ndarray
-) -> np.ndarray:
-    """The ``theta = (v, d_x, d_y)`` (..., 3) that maximises ``grad_V . f(x, u, theta)``.
+def worst_case_uncertainty(model: Model, x: np.ndarray, grad_V: np.ndarray) -> np.ndarray:
+    """The ``theta`` (..., p) that maximises ``grad_V . f(x, u, theta)``.
 
-    ``f`` is affine in ``theta``: the speed enters along ``(-cos psi, sin psi)``
-    and the wind additively, so the maximiser is the speed bound matching the
-    sign of ``grad_V . (-cos psi, sin psi)`` and the wind at the interval end
-    matching the sign of ``dV/dx`` (``"x-interval"``) or of radius
-    ``wind_radius`` along ``(dV/dx, dV/dy)`` (``"disc"``).  Speeds in m/s.
+    ``f`` is affine in ``theta`` through ``G(x)`` (:meth:`Model.uncertainty_gain`),
+    so this is the member of the set maximising ``(G(x)' grad_V) . theta``
+    (:meth:`UncertaintySet.maximise`): for the plane, the speed bound matching
+    the sign of ``grad_V . (-cos psi, sin psi)`` and the wind of full radius
+    along ``(dV/dx, dV/dy)``.
     """
-    psi = x[..., 2]
-    gx, gy = grad_V[..., 0], grad_V[..., 1]
-    v = np.where(-gx * np.cos(psi) + gy * np.sin(psi) > 0.0, bounds.v_max, bounds.v_min)
-    if bounds.wind_set == "x-interval":
-        dx = np.where(gx > 0.0, bounds.wind_max, bounds.wind_min)
-        dy = np.zeros_like(dx)
-    elif bounds.wind_set == "disc":
-        norm = np.hypot(gx, gy)
-        safe = np.where(norm > 0.0, norm, 1.0)
-        dx = np.where(norm > 0.0, bounds.wind_radius * gx / safe, bounds.wind_radius)
-        dy = np.where(norm > 0.0, bounds.wind_radius * gy / safe, 0.0)
-    else:
-        raise ConfigError("wind_set", f"expected 'x-interval' or 'disc', found {bounds.wind_set!r}")
-    return np.stack([v, dx, dy], axis=-1)
+    gain = np.einsum("...kp,...k->...p", model.uncertainty_gain(x), grad_V)
+    return model.uncertainty.maximise(gain)
 
 
-def random_extreme_uncertainty(
-    bounds: UncertaintyBounds, count: int, rng: np.random.Generator
-) -> np.ndarray:
-    """``count`` random extreme points (count, 3) of the uncertainty set.
-
-    Speed at ``v_min`` or ``v_max``; wind at an interval end, or on the disc's circle.
-    """
-    v = rng.choice([bounds.v_min, bounds.v_max], size=count)
-    if bounds.wind_set == "x-interval":
-        dx = rng.choice([bounds.wind_min, bounds.wind_max], size=count)
-        dy = np.zeros(count)
-    elif bounds.wind_set == "disc":
-        angle = rng.uniform(0.0, 2.0 * math.pi, size=count)
-        dx, dy = bounds.wind_radius * np.cos(angle), bounds.wind_radius * np.sin(angle)
-    else:
-        raise ConfigError("wind_set", f"expected 'x-interval' or 'disc', found {bounds.wind_set!r}")
-    return np.stack([v, dx, dy], axis=-1)
+def random_extreme_uncertainty(uncertainty, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random extreme points (count, p) of an uncertainty set
+    (:meth:`UncertaintySet.extremes`)."""
+    return uncertainty.extremes(rng, count)
 
 
 @dataclass(frozen=True)
@@ -193,7 +166,6 @@ def verify_funnel(
     if not dt > 0.0:
         raise ConfigError("dt", f"expected a positive step in seconds, found {dt}")
     rng = np.random.default_rng(seed)
-    bounds = model.bounds
     samples = int(samples)
     # The 1e-9 keeps rounding in duration / dt from adding a step when dt divides it.
     steps = max(1, math.ceil(funnel.duration / dt - 1e-9))
@@ -221,7 +193,7 @@ def verify_funnel(
 
     x = sample_boundary(funnel, samples, rng)
     initial = x.copy()
-    theta = random_extreme_uncertainty(bounds, samples, rng)
+    theta = random_extreme_uncertainty(model.uncertainty, samples, rng)
     n_switch = switching.stop - switching.start
     rates = np.exp(rng.uniform(math.log(SWITCH_RATE_MIN), math.log(SWITCH_RATE_MAX), n_switch))
     switch_probability = -np.expm1(-rates * h)
@@ -241,9 +213,9 @@ def verify_funnel(
             first_escape[escaped_now] = plan.t[j]
         if k == steps:
             break
-        theta[worst] = worst_case_uncertainty(bounds, x[worst], 2.0 * Sxbar[worst])
+        theta[worst] = worst_case_uncertainty(model, x[worst], 2.0 * Sxbar[worst])
         flips = np.flatnonzero(rng.random(n_switch) < switch_probability) + switching.start
-        theta[flips] = random_extreme_uncertainty(bounds, len(flips), rng)
+        theta[flips] = random_extreme_uncertainty(model.uncertainty, len(flips), rng)
         saturated[:] = False
         k1 = f(x, j, theta)
         k2 = f(x + 0.5 * h * k1, j + 1, theta)

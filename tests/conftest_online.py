@@ -18,8 +18,7 @@ from scipy.integrate import solve_ivp
 
 from funnelkit.libio import write_library
 from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.models.base import UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 
 START = np.array([0.0, 0.0, math.pi / 2, 0.0])
 Q = np.diag([10.0, 0.5, 10.0, 1.0])
@@ -125,12 +124,14 @@ def make_library(
     return FunnelLibrary(
         model="plane2d",
         state_names=("x", "y", "psi", "psidot"),
-        v_nominal=bounds.v_nominal,
-        v_min=bounds.v_min,
-        v_max=bounds.v_max,
-        wind_min=bounds.wind_min,
-        wind_max=bounds.wind_max,
-        wind_set=wind_set,
+        parameters={
+            "v_nominal": bounds.v_nominal,
+            "v_min": bounds.v_min,
+            "v_max": bounds.v_max,
+            "wind_min": bounds.wind_min,
+            "wind_max": bounds.wind_max,
+            "wind_set": wind_set,
+        },
         funnels=tuple(funnels),
         composable=comp,
         placement=placement,

@@ -17,8 +17,9 @@ from typing import Callable
 
 import numpy as np
 
-from funnelkit.models.base import Model, UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D, plane_uncertainty_description
+from funnelkit.models.base import Model
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds, plane_uncertainty_description
+from funnelkit.models.quad2d import Quad2D
 from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
 from funnelkit.online.placement import place, pose_of
 
@@ -42,7 +43,7 @@ class ModelCase:
     state_scale: np.ndarray
     #: Typical funnel half-widths per coordinate (units of the state).
     deviation_scale: np.ndarray
-    #: Typical |input| per input.
+    #: Typical |input - input_centre| per input.
     input_scale: np.ndarray
     #: ``members(rng, k)``: points of the true set, spread through it.
     members: Callable[[np.random.Generator, int], np.ndarray]
@@ -68,6 +69,16 @@ class ModelCase:
     random_extremes: Callable | None = None
     #: Optional: the S-procedure description ``extra -> (active, centre, radius, W_j)``.
     sprocedure: Callable | None = None
+    #: Where random inputs are centred (zero when None).
+    input_centre_at: np.ndarray | None = None
+    #: Typical size of a feedback gain's entries (random ``K`` for the remainder checks).
+    gain_scale: float = 1.0
+
+    @property
+    def input_centre(self) -> np.ndarray:
+        if self.input_centre_at is None:
+            return np.zeros(self.model.n_inputs)
+        return np.asarray(self.input_centre_at, dtype=float)
 
 
 # -- plane2d ---------------------------------------------------------------------
@@ -77,7 +88,8 @@ PLANE_OUTSIDE = 1e-3
 
 
 def _plane_frame_at(mode: str, start: np.ndarray, x: np.ndarray) -> Frame:
-    p = place(start, pose_of(x), mode)
+    heading = Plane2D.heading_index
+    p = place(start, pose_of(x, heading), mode, heading=heading)
 
     def theta_to_world(theta):
         theta = np.asarray(theta, dtype=float)
@@ -148,9 +160,66 @@ def plane_case(label: str, wind_set: str, wind_min: float, wind_max: float) -> M
         # A rotated x-interval wind is not an x-interval wind (config refuses it).
         placement_modes=("shift-xy-heading", "shift-xy") if disc else ("shift-xy",),
         frame_at=_plane_frame_at,
-        worst_case=lambda x, grad: worst_case_uncertainty(bounds, x, grad),
-        random_extremes=lambda rng, k: random_extreme_uncertainty(bounds, k, rng),
+        worst_case=lambda x, grad: worst_case_uncertainty(model, x, grad),
+        random_extremes=lambda rng, k: random_extreme_uncertainty(model.uncertainty, k, rng),
         sprocedure=lambda extra: plane_uncertainty_description(model, extra),
+    )
+
+
+# -- quad2d ----------------------------------------------------------------------
+
+#: Disturbances just outside the disc.
+QUAD_OUTSIDE = 1e-3
+
+
+def _quad_frame_at(mode: str, start: np.ndarray, x: np.ndarray) -> Frame:
+    # No heading: placements translate in x-z only, and the disturbance
+    # acceleration (a free vector of that plane) goes along unchanged.
+    p = place(start, pose_of(x, None), mode, heading=None)
+    return Frame(to_world=p.to_world, to_own=p.to_own, theta_to_world=p.vector_to_world)
+
+
+def quad_case(label: str, disturbance_radius: float, input_scale: float,
+              gain_scale: float) -> ModelCase:
+    """The planar quadrotor: theta = (d_x, d_z), a disturbance acceleration in the
+    disc of radius ``disturbance_radius``; random thrusts about hover, spread by
+    ``input_scale`` (N), and random gains of entries ``gain_scale``."""
+    model = Quad2D(disturbance_radius=disturbance_radius)
+    radius = disturbance_radius
+
+    def disc(rng, k, r):
+        angle = rng.uniform(0.0, 2.0 * math.pi, k)
+        return np.stack([r * np.cos(angle), r * np.sin(angle)], axis=1)
+
+    def members(rng, k):
+        return disc(rng, k, radius * np.sqrt(rng.uniform(0.0, 1.0, k)))
+
+    def extremes(rng, k):
+        return disc(rng, k, radius * np.ones(k))
+
+    def outsiders(rng, k):
+        return disc(rng, k, (radius + QUAD_OUTSIDE) * np.ones(k))
+
+    n_polygon = 8
+    return ModelCase(
+        label=label,
+        model=model,
+        state_scale=np.array([20.0, 20.0, math.pi, 2.0, 2.0, 1.0]),
+        deviation_scale=np.array([0.5, 0.5, 0.35, 0.5, 0.5, 1.0]),
+        # Thrusts about hover (m g / 2 = 2.4 N per rotor).
+        input_scale=np.full(2, input_scale),
+        input_centre_at=np.full(2, 0.5 * model.m * model.g),
+        gain_scale=gain_scale,
+        members=members,
+        extremes=extremes,
+        outsiders=outsiders,
+        contains=model.uncertainty.contains,
+        vertex_excess=radius * (1.0 / math.cos(math.pi / n_polygon) - 1.0),
+        disturbance_columns=(0, 1),
+        placement_modes=("shift-xy",),
+        frame_at=_quad_frame_at,
+        worst_case=lambda x, grad: worst_case_uncertainty(model, x, grad),
+        random_extremes=lambda rng, k: random_extreme_uncertainty(model.uncertainty, k, rng),
     )
 
 
@@ -162,5 +231,12 @@ CASES: dict[str, list[ModelCase]] = {
         plane_case("plane2d-calm-disc", "disc", 0.0, 0.0),
         plane_case("plane2d-interval", "x-interval", -0.3, 0.3),
         plane_case("plane2d-skew-interval", "x-interval", -0.1, 0.4),
+    ],
+    # The quadrotor's thrust multiplies the remainder; its bounds add the largest
+    # thrust on the set to the terms, so they are tight where the thrust is
+    # nearly steady (small gains): the calm case, where the bounds must be reached.
+    "quad2d": [
+        quad_case("quad2d-disc", 0.5, input_scale=2.5, gain_scale=1.0),
+        quad_case("quad2d-calm-disc", 0.0, input_scale=0.5, gain_scale=0.05),
     ],
 }

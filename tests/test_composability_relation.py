@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from funnelkit.arrays import wrap_angle
+from funnelkit.models import model_for_library
 from funnelkit.offline.composability import (
     composability_matrix,
     composable_fixed,
@@ -95,11 +96,12 @@ def predecessors(lib):
 @pytest.mark.parametrize("mode", ["shift-xy-heading", "shift-xy"])
 @pytest.mark.parametrize("rule", [composable_pair, composable_fixed], ids=["pair", "fixed"])
 def test_relation_agrees_with_placing_sampled_outlet_states(lib, mode, rule):
+    model = model_for_library(lib)
     rng = np.random.default_rng(0)
     verdicts = {True: 0, False: 0}
     for f_i in predecessors(lib):
         for f_j in successors(lib):
-            contained, _ = rule(f_i, f_j, mode)
+            contained, _ = rule(f_i, f_j, mode, model)
             worst = worst_ratio(f_i, f_j, mode, rng, fixed=rule is composable_fixed)
             if contained:
                 assert worst <= 1.0 + PLACEMENT_TOL, (f_i.name, f_j.name, worst)
@@ -116,7 +118,7 @@ def test_a_pair_that_must_fail(lib):
     outlet state has a yaw rate the inlet does not hold."""
     straight = lib.funnel("straight")
     small = dataclasses.replace(straight, rho=straight.rho * 0.25)
-    contained, margin = composable_pair(straight, small, "shift-xy-heading")
+    contained, margin = composable_pair(straight, small, "shift-xy-heading", model_for_library(lib))
     assert not contained and margin < 0
     assert worst_ratio(straight, small, "shift-xy-heading", np.random.default_rng(1)) > 1.0
 
@@ -126,15 +128,16 @@ def test_matrix_matches_the_yaw_rate_closed_form(lib):
     have zero nominal yaw rate, so ``i -> j`` iff the outlet's yaw-rate half-width
     is at most the inlet slice's: ``rho_i(T) (S_i(T)^-1)[3,3] <= rho_j(0) / S_j(0)[3,3]``
     (conftest_online builds ``lib.composable`` from it)."""
+    model = model_for_library(lib)
     funnels = [f for f in successors(lib)]
-    C, _ = composability_matrix(lib.funnels, "shift-xy-heading")
+    C, _ = composability_matrix(lib.funnels, "shift-xy-heading", model)
     np.testing.assert_array_equal(C, lib.composable)
     for f_i in predecessors(lib):
         for f_j in funnels:
             outlet = f_i.rho[-1] * np.linalg.inv(f_i.S[-1])[3, 3]
             inlet = f_j.rho[0] / f_j.S[0][3, 3]
             if abs(outlet / inlet - 1.0) > 1e-6:
-                assert composable_pair(f_i, f_j, "shift-xy-heading")[0] == (outlet <= inlet)
+                assert composable_pair(f_i, f_j, "shift-xy-heading", model)[0] == (outlet <= inlet)
 
 
 def test_heading_rotation_is_the_placements_linear_part():

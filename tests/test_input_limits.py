@@ -19,8 +19,7 @@ from funnelkit.config import make_model, parse_config
 from funnelkit.errors import LibraryFormatError
 from funnelkit.libio import FORMAT_VERSION, read_library, write_library
 from funnelkit.models import model_for_library
-from funnelkit.models.base import UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.montecarlo import verify_funnel
 from funnelkit.online.forest import Forest
 from funnelkit.online.settings import FlightSettings
@@ -184,8 +183,9 @@ def test_verify_flies_the_clipped_plant():
     funnel = straight_funnel("wide", rho0=0.5, growth=0.0)
     limit = 0.3 * float(funnel.max_input_demand()[0])
     library = library_of([funnel], input_bound=limit)
-    point = dict(v_min=10.3, v_max=10.3, wind_min=0.2, wind_max=0.2)
-    model = model_for_library(dataclasses.replace(library, **point))
+    # A one-point set (a steady wind, which a library's bounds may not hold: built directly).
+    point = UncertaintyBounds(library.parameters["v_nominal"], 10.3, 10.3, 0.2, 0.2, "x-interval")
+    model = Plane2D(point, input_min=library.input_min, input_max=library.input_max)
     check = verify_funnel(funnel, model, samples=30, seed=6)
     assert check.saturated_steps > 0
     theta = np.array([10.3, 0.2, 0.0])

@@ -30,7 +30,7 @@ from scipy.optimize import nnls
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.models import MODELS
-from funnelkit.offline.composability import PLACEMENT_CYCLIC
+from funnelkit.offline.interval import EndPoint
 
 ALL_CASES = [case for name in MODELS for case in CASES.get(name, [])]
 MIRRORED = [case for case in ALL_CASES if case.model.mirror() is not None]
@@ -94,7 +94,7 @@ def random_state(case, rng) -> np.ndarray:
 
 
 def random_input(case, rng) -> np.ndarray:
-    return rng.normal(size=case.model.n_inputs) * case.input_scale
+    return case.input_centre + rng.normal(size=case.model.n_inputs) * case.input_scale
 
 
 def state_difference(model, a, b) -> np.ndarray:
@@ -102,9 +102,23 @@ def state_difference(model, a, b) -> np.ndarray:
     return np.where(model.angular, wrap_angle(d), d)
 
 
-def evaluate_taylor(F, G, xbar):
-    """``F(xbar)`` (n,) and ``G(xbar)`` (n, n_theta) from the model's polynomials."""
-    return np.array([p(xbar) for p in F]), np.array([[p(xbar) for p in row] for row in G])
+def evaluate_taylor(parts, xbar):
+    """``F(xbar)`` (n,), ``B(xbar)`` (n, m) and ``G(xbar)`` (n, n_theta) from the
+    model's polynomials (:class:`funnelkit.models.base.TaylorParts`)."""
+    return (
+        np.array([p(xbar) for p in parts.F]),
+        np.array([[p(xbar) for p in row] for row in parts.B]),
+        np.array([[p(xbar) for p in row] for row in parts.G]),
+    )
+
+
+def taylor_polynomials(parts) -> list:
+    return list(parts.F) + [p for row in parts.B for p in row] + [p for row in parts.G for p in row]
+
+
+def random_gain(case, rng) -> np.ndarray:
+    """A random feedback gain ``K`` (m, n) of the case's typical size."""
+    return rng.normal(size=(case.model.n_inputs, case.model.n_states)) * case.gain_scale
 
 
 def random_shape(case, rng) -> np.ndarray:
@@ -214,9 +228,16 @@ def test_declarations_have_consistent_sizes(case):
     model = case.model
     n, m = model.n_states, model.n_inputs
     assert len(model.cyclic) == len(model.angular) == n
-    assert model.input_matrix().shape == (n, m)
     assert model.input_min.shape == model.input_max.shape == (m,)
     p = len(model.nominal_theta())
+    x = random_state(case, np.random.default_rng(0))
+    parts = model.taylor_parts(x, 1)
+    assert len(parts.F) == n
+    assert len(parts.B) == n and all(len(row) == m for row in parts.B)
+    assert len(parts.G) == n and all(len(row) == p for row in parts.G)
+    assert model.uncertainty_gain(x).shape == (n, p)
+    assert model.uncertainty_gain(np.stack([x, x, x])).shape == (3, n, p)
+    assert model.input_reference().shape == (m,)
     assert model.theta_vertices().shape[1] == p
     assert all(part.shape[1] == p for part in model.uncertainty_parts())
     assert case.members(np.random.default_rng(0), 3).shape == (3, p)
@@ -259,15 +280,22 @@ def test_numpy_math_casadi_and_vectorised_dynamics_agree(case):
 
 @pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
 def test_input_enters_through_the_input_matrix_and_theta_affinely(case):
-    """``f(x, u, theta) = F(x) + B u + G(x) theta``: what the SOS stage assumes."""
+    """``f(x, u, theta) = F(x) + B(x) u + G(x) theta``: what the SOS stage assumes,
+    with ``B(x)`` the Taylor parts' input matrix at zero deviation and ``G(x)`` the
+    model's ``uncertainty_gain``."""
     model = case.model
-    B = model.input_matrix()
     rng = np.random.default_rng(3)
     for _ in range(10):
         x, u = random_state(case, rng), random_input(case, rng)
+        _, B, G_taylor = evaluate_taylor(model.taylor_parts(x, 1), np.zeros(model.n_states))
+        G = model.uncertainty_gain(x)
+        np.testing.assert_allclose(G_taylor, G, rtol=0, atol=SAME_FORMULA_TOL)
         a, b = case.members(rng, 2)
         base = f(model, x, np.zeros(model.n_inputs), a)
         np.testing.assert_allclose(f(model, x, u, a) - base, B @ u, atol=SAME_FORMULA_TOL)
+        np.testing.assert_allclose(
+            f(model, x, u, a) - f(model, x, u, b), G @ (a - b), atol=SAME_FORMULA_TOL
+        )
         for w in (-1.5, 0.3, 2.0):  # affine, not only convex, combinations
             mixed = f(model, x, u, (1 - w) * a + w * b)
             expect = (1 - w) * f(model, x, u, a) + w * f(model, x, u, b)
@@ -309,16 +337,15 @@ def test_linearize_matches_central_differences(case):
 @pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
 def test_taylor_parts_equal_the_dynamics_at_the_expansion_point(case, order):
     model = case.model
-    B = model.input_matrix()
     rng = np.random.default_rng(5)
     for _ in range(10):
         x0, u = random_state(case, rng), random_input(case, rng)
         theta = case.members(rng, 1)[0]
-        F, G = model.taylor_parts(x0, order)
-        assert all(poly.degree <= order for poly in F + [g for row in G for g in row])
-        Fv, Gv = evaluate_taylor(F, G, np.zeros(model.n_states))
+        parts = model.taylor_parts(x0, order)
+        assert all(poly.degree <= order for poly in taylor_polynomials(parts))
+        Fv, Bv, Gv = evaluate_taylor(parts, np.zeros(model.n_states))
         np.testing.assert_allclose(
-            Fv + B @ u + Gv @ theta, f(model, x0, u, theta), rtol=0, atol=EXPANSION_POINT_TOL
+            Fv + Bv @ u + Gv @ theta, f(model, x0, u, theta), rtol=0, atol=EXPANSION_POINT_TOL
         )
 
 
@@ -326,19 +353,18 @@ def test_taylor_parts_equal_the_dynamics_at_the_expansion_point(case, order):
 @pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
 def test_taylor_error_shrinks_at_order_plus_one(case, order):
     model = case.model
-    B = model.input_matrix()
     rng = np.random.default_rng(6)
     scales = 0.5 ** np.arange(2, 9)
     for _ in range(8):
         x0, u = random_state(case, rng), random_input(case, rng)
         theta = case.extremes(rng, 1)[0]
         direction = rng.normal(size=model.n_states) * case.deviation_scale
-        F, G = model.taylor_parts(x0, order)
+        parts = model.taylor_parts(x0, order)
         errors = []
         for s in scales:
-            Fv, Gv = evaluate_taylor(F, G, s * direction)
+            Fv, Bv, Gv = evaluate_taylor(parts, s * direction)
             true = f(model, x0 + s * direction, u, theta)
-            errors.append(np.linalg.norm(true - (Fv + B @ u + Gv @ theta)))
+            errors.append(np.linalg.norm(true - (Fv + Bv @ u + Gv @ theta)))
         errors = np.array(errors)
         above = errors > TAYLOR_NOISE
         if above.sum() < 3:
@@ -363,21 +389,21 @@ def remainder_excess(case, order) -> np.ndarray:
     if key in _EXCESS:
         return _EXCESS[key]
     model = case.model
-    B = model.input_matrix()
     rng = np.random.default_rng(7)
     worst = np.zeros(2)
     for _ in range(REMAINDER_TRIALS):
         x0, S = random_state(case, rng), random_shape(case, rng)
+        u0, K = random_input(case, rng), random_gain(case, rng)
         rho = rng.uniform(0.5, 1.5)
-        eps = model.remainder_bound(S, rho, order)
+        eps = model.remainder_bound(S, rho, order, K, u0)
         assert eps >= 0.0
         polytopes = [model.theta_vertices(eps), model.theta_vertices(TIGHT_FRACTION * eps)]
-        F, G = model.taylor_parts(x0, order)
+        parts = model.taylor_parts(x0, order)
         for xbar in ellipsoid_points(S, rho, rng, 8):
-            u = random_input(case, rng)
-            Fv, Gv = evaluate_taylor(F, G, xbar)
+            u = u0 - K @ xbar  # the controller the bound is for
+            Fv, Bv, Gv = evaluate_taylor(parts, xbar)
             for theta in np.concatenate([case.extremes(rng, 3), case.members(rng, 1)]):
-                target = f(model, x0 + xbar, u, theta) - Fv - B @ u
+                target = f(model, x0 + xbar, u, theta) - Fv - Bv @ u
                 gaps = [hull_gap(V @ Gv.T, target) for V in polytopes]
                 worst = np.maximum(worst, [gaps[0][1], gaps[1][0]])
     _EXCESS[key] = worst
@@ -408,35 +434,35 @@ def interval_excess(case, order) -> np.ndarray:
     if key in _EXCESS:
         return _EXCESS[key]
     model = case.model
-    B = model.input_matrix()
-    n, m = model.n_states, model.n_inputs
+    n = model.n_states
     rng = np.random.default_rng(8)
     worst = np.zeros(2)
     for _ in range(REMAINDER_TRIALS):
         x0_a = random_state(case, rng)
         x0_b = x0_a + rng.normal(size=n) * case.deviation_scale
         u0_a, u0_b = random_input(case, rng), random_input(case, rng)
-        K_a, K_b = rng.normal(size=(2, m, n))
+        K_a, K_b = random_gain(case, rng), random_gain(case, rng)
         M_a = random_shape(case, rng)
         r_out = rng.uniform(1.0, 1.3)
+        a, b = EndPoint(x0_a, u0_a, K_a), EndPoint(x0_b, u0_b, K_b)
         try:
-            eps = model.interval_disturbance(M_a, r_out, x0_a, x0_b, order)
+            eps = model.interval_disturbance(M_a, r_out, a, b, order)
         except NotImplementedError:
             pytest.skip(f"{model.name} has no interval disturbance bound")
         polytopes = [
             minkowski_sum(model.uncertainty_parts(fraction * eps))
             for fraction in (1.0, TIGHT_FRACTION)
         ]
-        F_a, G_a = model.taylor_parts(x0_a, order)
-        F_b, G_b = model.taylor_parts(x0_b, order)
+        parts_a = model.taylor_parts(x0_a, order)
+        parts_b = model.taylor_parts(x0_b, order)
         for tau in np.r_[0.0, 0.5, 1.0, rng.uniform(0.0, 1.0, 2)]:
             x0 = (1 - tau) * x0_a + tau * x0_b
             u0, K = (1 - tau) * u0_a + tau * u0_b, (1 - tau) * K_a + tau * K_b
             for xbar in ellipsoid_points(M_a, r_out, rng, 4):
-                Fa, Ga = evaluate_taylor(F_a, G_a, xbar)
-                Fb, Gb = evaluate_taylor(F_b, G_b, xbar)
-                drift = (1 - tau) * (Fa + B @ (u0_a - K_a @ xbar)) + tau * (
-                    Fb + B @ (u0_b - K_b @ xbar)
+                Fa, Ba, Ga = evaluate_taylor(parts_a, xbar)
+                Fb, Bb, Gb = evaluate_taylor(parts_b, xbar)
+                drift = (1 - tau) * (Fa + Ba @ (u0_a - K_a @ xbar)) + tau * (
+                    Fb + Bb @ (u0_b - K_b @ xbar)
                 )
                 G_blend = (1 - tau) * Ga + tau * Gb
                 for theta in case.extremes(rng, 3):
@@ -500,7 +526,7 @@ def test_placement_at_a_state_zeroes_its_cyclic_deviation(item):
     are untouched."""
     case, mode = item
     model = case.model
-    cyclic = np.asarray(PLACEMENT_CYCLIC[mode])
+    cyclic = np.asarray(model.shifted_coordinates(mode))
     assert not np.any(cyclic & ~np.asarray(model.cyclic)), (
         "a placement shifts a non-cyclic coordinate"
     )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -11,6 +10,7 @@ import scipy.linalg
 
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.montecarlo import (
     STRATEGIES,
     random_extreme_uncertainty,
@@ -67,12 +67,14 @@ def library_of(
     return FunnelLibrary(
         "plane2d",
         ("x", "y", "psi", "psidot"),
-        SPEED,
-        9.5,
-        10.5,
-        -0.3,
-        0.3,
-        wind_set,
+        {
+            "v_nominal": SPEED,
+            "v_min": 9.5,
+            "v_max": 10.5,
+            "wind_min": -0.3,
+            "wind_max": 0.3,
+            "wind_set": wind_set,
+        },
         tuple(funnels),
         np.zeros((len(funnels), len(funnels))),
         "end",
@@ -176,12 +178,11 @@ def max_vdot_on_grid(model, x: np.ndarray, grad: np.ndarray) -> float:
 @pytest.mark.parametrize("wind_set", ["x-interval", "disc"])
 def test_worst_case_rule_matches_brute_force(wind_set):
     model = model_for_library(library_of([], wind_set))
-    bounds = model.bounds
     rng = np.random.default_rng(4)
     for _ in range(25):
         x = rng.uniform([-5, -5, -np.pi, -2], [5, 5, np.pi, 2])
         grad = rng.standard_normal(4)
-        theta = worst_case_uncertainty(bounds, x[None], grad[None])[0]
+        theta = worst_case_uncertainty(model, x[None], grad[None])[0]
         rule = model.dynamics_array(x, np.zeros(1), theta) @ grad
         grid = max_vdot_on_grid(model, x, grad)
         assert rule >= grid - 1e-12
@@ -190,8 +191,9 @@ def test_worst_case_rule_matches_brute_force(wind_set):
 
 @pytest.mark.parametrize("wind_set", ["x-interval", "disc"])
 def test_random_extremes_lie_on_the_set_boundary(wind_set):
-    bounds = model_for_library(library_of([], wind_set)).bounds
-    theta = random_extreme_uncertainty(bounds, 200, np.random.default_rng(5))
+    model = model_for_library(library_of([], wind_set))
+    bounds = model.bounds
+    theta = random_extreme_uncertainty(model.uncertainty, 200, np.random.default_rng(5))
     assert set(np.unique(theta[:, 0])) == {bounds.v_min, bounds.v_max}
     if wind_set == "disc":
         np.testing.assert_allclose(np.hypot(theta[:, 1], theta[:, 2]), bounds.wind_radius)
@@ -208,8 +210,11 @@ def test_integration_matches_an_independent_solver():
 
     funnel = straight_funnel("marginal", rho0=0.5, growth=0.0)
     library = library_of([funnel])
-    point = dict(v_min=10.3, v_max=10.3, wind_min=0.2, wind_max=0.2)
-    model = model_for_library(dataclasses.replace(library, **point))
+    # A one-point set (a steady wind, which a library's bounds may not hold: built directly).
+    point = UncertaintyBounds(
+        v_nominal=SPEED, v_min=10.3, v_max=10.3, wind_min=0.2, wind_max=0.2, wind_set="x-interval"
+    )
+    model = Plane2D(point, input_min=library.input_min, input_max=library.input_max)
     check = verify_funnel(funnel, model, samples=30, seed=6)
     theta = np.array([10.3, 0.2, 0.0])
 

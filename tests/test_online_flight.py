@@ -111,14 +111,19 @@ def test_the_fast_track_agrees_with_the_library_funnel(library):
 
 
 def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
-    bounds = model_for_library(library).bounds
+    model = model_for_library(library)
+    bounds = model.bounds
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     times = np.linspace(0, 20, 801)
     for mode in ("zero", "random", "right", "left"):
-        a = np.array([Wind(mode, bounds, 3).theta(t, x) for t in times])
-        b = np.array([Wind(mode, bounds, 3).theta(t, x) for t in times])
+        a = np.array([Wind(mode, model, 3).theta(t, x) for t in times])
+        b = np.array([Wind(mode, model, 3).theta(t, x) for t in times])
         assert np.array_equal(a, b)
         assert all(bounds.contains(th) for th in a)
+        # The same, written out for the library's wind disc.
+        assert bounds.wind_set == "disc"
+        assert np.all((a[:, 0] >= bounds.v_min - 1e-9) & (a[:, 0] <= bounds.v_max + 1e-9))
+        assert np.all(np.hypot(a[:, 1], a[:, 2]) <= bounds.wind_radius + 1e-9)
         if mode == "right":
             assert np.all(a[:, 1] > 0.0)
         if mode == "left":
@@ -126,7 +131,7 @@ def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
         if mode == "random":
             assert np.max(np.abs(np.diff(a[:, 1:], axis=0))) < 0.1  # smooth: small steps at 25 ms
     assert not np.array_equal(
-        [Wind("random", bounds, 3).theta(1.0, x)], [Wind("random", bounds, 4).theta(1.0, x)]
+        [Wind("random", model, 3).theta(1.0, x)], [Wind("random", model, 4).theta(1.0, x)]
     )
 
 
@@ -139,7 +144,7 @@ def test_the_adversary_pushes_hardest(library):
     model = model_for_library(library)
     funnel = library.funnels[3]
     placement = place(funnel.x0[0], (2.0, 5.0, 1.9), library.placement)
-    wind = Wind("adversarial", model.bounds, 0)
+    wind = Wind("adversarial", model, 0)
     rng = np.random.default_rng(0)
     for _ in range(20):
         tau = rng.uniform(0, funnel.duration)

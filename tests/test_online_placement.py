@@ -8,8 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.models.base import UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.online.placement import halfplanes_to_own, place
 from funnelkit.online.planner import place_batch
 

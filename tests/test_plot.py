@@ -101,7 +101,9 @@ def small_library() -> FunnelLibrary:
             )
         )  # fmt: skip
     return FunnelLibrary(
-        "plane2d", ("x", "y", "psi", "psidot"), 10.0, 9.5, 10.5, -0.3, 0.3, "x-interval",
+        "plane2d", ("x", "y", "psi", "psidot"),
+        {"v_nominal": 10.0, "v_min": 9.5, "v_max": 10.5, "wind_min": -0.3, "wind_max": 0.3,
+         "wind_set": "x-interval"},
         tuple(funnels), np.zeros((3, 3)), "end", input_min=(-20.0,), input_max=(20.0,),
     )  # fmt: skip
 

@@ -16,8 +16,7 @@ from scipy.optimize import brentq
 from funnelkit.config import ControllerConfig, load_config, make_model
 from funnelkit.errors import NumericalError
 from funnelkit.library import Trajectory
-from funnelkit.models.base import UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.offline.riccati import solve_lqr_riccati, solve_riccati
 from funnelkit.offline.trajectory import (
     optimize_trajectory,

@@ -92,7 +92,7 @@ def test_guess_interpolates_the_boundary_states(model, config):
     np.testing.assert_allclose(problem.x_guess[0], config.trajectories.start)
     np.testing.assert_allclose(problem.x_guess[-1], spec.end)
     chord = math.hypot(spec.end[0], spec.end[1])
-    assert problem.T_guess == pytest.approx(chord / config.bounds.v_nominal)
+    assert problem.T_guess == pytest.approx(chord / model.bounds.v_nominal)
     assert np.all(problem.u_guess == 0.0)
 
 
@@ -166,13 +166,14 @@ def test_every_trajectory_satisfies_its_constraints(model, config, library):
         assert traj.max_defect == pytest.approx(np.max(np.abs(defects)))
         np.testing.assert_allclose(traj.x[0], tc.start, atol=BOUND_TOL)
         np.testing.assert_allclose(traj.x[-1], spec.end, atol=BOUND_TOL)
-        assert np.max(np.abs(traj.u)) <= tc.input_bound + BOUND_TOL
-        assert np.max(np.abs(traj.x[:, 3])) <= tc.psidot_bound + BOUND_TOL
+        lo_u, hi_u = tc.planning_limits  # the plant's limits, less input_margin
+        assert np.all(traj.u >= lo_u - BOUND_TOL) and np.all(traj.u <= hi_u + BOUND_TOL)
+        assert np.max(np.abs(traj.x[:, 3])) <= tc.state_bounds["psidot"] + BOUND_TOL
         lo, hi = tc.duration_bounds
         assert lo - BOUND_TOL <= traj.duration <= hi + BOUND_TOL
         # At constant speed the path is at least the chord: T >= chord / v.
         chord = math.hypot(spec.end[0] - tc.start[0], spec.end[1] - tc.start[1])
-        assert traj.duration >= chord / config.bounds.v_nominal - BOUND_TOL
+        assert traj.duration >= chord / model.bounds.v_nominal - BOUND_TOL
         assert traj.cost == pytest.approx(quadrature_cost(traj, tc.R), rel=COST_RTOL)
 
 
@@ -249,7 +250,9 @@ def test_unreachable_end_raises_naming_the_trajectory(model, config, capfd):
 
 def test_too_tight_yaw_rate_raises(model, config):
     # A 60 degree turn within 5 s needs a mean yaw rate of 0.21 rad/s.
-    tight = dataclasses.replace(config.trajectories, psidot_bound=0.01)
+    tight = dataclasses.replace(
+        config.trajectories, state_bounds={**config.trajectories.state_bounds, "psidot": 0.01}
+    )
     with pytest.raises(NumericalError, match="trajectory 'left60'"):
         optimize_trajectory(model, spec_named(config, "left60"), tight)
 
@@ -262,7 +265,8 @@ def test_check_rejects_a_perturbed_solution(model, config, library):
     bad = CollocationSolution(x, np.array(traj.u) * 10.0, traj.duration, "x", True, 0, 0.0)
     max_defect, problems = check_collocation(model, problem, bad, config.trajectories.defect_tol)
     assert max_defect > config.trajectories.defect_tol
-    assert any("defect" in p for p in problems) and any("|u|" in p for p in problems)
+    assert any("defect" in p for p in problems)
+    assert any(p.startswith("input 0 ") and "outside the limits" in p for p in problems)
 
 
 def test_solver_prints_nothing(model, config, capfd):

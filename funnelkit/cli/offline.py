@@ -45,10 +45,10 @@ def print_summary(library, title: str) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from funnelkit.summary import HEADERS, format_row, summary_rows
+    from funnelkit.summary import format_row, summary_headers, summary_rows
 
     table = Table(title=title)
-    for header in HEADERS:  # escaped: rich would take the units "[s]" for markup
+    for header in summary_headers(library):  # escaped: rich would take the units "[s]" for markup
         table.add_column(escape(header), justify="left" if header == "funnel" else "right")
     for row in summary_rows(library):
         table.add_row(*format_row(row), style=None if row.verified else "red")
@@ -56,7 +56,10 @@ def print_summary(library, title: str) -> None:
     console.print(table)
     n = len(library.funnels)
     console.print(
-        f"placement {library.placement}, wind set {library.wind_set}; "
+        f"model {library.model}, placement {library.placement}, "
+        + ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                    for k, v in library.parameters.items())
+        + "; "
         f"{int(library.composable.sum())} of {n * n} ordered pairs composable"
     )
 

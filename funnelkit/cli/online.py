@@ -52,17 +52,40 @@ def _seed_of(option: str, spec: str):
     return seed
 
 
-def _forest(spec: str, settings):
+def _forest(spec: str, settings, progress_axis: int = 1):
     from funnelkit.online.forest import generate_forest
-    from funnelkit.online.forestio import load_forest
+    from funnelkit.online.forestio import AXES, load_forest
 
     seed = _seed_of("--forest", spec)
     if seed is not None:
-        return generate_forest(settings, seed), spec
+        return generate_forest(settings, seed, progress_axis), spec
     path = Path(spec)
     if path.suffix.lower() != ".json" and not path.exists():
         raise ConfigError("--forest", f"expected seedN or a forest .json file, found {shown(spec)}")
-    return load_forest(path), path.name
+    forest = load_forest(path)
+    if forest.progress_axis != progress_axis:
+        raise ConfigError("--forest", f"{path.name} is a forest progressing along "
+                          f"{AXES[forest.progress_axis]}, but this library's model flies along "
+                          f"{AXES[progress_axis]}")
+    return forest, path.name
+
+
+def _progress_axis(library_path, config=None, library=None) -> int:
+    """The progress axis of the model of a library (or of a build config's ``model:``)."""
+    from funnelkit.models import MODELS
+
+    if config is not None:
+        from funnelkit.config import read_config_text
+        from funnelkit.yamltext import load_yaml
+
+        data = load_yaml(read_config_text(config), str(config))
+        name = data.get("model", "plane2d") if isinstance(data, dict) else "plane2d"
+        return MODELS[name].progress_axis if name in MODELS else 1
+    if library is None:
+        from funnelkit.libio import read_library
+
+        library = read_library(library_path)
+    return MODELS[library.model].progress_axis
 
 
 def _choice(option: str, value: str, options) -> str:
@@ -94,9 +117,10 @@ def forest_command(
             raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {shown(spec)}")
         check_output_file(out, "forest", force)
         forest_settings, _ = _settings(library, config)
-        forest = generate_forest(forest_settings, seed)
+        axis = _progress_axis(library, config)
+        forest = generate_forest(forest_settings, seed, axis)
         save_forest(forest, out)
-        typer.echo(f"{out}: {len(forest)} trees, goal at y = {forest.goal_y:g} m")
+        typer.echo(f"{out}: {len(forest)} trees, goal at {'xy'[axis]} = {forest.goal:g} m")
 
 
 def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
@@ -187,10 +211,6 @@ def _fly(
     if objective is not None:
         _choice("--objective", objective, OBJECTIVES)
     library = read_library(library_path)
-    if library.model != "plane2d" or library.state_names != ("x", "y", "psi", "psidot"):
-        raise LibraryFormatError(
-            library_path, f"model {library.model!r} is not the plane2d model the online stage flies"
-        )
     unverified = [f.name for f in library.funnels if not f.verified]
     if unverified and not allow_unverified:
         raise LibraryFormatError(
@@ -201,7 +221,9 @@ def _fly(
     from funnelkit.outputs import check_output_folder
 
     forest_settings, flight_settings = _settings(library_path, config, library)
-    forest, forest_label = _forest(forest_spec, forest_settings)
+    forest, forest_label = _forest(
+        forest_spec, forest_settings, _progress_axis(library_path, library=library)
+    )
     folder = Path(out) if out is not None else _new_run_folder(planner, wind, forest_label, seed)
     check_output_folder(folder, "run", force)
     flight = Flight(library, forest, flight_settings, planner, wind, seed, objective)

@@ -1,27 +1,23 @@
-"""Models of the plant.  ``model_for_library`` rebuilds a library's model from
-the bounds and input limits stored in the file (the online side needs nothing
-else)."""
+"""Models of the plant.  ``MODELS`` registers each by name; ``model_for_library``
+rebuilds a library's model from the parameters and input limits stored in the
+file (the online side needs nothing else).  A new robot is one module here, a
+row in ``MODELS``, a config, and a row in ``tests/model_cases.py``."""
 
 from __future__ import annotations
 
-from funnelkit.models.base import Model, UncertaintyBounds
-from funnelkit.models.plane2d import Plane2D
+from funnelkit.models.base import Model
+from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
+from funnelkit.models.quad2d import Quad2D
+from funnelkit.models.uncertainty import UncertaintySet
 
-MODELS = {"plane2d": Plane2D}
+MODELS = {"plane2d": Plane2D, "quad2d": Quad2D}
 
 
 def model_for_library(library) -> Model:
-    bounds = UncertaintyBounds(
-        v_nominal=library.v_nominal,
-        v_min=library.v_min,
-        v_max=library.v_max,
-        wind_min=library.wind_min,
-        wind_max=library.wind_max,
-        wind_set=library.wind_set,
-    )
-    return MODELS[library.model](
-        bounds, input_min=library.input_min, input_max=library.input_max
+    return MODELS[library.model].from_parameters(
+        library.parameters, library.input_min, library.input_max
     )
 
 
-__all__ = ["Model", "UncertaintyBounds", "Plane2D", "model_for_library", "MODELS"]
+__all__ = ["Model", "UncertaintyBounds", "UncertaintySet", "Plane2D", "Quad2D",
+           "model_for_library", "MODELS"]

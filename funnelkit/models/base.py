@@ -1,13 +1,26 @@
-"""The small interface a dynamical model offers the pipeline.
+"""The interface a dynamical model offers the pipeline.
 
 A model is written once and used three ways: symbolically by CasADi
-(trajectory optimisation), numerically by numpy (Riccati, simulation), and as
-polynomials in the deviation (SOS funnels).  The pipeline only talks to this
-interface, so a second model can be added without touching it.
+(trajectory optimisation), numerically by numpy (Riccati, simulation, Monte
+Carlo), and as polynomials in the deviation (SOS funnels).  The pipeline only
+talks to this interface, and never names a state: adding a robot is one
+module (a :class:`Model` subclass), one config, and a row in the conformance
+suite (``tests/model_cases.py``).
 
-Uncertainty enters as ``xdot = F(x, u) + G(x) theta`` with ``theta`` in a
-polytope whose vertices the model enumerates; this is what makes the vertex
-treatment of the uncertainty exact.
+A model declares:
+
+- its state and input names, and its input limits;
+- its dynamics ``xdot = F(x) + B(x) u + G(x) theta``, in numpy (one state and
+  vectorised) and as Taylor polynomials in the deviation with a bound on the
+  remainder (:meth:`Model.taylor_parts`, :meth:`Model.remainder_bound`,
+  :meth:`Model.interval_disturbance`);
+- its uncertainty set as an object (:class:`funnelkit.models.uncertainty.UncertaintySet`);
+- its geometry: which coordinates are cyclic (a funnel may be moved along
+  them) and angular, which two are the position in the plane of the
+  obstacles, which one (if any) is a heading that placements may turn, and
+  the direction in which a flight progresses;
+- its parameters by name, which the library file stores (``/model``);
+- its mirror symmetry, if any.
 """
 
 from __future__ import annotations
@@ -19,32 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import ArrayValidationError
-
-
-@dataclass(frozen=True)
-class UncertaintyBounds:
-    """Bounds of the uncertain speed (m/s) and cross-wind (m/s)."""
-
-    v_nominal: float
-    v_min: float
-    v_max: float
-    wind_min: float
-    wind_max: float
-    wind_set: str = "x-interval"  # or "disc": a wind vector of norm <= max(|wind_min|, |wind_max|)
-    disc_polygon_vertices: int = 8
-
-    @property
-    def wind_radius(self) -> float:
-        return max(abs(self.wind_min), abs(self.wind_max))
-
-    def contains(self, theta, tol: float = 1e-9) -> bool:
-        """Is ``theta = (v, w_x, w_y)`` in the set (the true set, not a polygon)?"""
-        v, wx, wy = theta
-        if not self.v_min - tol <= v <= self.v_max + tol:
-            return False
-        if self.wind_set == "disc":
-            return math.hypot(wx, wy) <= self.wind_radius + tol
-        return self.wind_min - tol <= wx <= self.wind_max + tol and abs(wy) <= tol
 
 
 @dataclass(frozen=True)
@@ -61,6 +48,16 @@ class Mirror:
         return self.state_scale * np.asarray(x, float) + self.state_offset
 
 
+@dataclass(frozen=True)
+class TaylorParts:
+    """``xdot = F(x) + B(x) u + G(x) theta`` expanded about ``x0`` as polynomials
+    in the deviation ``xbar`` (``n`` variables): ``F[k]``, ``B[k][j]``, ``G[k][p]``."""
+
+    F: list
+    B: list
+    G: list
+
+
 class Model(ABC):
     """A control-affine model with additive polytopic uncertainty."""
 
@@ -71,11 +68,28 @@ class Model(ABC):
     cyclic: tuple[bool, ...]
     #: True for angle coordinates whose differences are wrapped to (-pi, pi].
     angular: tuple[bool, ...]
+    #: The two state coordinates that are the position in the obstacles' plane.
+    position: tuple[int, int] = (0, 1)
+    #: Axis labels of that plane, for pictures.
+    position_labels: tuple[str, str] = ("x [m]", "y [m]")
+    #: The heading coordinate that a ``shift-xy-heading`` placement turns (the
+    #: position plane turning with it), or None when only translations are allowed.
+    heading_index: int | None = None
+    #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.
+    placements: tuple[str, ...] = ("shift-xy",)
+    #: The position axis (0 or 1) along which a flight progresses (to the goal).
+    progress_axis: int = 1
+    #: Names of the two disturbance components of ``theta`` (after its scalars).
+    disturbance_names: tuple[str, str] = ("d_x", "d_y")
+    #: The model's named parameters as stored in ``/model``: name -> "real" or "text".
+    parameter_kinds: dict = {}
+    #: Defaults of the build config's model-shaped entries: ``start``, ``Q``, ``S_T``,
+    #: ``x0_des`` (half-widths) and ``shape_weights``.
+    config_defaults: dict = {}
 
-    def __init__(self, bounds: UncertaintyBounds, input_min=None, input_max=None):
+    def __init__(self, input_min=None, input_max=None):
         """``input_min``/``input_max``: the plant's input limits, one entry per
         input; ``None`` leaves that side unlimited (stored as -inf / +inf)."""
-        self.bounds = bounds
         m = self.n_inputs
         lower = np.full(m, -np.inf) if input_min is None else np.array(input_min, dtype=float)
         upper = np.full(m, np.inf) if input_max is None else np.array(input_max, dtype=float)
@@ -107,6 +121,26 @@ class Model(ABC):
     def n_inputs(self) -> int:
         return len(self.input_names)
 
+    # -- parameters ---------------------------------------------------------------
+
+    @abstractmethod
+    def parameters(self) -> dict:
+        """The model's parameters by name (``parameter_kinds``): what ``/model`` stores
+        besides ``state_names``, ``input_min`` and ``input_max``."""
+
+    @classmethod
+    @abstractmethod
+    def from_parameters(cls, parameters: dict, input_min, input_max) -> "Model":
+        """The model of stored parameters (the inverse of :meth:`parameters`).
+        Raises ValueError naming the parameter when they are inconsistent."""
+
+    # -- dynamics -------------------------------------------------------------------
+
+    @property
+    @abstractmethod
+    def uncertainty(self):
+        """The uncertainty set (:class:`funnelkit.models.uncertainty.UncertaintySet`)."""
+
     @abstractmethod
     def dynamics(self, x, u, theta, ops=np):
         """State derivative for state ``x``, input ``u`` and uncertainty ``theta``.
@@ -116,16 +150,77 @@ class Model(ABC):
         """
 
     @abstractmethod
-    def nominal_theta(self) -> np.ndarray:
-        """The uncertainty value of the nominal model."""
+    def dynamics_array(self, x: np.ndarray, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Vectorised numpy dynamics: ``x (..., n)``, ``u (..., m)``, ``theta (..., p)``."""
 
     @abstractmethod
+    def uncertainty_gain(self, x: np.ndarray) -> np.ndarray:
+        """``G(x)`` (..., n, p), through which ``theta`` enters (affinely)."""
+
+    def nominal_theta(self) -> np.ndarray:
+        """The uncertainty value of the nominal model."""
+        return self.uncertainty.nominal
+
     def theta_vertices(self, extra_disturbance: float = 0.0) -> np.ndarray:
         """Vertices (k, n_theta) of a polytope containing every uncertainty value.
 
         ``extra_disturbance`` enlarges the additive part by a bound on the
         Taylor remainder (see :meth:`remainder_bound`).
         """
+        return self.uncertainty.vertices(extra_disturbance)
+
+    def input_reference(self) -> np.ndarray:
+        """The input the trajectory cost penalises deviations from (hover thrust for
+        a quadrotor, zero for the plane)."""
+        return np.zeros(self.n_inputs)
+
+    def nominal_speed(self) -> float:
+        """A typical speed (m/s) in the position plane: the trajectory optimiser's
+        first guess of a manoeuvre's duration is its chord over this."""
+        return 1.0
+
+    def guess_speed(self, start, end) -> float:
+        """The speed (m/s) of the trajectory optimiser's first guess between two states."""
+        return self.nominal_speed()
+
+    @classmethod
+    def deviation_degree(cls, order: int) -> int:
+        """Degree of the Taylor model of the closed-loop deviation dynamics for Taylor
+        order ``order`` (``order + 1`` when the input matrix depends on the state)."""
+        return order
+
+    @classmethod
+    @abstractmethod
+    def config_parameters(cls, parameters, uncertainty) -> dict:
+        """The model's parameters from a build config's ``parameters:`` and
+        ``uncertainty:`` sections (:class:`funnelkit.config._Section` objects:
+        ``number``, ``integer``, ``choice``; unknown keys are refused after)."""
+
+    # -- geometry -------------------------------------------------------------------
+
+    def sensor_direction(self, x: np.ndarray) -> np.ndarray:
+        """The unit vector in the position plane that the sensor faces at state ``x``."""
+        out = np.zeros(2)
+        out[self.progress_axis] = 1.0
+        return out
+
+    def speed_bound(self, x: np.ndarray) -> float:
+        """A bound (m/s) on the speed in the position plane near state ``x`` over
+        the next fraction of a second (the flight's clearance filter)."""
+        raise NotImplementedError
+
+    def shifted_coordinates(self, mode: str) -> np.ndarray:
+        """Which state coordinates a placement moves a funnel along: the position,
+        and the heading for ``shift-xy-heading``.  Placed at a state's pose, the
+        state's deviation there is zero; the inlet test is over every other one."""
+        if mode not in self.placements:
+            raise ValueError(f"the {self.name} model does not allow placement {mode!r} "
+                             f"(only {', '.join(self.placements)})")
+        out = np.zeros(self.n_states, dtype=bool)
+        out[list(self.position)] = True
+        if mode == "shift-xy-heading":
+            out[self.heading_index] = True
+        return out
 
     @abstractmethod
     def linearize(self, x0: np.ndarray, u0: np.ndarray):
@@ -134,17 +229,10 @@ class Model(ABC):
         H-infinity design."""
 
     @abstractmethod
-    def taylor_parts(self, x0: np.ndarray, order: int):
-        """Polynomials in the state deviation for the SOS stage.
-
-        Returns ``(F, G)``: ``F[k]`` is the Taylor expansion of component k of
-        ``F(x0 + xbar, 0)`` (the input enters linearly through :meth:`input_matrix`),
-        ``G[k][m]`` that of ``G(x0 + xbar)[k, m]``.
-        """
-
-    @abstractmethod
-    def input_matrix(self) -> np.ndarray:
-        """The constant matrix through which the input enters (n_states, n_inputs)."""
+    def taylor_parts(self, x0: np.ndarray, order: int) -> TaylorParts:
+        """Polynomials in the state deviation for the SOS stage: the Taylor
+        expansions of ``F(x0 + xbar)``, ``B(x0 + xbar)`` and ``G(x0 + xbar)``
+        of degree ``order`` (the remainder is bounded by :meth:`remainder_bound`)."""
 
     def path_frame(self, x0: np.ndarray) -> np.ndarray:
         """Orthogonal ``E`` with world deviation ``= E @`` path-frame deviation.
@@ -161,28 +249,26 @@ class Model(ABC):
         return E @ np.asarray(M, dtype=float) @ E.T
 
     @abstractmethod
-    def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
-        """Bound on the additive disturbance that the Taylor remainder of
-        ``G(x) theta`` causes on the sublevel set ``xbar' S xbar <= rho``."""
+    def remainder_bound(self, S: np.ndarray, rho: float, order: int, K=None, u0=None) -> float:
+        """Bound on the additive disturbance (a radius in the disturbance plane of
+        ``theta``) that the Taylor remainder causes on the sublevel set
+        ``xbar' S xbar <= rho``, with the controller ``u = u0 - K xbar``."""
 
-    def interval_disturbance(self, M_a, r_out: float, x0_a, x0_b, order: int) -> float:
+    def interval_disturbance(self, M_a, r_out: float, a, b, order: int) -> float:
         """Bound on the additive disturbance that makes the deviation dynamics
         affine in time over an interval (see :mod:`funnelkit.offline.interval`).
 
         It covers the Taylor remainder on the shell ``|zeta|^2 <= r_out`` of the
         scaled deviation ``xbar = M_a^(-1/2) zeta``, and the error of
-        interpolating the nonlinear terms linearly between the ends ``x0_a``
-        and ``x0_b``.  Models that do not support interval certificates raise.
+        interpolating the nonlinear terms linearly between the ends ``a`` and
+        ``b`` (:class:`funnelkit.offline.interval.EndPoint`: ``x0``, ``u0``, ``K``).
+        Models that do not support interval certificates raise.
         """
         raise NotImplementedError(f"{self.name} has no interval disturbance bound")
 
     def uncertainty_parts(self, extra_disturbance: float = 0.0) -> list[np.ndarray]:
-        """The uncertainty polytope as a Minkowski sum of parts (vertex arrays).
-
-        The default is one part, :meth:`theta_vertices`.  A product set such as
-        the plane's speed interval plus wind polygon is cheaper as two parts.
-        """
-        return [self.theta_vertices(extra_disturbance)]
+        """The uncertainty polytope as a Minkowski sum of parts (vertex arrays)."""
+        return self.uncertainty.parts(extra_disturbance)
 
     def mirror(self):
         """The model's mirror symmetry (:class:`funnelkit.offline.mirror.Mirror`),

@@ -14,8 +14,47 @@ import math
 
 import numpy as np
 
-from funnelkit.models.base import Mirror, Model
+from dataclasses import dataclass
+
+from funnelkit.models.base import Mirror, Model, TaylorParts
+from funnelkit.models.uncertainty import UncertaintySet
 from funnelkit.polynomial import Polynomial
+
+
+@dataclass(frozen=True)
+class UncertaintyBounds:
+    """The plane's parameters: bounds of the uncertain speed (m/s) and cross-wind (m/s)."""
+
+    v_nominal: float
+    v_min: float
+    v_max: float
+    wind_min: float
+    wind_max: float
+    wind_set: str = "x-interval"  # or "disc": a wind vector of norm <= max(|wind_min|, |wind_max|)
+    disc_polygon_vertices: int = 8
+
+    @property
+    def wind_radius(self) -> float:
+        return max(abs(self.wind_min), abs(self.wind_max))
+
+    def contains(self, theta, tol: float = 1e-9) -> bool:
+        """Is ``theta = (v, w_x, w_y)`` in the set (the true set, not a polygon)?"""
+        return uncertainty_set(self).contains(theta, tol)
+
+
+def uncertainty_set(b: UncertaintyBounds) -> UncertaintySet:
+    """``theta = (v, d_x, d_y)``: the speed interval times the wind set."""
+    return UncertaintySet(
+        names=("v",),
+        lower=(b.v_min,),
+        nominal_values=(b.v_nominal,),
+        upper=(b.v_max,),
+        disturbance=b.wind_set,
+        radius=b.wind_radius,
+        d_min=b.wind_min,
+        d_max=b.wind_max,
+        polygon_vertices=b.disc_polygon_vertices,
+    )
 
 
 class Plane2D(Model):
@@ -24,6 +63,90 @@ class Plane2D(Model):
     input_names = ("u",)
     cyclic = (True, True, True, False)
     angular = (False, False, True, False)
+    position = (0, 1)
+    position_labels = ("x [m]", "y [m]")
+    heading_index = 2
+    placements = ("shift-xy-heading", "shift-xy")
+    progress_axis = 1
+    disturbance_names = ("wind_x", "wind_y")
+    #: Defaults of the build config's model-shaped entries.
+    config_defaults = {
+        "start": (0.0, 0.0, math.pi / 2, 0.0),
+        "Q": (10.0, 0.1, 10.0, 1.0),
+        "S_T": (100.0, 0.5, 100.0, 300.0),
+        "x0_des": (0.02, 0.02, 0.02, 0.4),
+        "shape_weights": (1.0, 1.0, 100.0, 1.0),
+    }
+    parameter_kinds = {
+        "v_nominal": "real", "v_min": "real", "v_max": "real",
+        "wind_min": "real", "wind_max": "real", "wind_set": "text",
+    }
+
+    def __init__(self, bounds: UncertaintyBounds, input_min=None, input_max=None):
+        super().__init__(input_min, input_max)
+        self.bounds = bounds
+        self._uncertainty = uncertainty_set(bounds)
+
+    @property
+    def uncertainty(self) -> UncertaintySet:
+        return self._uncertainty
+
+    def parameters(self) -> dict:
+        b = self.bounds
+        return {"v_nominal": b.v_nominal, "v_min": b.v_min, "v_max": b.v_max,
+                "wind_min": b.wind_min, "wind_max": b.wind_max, "wind_set": b.wind_set}
+
+    @classmethod
+    def from_parameters(cls, parameters: dict, input_min, input_max) -> "Plane2D":
+        p = parameters
+        if not 0.0 < p["v_min"] <= p["v_nominal"] <= p["v_max"]:
+            raise ValueError(f"v_nominal: expected 0 < v_min <= v_nominal <= v_max, found "
+                             f"{p['v_min']:g}, {p['v_nominal']:g}, {p['v_max']:g}")
+        if not p["wind_min"] <= 0.0 <= p["wind_max"]:
+            raise ValueError(f"wind_min: expected wind_min <= 0 <= wind_max, found "
+                             f"{p['wind_min']:g}, {p['wind_max']:g}")
+        if p["wind_set"] not in ("x-interval", "disc"):
+            raise ValueError(f"wind_set: expected 'x-interval' or 'disc', found {p['wind_set']!r}")
+        bounds = UncertaintyBounds(**{k: p[k] for k in cls.parameter_kinds},
+                                   disc_polygon_vertices=int(p.get("disc_polygon_vertices", 8)))
+        return cls(bounds, input_min=input_min, input_max=input_max)
+
+    @classmethod
+    def config_parameters(cls, parameters, uncertainty) -> dict:
+        unc = uncertainty
+        out = {
+            "v_nominal": unc.number("v_nominal", 10.0, positive=True),
+            "v_min": unc.number("v_min", 9.5, positive=True),
+            "v_max": unc.number("v_max", 10.5, positive=True),
+            "wind_min": unc.number("wind_min", -0.3),
+            "wind_max": unc.number("wind_max", 0.3),
+            "wind_set": unc.choice("wind_set", ("x-interval", "disc"), "disc"),
+            "disc_polygon_vertices": unc.integer("disc_polygon_vertices", 8, minimum=3,
+                                                 maximum=64),
+        }
+        if not out["v_min"] <= out["v_nominal"] <= out["v_max"]:
+            raise ValueError("v_nominal: expected v_min <= v_nominal <= v_max")
+        if not out["wind_min"] <= 0.0 <= out["wind_max"]:
+            raise ValueError("wind_min: expected wind_min <= 0 <= wind_max")
+        return out
+
+    def nominal_speed(self) -> float:
+        return float(self.bounds.v_nominal)
+
+    def sensor_direction(self, x) -> np.ndarray:
+        """The velocity direction ``(-cos psi, sin psi)`` (eq. 9)."""
+        return np.array([-math.cos(x[2]), math.sin(x[2])])
+
+    def speed_bound(self, x) -> float:
+        return float(self.bounds.v_max + self.bounds.wind_radius)
+
+    def uncertainty_gain(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        psi = x[..., 2]
+        G = np.zeros(x.shape[:-1] + (4, 3))
+        G[..., 0, 0], G[..., 1, 0] = -np.cos(psi), np.sin(psi)
+        G[..., 0, 1] = G[..., 1, 2] = 1.0
+        return G
 
     def dynamics(self, x, u, theta, ops=np):
         v, dx, dy = theta[0], theta[1], theta[2]
@@ -43,26 +166,9 @@ class Plane2D(Model):
             [-v * np.cos(psi) + dx, v * np.sin(psi) + dy, x[..., 3], u[..., 0]], axis=-1
         )
 
-    def nominal_theta(self) -> np.ndarray:
-        return np.array([self.bounds.v_nominal, 0.0, 0.0])
-
     def disturbance_polygon(self, extra: float = 0.0) -> np.ndarray:
         """Vertices (k, 2) of a polygon containing every additive velocity disturbance."""
-        b = self.bounds
-        if b.wind_set == "x-interval":
-            # The remainder bounds each component by `extra` (|R_cos|, |R_sin| <= extra / v).
-            lo, hi = b.wind_min - extra, b.wind_max + extra
-            if extra == 0.0:
-                return np.array([[lo, 0.0], [hi, 0.0]])
-            return np.array([[lo, -extra], [hi, -extra], [hi, extra], [lo, extra]])
-        if b.wind_set == "disc":
-            # The wind disc and the remainder disc add to one disc; a regular
-            # polygon circumscribing it contains it.
-            n = b.disc_polygon_vertices
-            radius = (b.wind_radius + extra) / math.cos(math.pi / n)
-            angles = 2.0 * math.pi * np.arange(n) / n
-            return radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        raise ValueError(f"unknown wind set {b.wind_set!r}")
+        return self.uncertainty.disturbance_polygon(extra)
 
     def mirror(self):
         # Reflection in the y axis: x -> -x, psi -> pi - psi, psidot -> -psidot,
@@ -78,17 +184,6 @@ class Plane2D(Model):
             theta_scale=np.array([1.0, -1.0, 1.0]),
         )
 
-    def uncertainty_parts(self, extra_disturbance: float = 0.0) -> list[np.ndarray]:
-        # theta = (v, d): the speed interval plus the disturbance polygon.
-        polygon = self.disturbance_polygon(extra_disturbance)
-        speeds = np.array([[v, 0.0, 0.0] for v in (self.bounds.v_min, self.bounds.v_max)])
-        return [speeds, np.column_stack([np.zeros(len(polygon)), polygon])]
-
-    def theta_vertices(self, extra_disturbance: float = 0.0) -> np.ndarray:
-        polygon = self.disturbance_polygon(extra_disturbance)
-        speeds = (self.bounds.v_min, self.bounds.v_max)
-        return np.array([[v, d[0], d[1]] for v in speeds for d in polygon])
-
     def linearize(self, x0: np.ndarray, u0: np.ndarray):
         psi = x0[2]
         v = self.bounds.v_nominal
@@ -96,16 +191,13 @@ class Plane2D(Model):
         A[0, 2] = v * math.sin(psi)
         A[1, 2] = v * math.cos(psi)
         A[2, 3] = 1.0
-        B = self.input_matrix()
+        B = np.array([[0.0], [0.0], [0.0], [1.0]])
         speed = [-math.cos(psi), math.sin(psi), 0.0, 0.0]
         if self.bounds.wind_set == "disc":
             D = np.array([[1.0, 0.0, speed[0]], [0.0, 1.0, speed[1]], [0, 0, 0], [0, 0, 0]])
         else:
             D = np.array([[1.0, speed[0]], [0.0, speed[1]], [0.0, 0.0], [0.0, 0.0]])
         return A, B, D
-
-    def input_matrix(self) -> np.ndarray:
-        return np.array([[0.0], [0.0], [0.0], [1.0]])
 
     def taylor_parts(self, x0: np.ndarray, order: int):
         n = 4
@@ -128,7 +220,8 @@ class Plane2D(Model):
             [zero, zero, zero],
             [zero, zero, zero],
         ]
-        return F, G
+        B = [[zero], [zero], [zero], [one]]
+        return TaylorParts(F=F, B=B, G=G)
 
     def path_frame(self, x0: np.ndarray) -> np.ndarray:
         # Path frame = (cross-track, along-track, heading, yaw rate); at psi = pi/2
@@ -140,7 +233,7 @@ class Plane2D(Model):
         E[:2, :2] = [[c, s], [-s, c]]
         return E
 
-    def remainder_bound(self, S: np.ndarray, rho: float, order: int) -> float:
+    def remainder_bound(self, S: np.ndarray, rho: float, order: int, K=None, u0=None) -> float:
         # (cos, sin)(psi0 + p) = e^{i psi0} e^{i p}; the Lagrange remainder of the
         # order-k expansion of e^{ip} has modulus <= |p|^(k+1) / (k+1)!, and
         # |p| <= sqrt(rho (S^-1)[2, 2]) on the sublevel set.  It enters the
@@ -148,7 +241,7 @@ class Plane2D(Model):
         psi_max = math.sqrt(rho * np.linalg.inv(S)[2, 2])
         return self.bounds.v_max * psi_max ** (order + 1) / math.factorial(order + 1)
 
-    def interval_disturbance(self, M_a, r_out, x0_a, x0_b, order: int) -> float:
+    def interval_disturbance(self, M_a, r_out, a, b, order: int) -> float:
         # Over an interval the level sets lie in |zeta|^2 <= r_out (zeta the
         # scaled deviation at t_a), so |p| <= sqrt(r_out (M_a^-1)[2, 2]) bounds
         # the Taylor remainder as in remainder_bound.  The unit vector
@@ -156,7 +249,7 @@ class Plane2D(Model):
         # between the two ends' headings by at most dpsi^2 / 8 (its second
         # derivative has norm 1).  Both enter the velocity scaled by v <= v_max.
         psi_max = math.sqrt(r_out * np.linalg.inv(M_a)[2, 2])
-        dpsi = float(x0_b[2] - x0_a[2])
+        dpsi = float(b.x0[2] - a.x0[2])
         taylor = psi_max ** (order + 1) / math.factorial(order + 1)
         return self.bounds.v_max * (taylor + dpsi**2 / 8.0)
 

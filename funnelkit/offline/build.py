@@ -271,22 +271,16 @@ def build_library(
 
     start = time.perf_counter()
     advance = reporter.stage("composability", len(ordered))
-    composable, margins = composability_matrix(
-        ordered, config.placement, progress=lambda i: advance()
-    )
-    fixed, _ = composability_matrix(ordered, config.placement, rule=composable_fixed)
-    timings["composability"] = time.perf_counter() - start
-    b = config.bounds
     model = make_model(config)
+    composable, margins = composability_matrix(
+        ordered, config.placement, model, progress=lambda i: advance()
+    )
+    fixed, _ = composability_matrix(ordered, config.placement, model, rule=composable_fixed)
+    timings["composability"] = time.perf_counter() - start
     library = FunnelLibrary(
         model=config.model,
         state_names=model.state_names,
-        v_nominal=b.v_nominal,
-        v_min=b.v_min,
-        v_max=b.v_max,
-        wind_min=b.wind_min,
-        wind_max=b.wind_max,
-        wind_set=b.wind_set,
+        parameters=model.parameters(),
         funnels=tuple(ordered),
         composable=composable,
         placement=config.placement,

@@ -1,8 +1,9 @@
 """The Taylor-expanded closed loop and ``Vdot`` as polynomials, at one sample.
 
-With ``u = u0 - K xbar`` and ``xdot = F(x) + B u + G(x) theta`` the deviation obeys
+With ``u = u0 - K xbar`` and ``xdot = F(x) + B(x) u + G(x) theta`` the deviation obeys
 
-    xbar' = F(x0 + xbar) - F(x0) - B K xbar + G(x0 + xbar) theta - G(x0) theta0,
+    xbar' = F(x0 + xbar) - F(x0) + B(x0 + xbar) (u0 - K xbar) - B(x0) u0
+            + G(x0 + xbar) theta - G(x0) theta0,
 
 and ``Vdot = xbar' Sdot xbar + 2 xbar' S xbar'`` is affine in ``theta``:
 ``Vdot = V_0 + sum_m theta_m V_m``.  Everything is written in the scaled
@@ -35,6 +36,34 @@ class ScaledVdot:
         return poly
 
 
+def input_terms(B, u0, K, T, n: int) -> list[Polynomial]:
+    """``B(x0 + T zeta) (u0 - K T zeta)``, component by component, in ``zeta``.
+
+    ``B`` holds the Taylor polynomials of the input matrix
+    (:class:`funnelkit.models.base.TaylorParts`).  A constant column (the
+    plane's) contributes a linear and a constant term exactly.
+    """
+    gain = np.asarray(K, float) @ T  # (m, n): K xbar = gain zeta
+    u0 = np.asarray(u0, float)
+    out = []
+    for row in B:
+        poly = Polynomial.constant(0.0, n)
+        linear = np.zeros(n)
+        constant = 0.0
+        for j, b in enumerate(row):
+            if not b.terms:
+                continue
+            if b.degree == 0:
+                value = b.coefficient((0,) * n)
+                linear -= value * gain[j]
+                constant += value * float(u0[j])
+            else:
+                feedback = Polynomial.constant(float(u0[j]), n) + Polynomial.linear(-gain[j], n)
+                poly = poly + b.substitute_linear(T) * feedback
+        out.append(poly + Polynomial.linear(linear, n) + constant)
+    return out
+
+
 def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:
     """``T = sqrt(rho) S^(-1/2)``, so that ``V(T zeta) = rho |zeta|^2``."""
     eigvals, eigvecs = np.linalg.eigh(S)
@@ -50,6 +79,7 @@ def scaled_vdot(
     rho: float,
     order: int,
     offset: np.ndarray | None = None,
+    u0: np.ndarray | None = None,
 ) -> ScaledVdot:
     """The parts of ``Vdot / rho`` in scaled coordinates at one time sample.
 
@@ -59,16 +89,17 @@ def scaled_vdot(
     """
     n = model.n_states
     T = scaling_matrix(S, rho)
-    F, G = model.taylor_parts(x0, order)
+    u0 = np.zeros(model.n_inputs) if u0 is None else u0
+    parts = model.taylor_parts(x0, order)
+    F, G = parts.F, parts.G
     theta0 = model.nominal_theta()
-    B = model.input_matrix()
-    # Linear part of xbar' from the feedback, in zeta.
-    feedback = -(B @ K) @ T
+    # The input's part of xbar' (feedback and the change of B), in zeta.
+    inputs = input_terms(parts.B, u0, K, T, n)
     # The deviation dynamics, component by component, in zeta.
     drift = []
     for k in range(n):
         poly = F[k].substitute_linear(T) - F[k].coefficient((0,) * n)
-        poly = poly + Polynomial.linear(feedback[k], n)
+        poly = poly + (inputs[k] - inputs[k].coefficient((0,) * n))
         poly = poly - sum(G[k][m].coefficient((0,) * n) * theta0[m] for m in range(len(theta0)))
         if offset is not None:
             poly = poly + float(offset[k])

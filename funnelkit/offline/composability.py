@@ -22,11 +22,6 @@ from funnelkit.library import Funnel
 #: Containment is accepted when the S-lemma matrix has eigenvalue >= -tol.
 CONTAINMENT_TOL = 1e-10
 
-#: Which state coordinates each placement rule shifts (plane2d: x, y, psi, psidot).
-PLACEMENT_CYCLIC = {
-    "shift-xy-heading": (True, True, True, False),
-    "shift-xy": (True, True, False, False),
-}
 
 
 def ellipsoid_contains(A_outer, c_outer, A_inner, c_inner) -> tuple[bool, float]:
@@ -80,9 +75,10 @@ def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     return A, funnel.x0[0][keep]
 
 
-def composable_pair(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, float]:
-    """Condition (5) for funnel j after funnel i under a placement rule."""
-    keep = ~np.asarray(PLACEMENT_CYCLIC[placement])
+def composable_pair(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[bool, float]:
+    """Condition (5) for funnel j after funnel i under a placement rule; ``model``
+    says which coordinates the placement shifts (:meth:`Model.shifted_coordinates`)."""
+    keep = ~model.shifted_coordinates(placement)
     A_out, c_out = outlet_projection(f_i, keep)
     A_in, c_in = inlet_slice(f_j, keep)
     angular = np.asarray(f_i.angular)[keep]
@@ -90,23 +86,29 @@ def composable_pair(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, flo
     return ellipsoid_contains(A_in, np.zeros_like(d), A_out, d)
 
 
-def heading_rotation(delta: float, n: int = 4) -> np.ndarray:
-    """Deviation map of a placement that turns the heading by ``delta``.
+def heading_rotation(delta: float, n: int = 4, heading: int = 2, position=(0, 1)) -> np.ndarray:
+    """Deviation map of a placement that turns the heading (state ``heading``) by
+    ``delta``: the position plane turns with it.
 
-    Increasing psi by delta turns the velocity (-cos psi, sin psi) clockwise
-    by delta, so positions rotate by -delta in the usual sense.
+    For the plane, increasing psi by delta turns the velocity (-cos psi, sin psi)
+    clockwise by delta, so positions rotate by -delta in the usual sense.
     """
     c, s = np.cos(delta), np.sin(delta)
     R = np.eye(n)
-    R[:2, :2] = [[c, s], [-s, c]]
+    i, j = position
+    R[np.ix_((i, j), (i, j))] = [[c, s], [-s, c]]
     return R
 
 
-def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, float]:
+def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[bool, float]:
     """The whole outlet of i inside j's inlet placed at i's nominal end pose."""
-    cyclic = np.asarray(PLACEMENT_CYCLIC[placement])
-    delta = float(f_i.x0[-1][2] - f_j.x0[0][2]) if cyclic[2] else 0.0
-    R = heading_rotation(delta, len(cyclic))
+    cyclic = model.shifted_coordinates(placement)
+    h = model.heading_index
+    n = len(cyclic)
+    if h is not None and cyclic[h]:
+        R = heading_rotation(float(f_i.x0[-1][h] - f_j.x0[0][h]), n, h, model.position)
+    else:
+        R = np.eye(n)
     S_in = R @ f_j.S[0] @ R.T / f_j.rho[0]
     centre_in = f_j.x0[0].copy()
     centre_in[cyclic] = f_i.x0[-1][cyclic]
@@ -116,14 +118,14 @@ def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str) -> tuple[bool, fl
     return ellipsoid_contains(S_in, np.zeros_like(d), A_out, d)
 
 
-def composability_matrix(funnels, placement: str, rule=composable_pair, progress=None):
+def composability_matrix(funnels, placement: str, model, rule=composable_pair, progress=None):
     """Boolean matrix ``C[i, j]`` (j may follow i) and the containment margins."""
     F = len(funnels)
     C = np.zeros((F, F), dtype=bool)
     margins = np.zeros((F, F))
     for i, f_i in enumerate(funnels):
         for j, f_j in enumerate(funnels):
-            C[i, j], margins[i, j] = rule(f_i, f_j, placement)
+            C[i, j], margins[i, j] = rule(f_i, f_j, placement, model)
         if progress is not None:
             progress(i + 1)
     return C, margins

@@ -25,7 +25,7 @@ from funnelkit.offline.sos import build_step, check_step, solve_step, step_struc
 
 
 def sos_degrees(order: int, multiplier_degree: int) -> int:
-    """Half-degree of the Gram basis: Vdot has degree order + 1."""
+    """Half-degree of the Gram basis: Vdot has degree (deviation degree) + 1."""
     degree = max(order + 1, multiplier_degree + 2, 2)
     return math.ceil(degree / 2)
 
@@ -62,7 +62,7 @@ def fit_funnel(
         solve = None
     structure = step_structure(
         model.n_states,
-        sos_degrees(config.taylor_order, config.multiplier_degree),
+        sos_degrees(model.deviation_degree(config.taylor_order), config.multiplier_degree),
         config.multiplier_degree,
     )
     rho = np.empty(N)
@@ -75,7 +75,11 @@ def fit_funnel(
     verified = True
     for i in range(N - 1):
         h = t[i + 1] - t[i]
-        eps = model.remainder_bound(S[i], rho[i], config.taylor_order) if config.remainder else 0.0
+        eps = (
+            model.remainder_bound(S[i], rho[i], config.taylor_order, K[i], trajectory.u[i])
+            if config.remainder
+            else 0.0
+        )
         if config.derivatives == "interpolant":
             # Certify V and rho exactly as stored: linear between samples, so
             # on [t_i, t_i+1) the centre moves with the chord's velocity and S
@@ -88,7 +92,8 @@ def fit_funnel(
         else:
             offset, S_rate = None, Sdot[i]
         vdot = scaled_vdot(
-            model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order, offset=offset
+            model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order, offset=offset,
+            u0=trajectory.u[i],
         )
         if solve is not None:
             s, check, status, seconds = solve(model, vdot, eps, h, config)

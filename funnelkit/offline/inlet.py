@@ -9,6 +9,7 @@ closed form ``lambda_max(P^-1/2 S0 P^-1/2)`` is the independent check.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,3 +54,86 @@ def solve_inlet(S0: np.ndarray, P: np.ndarray, where: str = "inlet") -> InletRes
             return InletResult(rho0=value, tau=value, min_gram_eig=eig, status=str(problem.status))
         value *= 1.0 + TAU_BUMP * 10
     raise NumericalError(where, "program (10) returned a multiplier that does not certify X0_des")
+
+
+#: Decay rates alpha tried for the invariant ellipsoid (1/s), log-spaced.
+INVARIANT_ALPHAS = np.geomspace(0.05, 20.0, 30)
+
+
+def disturbance_matrix(model, x0: np.ndarray) -> np.ndarray:
+    """``E`` with every uncertainty deviation ``G(x0) (theta - theta0) = E w``, ``|w| <= 1``.
+
+    The disturbance disc enters as ``G_d radius``; each scalar interval as its
+    half-range; a point in the product set then has ``|w| <= sqrt(1 + k)`` for
+    ``k`` scalar blocks, which scales ``E``.
+    """
+    unc = model.uncertainty
+    G = np.asarray(model.uncertainty_gain(np.asarray(x0, float)), float)
+    columns = [G[:, unc.disturbance_slice] * unc.disturbance_radius]
+    for i in range(unc.n_scalars):
+        half = 0.5 * (unc.upper[i] - unc.lower[i])
+        columns.append(G[:, i:i + 1] * half)
+    return np.hstack(columns) * np.sqrt(1.0 + unc.n_scalars)
+
+
+def invariant_inlet(model, x0, u0, K, weights, scale: float, shifted=None,
+                    shifted_halfwidths=None, where: str = "inlet") -> tuple[np.ndarray, np.ndarray]:
+    """The inlet shape ``P`` (``X0_des = {xbar' P xbar <= 1}``) from the robust
+    invariant ellipsoid of the linearised closed loop at ``(x0, u0)``, gain ``K``.
+
+    ``{xbar' X^-1 xbar <= 1}`` is invariant for ``xbar' = (A - B K) xbar + E w``,
+    ``|w| <= 1`` (:func:`disturbance_matrix`), when for some ``alpha > 0``
+    ``(A - BK) X + X (A - BK)' + alpha X + E E' / alpha <= 0`` (bounded-peak
+    LMI); ``tr(W X)`` is minimised over a grid of ``alpha``.  The inlet keeps
+    the projection of ``scale^2 X`` on the coordinates that a placement does
+    not shift, and the half-widths ``shifted_halfwidths`` on the ``shifted``
+    ones (a placement zeroes those: the next funnel is placed where the robot
+    is), block-diagonally, so its slice at zero shift is that whole projection.
+    A funnel that starts there and contracts towards the invariant set then
+    ends inside the next funnel's inlet, and manoeuvres between the same trim
+    compose.  Without ``shifted`` the inlet is ``scale^2 X`` itself.  Only the
+    funnel's start is chosen here: what the funnel certifies is decided, and
+    re-checked, by the sweep.
+    Returns ``(P, X)``: the inlet's shape and the invariant ellipsoid's ``X``.
+    """
+    import cvxpy as cp
+
+    n = model.n_states
+    A, B, _ = model.linearize(np.asarray(x0, float), np.asarray(u0, float))
+    Acl = A - B @ np.asarray(K, float)
+    E = disturbance_matrix(model, x0)
+    W = np.diag(np.asarray(weights, float))
+    best = None
+    for alpha in INVARIANT_ALPHAS:
+        X = cp.Variable((n, n), symmetric=True)
+        lmi = Acl @ X + X @ Acl.T + alpha * X + (E @ E.T) / alpha
+        problem = cp.Problem(cp.Minimize(cp.trace(W @ X)), [X >> 1e-9 * np.eye(n), lmi << 0])
+        try:
+            with warnings.catch_warnings():  # an inaccurate solve is re-checked below
+                warnings.simplefilter("ignore")
+                problem.solve(solver="CLARABEL")
+        except cp.error.SolverError:
+            continue
+        if problem.status != "optimal" or X.value is None:
+            continue
+        value = 0.5 * (X.value + X.value.T)
+        # Re-check the LMI in numpy (the solver's answer is only a candidate).
+        check = Acl @ value + value @ Acl.T + alpha * value + (E @ E.T) / alpha
+        if np.linalg.eigvalsh(value)[0] <= 0 or np.linalg.eigvalsh(check)[-1] > 1e-7:
+            continue
+        if best is None or np.trace(W @ value) < best[0]:
+            best = (float(np.trace(W @ value)), value)
+    if best is None:
+        raise NumericalError(where, "no invariant ellipsoid of the linearised closed loop at "
+                             "the start", hint="the controller does not stabilise the trim, or "
+                             "the disturbance is too large: retune controller.Q/R")
+    X = best[1]
+    if shifted is None:
+        P = np.linalg.inv(scale**2 * X)
+        return 0.5 * (P + P.T), X
+    free = ~np.asarray(shifted, bool)
+    Q = np.zeros((n, n))
+    Q[np.ix_(free, free)] = scale**2 * X[np.ix_(free, free)]
+    Q[~free, ~free] = np.square(np.asarray(shifted_halfwidths, float)[~free])
+    P = np.linalg.inv(Q)
+    return 0.5 * (P + P.T), X

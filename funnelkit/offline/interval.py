@@ -45,7 +45,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from funnelkit.offline.closed_loop import scaling_matrix
+from funnelkit.offline.closed_loop import input_terms, scaling_matrix
 from funnelkit.offline.sos import clarabel_status, solve_with_attempts
 from funnelkit.polynomial import (
     MonomialBasis,
@@ -162,16 +162,15 @@ def deviation_operator(
     """
     n = st.n
     low = MonomialBasis(n, 3)
-    F, G = model.taylor_parts(end.x0, order)
-    B = model.input_matrix()
-    feedback = -(B @ end.K) @ T
-    constant = B @ end.u0 - x0dot
+    parts = model.taylor_parts(end.x0, order)
+    F, G = parts.F, parts.G
+    inputs = input_terms(parts.B, end.u0, end.K, T, n) if drift else None
     columns = []
     for c in range(n):
         poly = Polynomial.constant(0.0, n)
         if drift:
-            poly = F[c].substitute_linear(T) + Polynomial.linear(feedback[c], n)
-            poly = poly + float(constant[c])
+            poly = F[c].substitute_linear(T) + inputs[c]
+            poly = poly - float(x0dot[c])
         for m, value in enumerate(theta):
             if G[c][m].terms:
                 poly = poly + G[c][m].substitute_linear(T) * float(value)
@@ -274,7 +273,7 @@ def build_interval(
     T = scaling_matrix(M_a, 1.0)
     T_inv = np.linalg.inv(T)
     x0dot = (b.x0 - a.x0) / h
-    eps = model.interval_disturbance(M_a, st.r_out, a.x0, b.x0, order) if remainder else 0.0
+    eps = model.interval_disturbance(M_a, st.r_out, a, b, order) if remainder else 0.0
     conditions = split_conditions(model.uncertainty_parts(eps))
     y_a = (T @ M_a @ T).ravel()
     w_a = (T @ M_a).ravel()
@@ -500,7 +499,7 @@ def check_interval(
     st = structure
     T = scaling_matrix(M_a, 1.0) if T is None else T
     x0dot = (b.x0 - a.x0) / h
-    eps = model.interval_disturbance(M_a, st.r_out, a.x0, b.x0, order) if remainder else 0.0
+    eps = model.interval_disturbance(M_a, st.r_out, a, b, order) if remainder else 0.0
     conditions = split_conditions(model.uncertainty_parts(eps))
     Y_a, Y_b = T @ M_a @ T, T @ M_b @ T
     shell_ok = True

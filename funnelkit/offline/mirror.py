@@ -97,7 +97,7 @@ def mirror_funnel(model, funnel: Funnel, name: str, config) -> Funnel:
         a = EndPoint(x0[i], u0[i], K[i])
         b = EndPoint(x0[i + 1], u0[i + 1], K[i + 1])
         eps = (
-            model.interval_disturbance(M[i], st.r_out, x0[i], x0[i + 1], config.taylor_order)
+            model.interval_disturbance(M[i], st.r_out, a, b, config.taylor_order)
             if config.remainder
             else 0.0
         )

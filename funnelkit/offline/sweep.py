@@ -22,7 +22,7 @@ import numpy as np
 
 from funnelkit.errors import NumericalError
 from funnelkit.library import Controller, Funnel, Trajectory
-from funnelkit.offline.inlet import solve_inlet
+from funnelkit.offline.inlet import invariant_inlet, solve_inlet
 from funnelkit.offline.interval import (
     EndPoint,
     build_interval,
@@ -112,11 +112,18 @@ def fit_funnel_intervals(
     st = interval_structure(n, 1.0 / (1.0 + delta) ** 2, (1.0 + delta) ** 2)
     input_min = np.asarray(model.input_min, float) if config.input_limits else None
     input_max = np.asarray(model.input_max, float) if config.input_limits else None
+    x0_des = np.asarray(config.x0_des, float)
+    invariant = None
+    if config.inlet == "invariant":
+        x0_des, invariant = invariant_inlet(
+            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
+            config.inlet_scale, where=where,
+        )
     if config.shape == "free":
-        M = [np.asarray(config.x0_des, float)]
+        M = [x0_des]
         rho0 = 1.0
     else:
-        inlet = solve_inlet(controller.S[0], config.x0_des, where)
+        inlet = solve_inlet(controller.S[0], x0_des, where)
         rho0 = inlet.rho0
         M = [controller.S[0] / rho0]
     # Optionally (funnel.chain_margin > 0) keep the non-cyclic coordinates
@@ -153,7 +160,8 @@ def fit_funnel_intervals(
                 raise NumericalError(
                     where,
                     f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
-                    hint="raise trajectories.input_bound or lower the controller's gains",
+                    hint="widen the input limits, raise trajectories.input_margin, or lower the "
+                    "controller's gains",
                 )
         else:
             room = np.full(model.n_inputs, UNLIMITED)
@@ -161,11 +169,14 @@ def fit_funnel_intervals(
         # The allowance tapers from the inlet's extent to chain_margin of it at T.
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
         room = np.concatenate([room, taper * chain_room])
-        target = (
-            model.path_weight(b.x0, np.diag(config.shape_weights))
-            if config.shape == "free"
-            else nominal.riccati_shape(t_b)
-        )
+        if config.shape != "free":
+            target = nominal.riccati_shape(t_b)
+        elif invariant is not None:
+            # Half-widths measured along the invariant ellipsoid's axes: the funnel
+            # is kept near the shape that the closed loop can hold.
+            target = np.linalg.inv(invariant)
+        else:
+            target = model.path_weight(b.x0, np.diag(config.shape_weights))
         program = build_interval(
             model,
             a,
@@ -240,8 +251,8 @@ def fit_funnel_intervals(
     K = np.array([e.K for e in ends])
     within = True
     if input_max is not None:
-        demand = Funnel(name, t, x0, u0, K, S, Sdot, rho).max_input_demand()
-        within = bool(np.all(demand <= np.minimum(input_max, -input_min) + 1e-9))
+        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
+        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
     diagnostics = {k: np.array(v) for k, v in diag.items()}
     diagnostics.update(
         solve_status=statuses,

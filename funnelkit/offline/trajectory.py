@@ -1,8 +1,10 @@
 """Nominal trajectories by direct collocation (paper, section 5).
 
-Each library trajectory minimises ``J = integral of (1 + R u^2) dt`` over a
-free final time ``T`` subject to the nominal dynamics, the boundary states and
-bounds on ``u`` and the yaw rate.  The transcription is Hermite-Simpson on
+Each library trajectory minimises ``J = integral of (1 + R |u - u_ref|^2) dt``
+over a free final time ``T`` subject to the nominal dynamics, the boundary
+states, the input limits and bounds on named states (the plane's yaw rate);
+``u_ref`` is the model's :meth:`~funnelkit.models.base.Model.input_reference`
+(zero for the plane, hover thrust for the quadrotor).  The transcription is Hermite-Simpson on
 ``N`` uniform knots with the input *piecewise linear* between knots (the
 midpoint input is the mean of its neighbours), so the stored knot values
 describe the input completely: :func:`trajectory_input` interpolates linearly
@@ -50,14 +52,17 @@ class CollocationProblem:
     start: np.ndarray  # (n,)
     end: np.ndarray  # (n,)
     theta: np.ndarray  # nominal uncertainty
-    R: float  # input weight in J, s^4/rad^2
-    input_bound: float  # |u| <= input_bound, rad/s^2
-    rate_index: int  # index of the yaw rate in the state
-    rate_bound: float  # |psidot| <= rate_bound, rad/s
+    R: float  # input weight in J (1/input unit^2)
+    input_min: np.ndarray  # (m,) the planning limits on u
+    input_max: np.ndarray  # (m,)
+    bounded_states: tuple[int, ...]  # indices k with |x_k| <= state_bound
+    state_bound: tuple[float, ...]
     duration_bounds: tuple[float, float]  # s
     x_guess: np.ndarray  # (N, n)
     u_guess: np.ndarray  # (N, m)
     T_guess: float  # s
+    u_ref: np.ndarray = None  # (m,) the input the cost measures deviations from
+    state_names: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -85,11 +90,15 @@ def build_collocation(
     end = np.asarray(spec.end, dtype=float)
     N = config.samples
     theta = np.asarray(model.nominal_theta(), dtype=float)
-    speed = float(theta[0])
-    chord = float(np.hypot(end[0] - start[0], end[1] - start[1]))
+    speed = float(model.guess_speed(start, end))
+    i, j = model.position
+    chord = float(np.hypot(end[i] - start[i], end[j] - start[j]))
     lo, hi = config.duration_bounds
     T_guess = float(np.clip(chord / speed, lo, hi))
     s = np.linspace(0.0, 1.0, N)[:, None]
+    planning = config.planning_limits
+    u_ref = np.clip(np.asarray(model.input_reference(), float), *planning)
+    names = sorted(config.state_bounds)
     return CollocationProblem(
         name=spec.name,
         n_knots=N,
@@ -97,13 +106,16 @@ def build_collocation(
         end=end,
         theta=theta,
         R=float(config.R),
-        input_bound=float(config.input_bound),
-        rate_index=model.state_names.index("psidot"),
-        rate_bound=float(config.psidot_bound),
+        input_min=planning[0],
+        input_max=planning[1],
+        bounded_states=tuple(model.state_names.index(k) for k in names),
+        state_bound=tuple(float(config.state_bounds[k]) for k in names),
         duration_bounds=(float(lo), float(hi)),
         x_guess=(1.0 - s) * start + s * end,
-        u_guess=np.zeros((N, model.n_inputs)),
+        u_guess=np.tile(u_ref, (N, 1)),
         T_guess=T_guess,
+        u_ref=u_ref,
+        state_names=tuple(model.state_names),
     )
 
 
@@ -130,15 +142,16 @@ def hermite_simpson_defects(model: Model, x, u, T, theta, ops=np) -> list:
     return defects
 
 
-def collocation_cost(u, T, R: float):
-    """``J = T + R * integral of |u|^2 dt`` (s) by Simpson's rule, which is exact
-    for the piecewise-linear input.  ``u[k]`` are numpy rows or CasADi columns."""
+def collocation_cost(u, T, R: float, u_ref=None):
+    """``J = T + R * integral of |u - u_ref|^2 dt`` (s) by Simpson's rule, which is
+    exact for the piecewise-linear input.  ``u[k]`` are numpy rows or CasADi columns."""
     N, m = len(u), u[0].shape[0]
     h = T / (N - 1)
+    ref = np.zeros(m) if u_ref is None else np.asarray(u_ref, float)
     energy = 0.0
     for k in range(N - 1):
         for j in range(m):
-            a, b = u[k][j], u[k + 1][j]
+            a, b = u[k][j] - ref[j], u[k + 1][j] - ref[j]
             energy = energy + h / 6.0 * (a**2 + (a + b) ** 2 + b**2)
     return T + R * energy
 
@@ -159,11 +172,12 @@ def _solve_collocation(model: Model, problem: CollocationProblem) -> Collocation
         opti.subject_to(defect == 0)
     opti.subject_to(X[:, 0] == problem.start)
     opti.subject_to(X[:, -1] == problem.end)
-    opti.subject_to(opti.bounded(-problem.input_bound, U, problem.input_bound))
-    i = problem.rate_index
-    opti.subject_to(opti.bounded(-problem.rate_bound, X[i, :], problem.rate_bound))
+    for j in range(m):
+        opti.subject_to(opti.bounded(problem.input_min[j], U[j, :], problem.input_max[j]))
+    for i, bound in zip(problem.bounded_states, problem.state_bound):
+        opti.subject_to(opti.bounded(-bound, X[i, :], bound))
     opti.subject_to(opti.bounded(problem.duration_bounds[0], T, problem.duration_bounds[1]))
-    opti.minimize(collocation_cost(us, T, problem.R))
+    opti.minimize(collocation_cost(us, T, problem.R, problem.u_ref))
     opti.set_initial(X, problem.x_guess.T)
     opti.set_initial(U, problem.u_guess.T)
     opti.set_initial(T, problem.T_guess)
@@ -213,12 +227,16 @@ def check_collocation(
     lo, hi = problem.duration_bounds
     if not lo - BOUND_TOL <= T <= hi + BOUND_TOL:
         problems.append(f"duration {T:.4g} s outside [{lo:g}, {hi:g}] s")
-    u_max = float(np.max(np.abs(u)))
-    if u_max > problem.input_bound + BOUND_TOL:
-        problems.append(f"|u| reaches {u_max:.4g} > input_bound {problem.input_bound:g}")
-    rate_max = float(np.max(np.abs(x[:, problem.rate_index])))
-    if rate_max > problem.rate_bound + BOUND_TOL:
-        problems.append(f"|psidot| reaches {rate_max:.4g} > psidot_bound {problem.rate_bound:g}")
+    for j in range(u.shape[1]):
+        lo, hi = float(np.min(u[:, j])), float(np.max(u[:, j]))
+        if lo < problem.input_min[j] - BOUND_TOL or hi > problem.input_max[j] + BOUND_TOL:
+            problems.append(f"input {j} reaches [{lo:.4g}, {hi:.4g}], outside the limits "
+                            f"[{problem.input_min[j]:g}, {problem.input_max[j]:g}]")
+    for i, bound in zip(problem.bounded_states, problem.state_bound):
+        rate_max = float(np.max(np.abs(x[:, i])))
+        if rate_max > bound + BOUND_TOL:
+            name = problem.state_names[i] if problem.state_names else str(i)
+            problems.append(f"|{name}| reaches {rate_max:.4g} > its bound {bound:g}")
     for label, value, want in (("start", x[0], problem.start), ("end", x[-1], problem.end)):
         miss = float(np.max(np.abs(value - want)))
         if miss > BOUND_TOL:
@@ -241,7 +259,7 @@ def optimize_trajectory(model: Model, spec: TrajectorySpec, config: TrajectoryCo
             f"IPOPT did not converge (status {solution.status} "
             f"after {solution.iterations} iterations)",
             hint="the end state may be unreachable: widen trajectories.duration_bounds, "
-            "relax input_bound/psidot_bound or move the end state",
+            "relax the input limits or state_bounds, or move the end state",
         )
     max_defect, problems = check_collocation(model, problem, solution, config.defect_tol)
     if problems:
@@ -251,7 +269,7 @@ def optimize_trajectory(model: Model, spec: TrajectorySpec, config: TrajectoryCo
             hint="increase trajectories.samples, or relax the bounds or duration_bounds",
         )
     t = np.linspace(0.0, solution.T, problem.n_knots)
-    cost = float(collocation_cost(list(solution.u), solution.T, problem.R))
+    cost = float(collocation_cost(list(solution.u), solution.T, problem.R, problem.u_ref))
     return Trajectory(spec.name, t, solution.x, solution.u, cost=cost, max_defect=max_defect)
 
 

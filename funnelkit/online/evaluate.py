@@ -124,9 +124,6 @@ def make_plan(library_paths, densities, forests: int, winds, planners, seed: int
     for path in paths:
         loaded = load_library(path)
         library = loaded.library
-        if library.model != "plane2d" or library.state_names != ("x", "y", "psi", "psidot"):
-            raise LibraryFormatError(path, f"model {library.model!r} is not the plane2d model "
-                                     "the online stage flies")
         unverified = [f.name for f in library.funnels if not f.verified]
         if unverified and not allow_unverified:
             raise LibraryFormatError(path, f"{len(unverified)} funnel(s) not verified; rebuild "

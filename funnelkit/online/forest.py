@@ -1,16 +1,21 @@
 """Forests: convex polygonal trees in a corridor closed by two walls, and a goal line.
 
-The plane starts at the origin heading +y; trees fill the corridor
-``x in [-width/2, width/2]``, ``y in [clear_zone, length]`` with a Poisson
-number of trees (``density * area``) at uniform positions.
+Positions are the model's first two states (the plane's ``x, y``, the
+quadrotor's ``x, z``).  A flight starts at the origin and progresses along
+the model's ``progress_axis`` (the plane: +y, axis 1; the quadrotor: +x,
+axis 0); the other axis is *lateral*.  Trees fill the corridor
+``lateral in [-width/2, width/2]``, ``progress in [clear_zone, length]`` with a
+Poisson number of trees (``density * area``) at uniform positions.
 
-The corridor's side bounds are walls: a flight must stay in
-``x_min < x < x_max``.  Every planner treats each wall as an obstacle, the
-half-plane beyond it (:mod:`walls`), known from the start (it is not
-sensed), and crossing one ends a flight with the outcome ``left_forest``.
-``y_min`` and ``y_max`` are not walls: they frame the forest (and pictures of
-it); the flight ends at the goal line ``y = goal_y``.  This holds for
-generated forests and forest files alike (:mod:`forestio`).
+The corridor's lateral bounds are walls (the plane's sides, the quadrotor's
+floor and ceiling): a flight must stay strictly between them.  Every planner
+treats each wall as an obstacle, the half-plane beyond it (:mod:`walls`),
+known from the start (it is not sensed), and crossing one ends a flight with
+the outcome ``left_forest``.  The bounds along the progress axis are not
+walls: they frame the forest (and pictures of it); the flight ends at the goal
+line ``progress = goal_y`` (the name is the file format's, kept from the
+plane).  This holds for generated forests and forest files alike
+(:mod:`forestio`).
 """
 
 from __future__ import annotations
@@ -53,6 +58,8 @@ class Forest:
     bounds: tuple[float, float, float, float]
     obstacles: tuple[np.ndarray, ...]
     source: str = ""
+    #: The position axis of progress (1: +y, the plane; 0: +x, the quadrotor).
+    progress_axis: int = 1
     normals: np.ndarray = field(init=False, repr=False, compare=False)
     offsets: np.ndarray = field(init=False, repr=False, compare=False)
     edge_mask: np.ndarray = field(init=False, repr=False, compare=False)
@@ -70,6 +77,9 @@ class Forest:
             raise ArrayValidationError("bounds: expected xmin < xmax and ymin < ymax")
         set_(self, "bounds", tuple(float(b) for b in bounds))
         set_(self, "goal_y", float(checked_array("goal_y", self.goal_y, ())))
+        if self.progress_axis not in (0, 1):
+            raise ArrayValidationError(f"progress_axis: expected 0 or 1, found "
+                                       f"{self.progress_axis!r}")
         T = len(self.obstacles)
         K = max((len(v) for v in self.obstacles), default=3)
         normals = np.zeros((T, K, 2))
@@ -102,7 +112,7 @@ class Forest:
             ("corners", corners),
             ("centers", centers),
             ("radii", radii),
-            ("walls", wall_halfplanes(self.bounds)),
+            ("walls", wall_halfplanes(self.bounds, self.lateral_axis)),
         ):
             value.setflags(write=False)
             set_(self, name, value)
@@ -111,14 +121,32 @@ class Forest:
     def __len__(self) -> int:
         return len(self.obstacles)
 
+    @property
+    def lateral_axis(self) -> int:
+        """The position axis across the corridor, whose bounds are the walls."""
+        return 1 - self.progress_axis
+
+    @property
+    def goal(self) -> float:
+        """The goal line's coordinate along the progress axis."""
+        return self.goal_y
+
+    def lateral_bounds(self) -> tuple[float, float]:
+        """The walls' positions on the lateral axis."""
+        return self.bounds[2 * self.lateral_axis], self.bounds[2 * self.lateral_axis + 1]
+
+    def progress_bounds(self) -> tuple[float, float]:
+        return self.bounds[2 * self.progress_axis], self.bounds[2 * self.progress_axis + 1]
+
     def wall_distance(self, points) -> np.ndarray:
         """Signed distance (m) of ``points (..., 2)`` to the nearer wall: ``> 0``
         inside the forest, ``<= 0`` on or beyond a wall."""
         return wall_distance(self.walls, points)
 
 
-def generate_forest(settings: ForestSettings, seed: int) -> Forest:
-    """A forest drawn from ``np.random.default_rng(seed)``; same seed, same forest."""
+def generate_forest(settings: ForestSettings, seed: int, progress_axis: int = 1) -> Forest:
+    """A forest drawn from ``np.random.default_rng(seed)``; same seed, same forest
+    (and the same trees, with the axes swapped, along either progress axis)."""
     rng = np.random.default_rng(seed)
     half = 0.5 * settings.corridor_width_m
     y_lo, y_hi = settings.clear_zone_m, settings.length_m
@@ -130,16 +158,18 @@ def generate_forest(settings: ForestSettings, seed: int) -> Forest:
     for _ in range(count):
         radius = rng.uniform(*settings.tree_radius_m)
         k = int(rng.integers(settings.vertices[0], settings.vertices[1] + 1))
-        center = np.array(
-            [rng.uniform(-half, half), rng.uniform(y_lo + radius, max(y_hi, y_lo + radius))]
-        )
+        across = rng.uniform(-half, half)
+        along = rng.uniform(y_lo + radius, max(y_hi, y_lo + radius))
+        center = np.array([across, along] if progress_axis == 1 else [along, across])
         # Sorted angles on a circle give a convex, counter-clockwise polygon.
         jitter = rng.uniform(-ANGLE_JITTER, ANGLE_JITTER, size=k)
         angles = rng.uniform(0.0, 2.0 * math.pi) + 2.0 * math.pi * (np.arange(k) + jitter) / k
         obstacles.append(center + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1))
+    lateral, along = (-half, half), (0.0, settings.length_m)
     return Forest(
         goal_y=settings.length_m if settings.goal_y_m is None else settings.goal_y_m,
-        bounds=(-half, half, 0.0, settings.length_m),
+        bounds=(*lateral, *along) if progress_axis == 1 else (*along, *lateral),
         obstacles=tuple(obstacles),
         source=f"seed{seed}",
+        progress_axis=progress_axis,
     )

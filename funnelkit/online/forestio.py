@@ -1,14 +1,18 @@
 """Reading and writing forests as JSON (format ``funnelkit.forest`` v1).
 
     {"format": "funnelkit.forest", "format_version": 1, "goal_y": float,
-     "bounds": [xmin, xmax, ymin, ymax], "obstacles": [{"vertices": [[x, y], ...]}, ...]}
+     "bounds": [xmin, xmax, ymin, ymax], "obstacles": [{"vertices": [[x, y], ...]}, ...],
+     "progress_axis": "y"}
 
-``bounds`` is the corridor: its sides ``x = xmin`` and ``x = xmax`` are walls
-(every planner keeps the plane strictly between them, and a flight that
-crosses one ends ``left_forest``); ``ymin`` and ``ymax`` only frame the forest.
-The plane starts at the origin heading +y, so a forest is refused unless
-``xmin < 0 < xmax`` and ``goal_y > 0`` (a goal behind the start would end
-every flight at t = 0).  Each polygon must be convex and counter-clockwise;
+``progress_axis`` (optional, ``"y"`` by default; ``"x"`` for the quadrotor,
+whose positions are ``x, z``) is the axis along which flights progress;
+``goal_y`` is the goal line's coordinate on it.  ``bounds`` is the corridor:
+its bounds on the other axis are walls (for ``"y"``: ``x = xmin`` and
+``x = xmax``; every planner keeps the robot strictly between them, and a
+flight that crosses one ends ``left_forest``); the bounds on the progress axis
+only frame the forest.  A flight starts at the origin, so a forest is refused
+unless the origin lies between the walls and ``goal_y > 0`` (a goal behind
+the start would end every flight at t = 0).  Each polygon must be convex and counter-clockwise;
 others are refused with a one-line LibraryFormatError (nothing is silently
 reordered).  Sizes are bounded (:mod:`funnelkit.limits`: bytes, trees,
 vertices, coordinates), and keys outside the schema are refused, except
@@ -36,7 +40,8 @@ from funnelkit.online.geometry import PolygonError
 
 FORMAT = "funnelkit.forest"
 FORMAT_VERSION = 1
-KEYS = ("format", "format_version", "goal_y", "bounds", "obstacles")
+KEYS = ("format", "format_version", "goal_y", "bounds", "obstacles", "progress_axis")
+AXES = ("x", "y")
 #: Keys that other readers of the same file own (a scenario's flights).
 OTHER_KEYS = ("scenario",)
 
@@ -101,9 +106,15 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -
     if not isinstance(bounds, list) or len(bounds) != 4 or not all(map(_is_coordinate, bounds)):
         raise fail(f'"bounds": expected [xmin, xmax, ymin, ymax] in metres, found '
                    f"{shown(bounds)}")
-    if not bounds[0] < 0.0 < bounds[1]:
-        raise fail(f'"bounds": expected xmin < 0 < xmax (the start, x = 0, between the walls), '
-                   f"found xmin {bounds[0]:g}, xmax {bounds[1]:g}")
+    axis_name = data.get("progress_axis", "y")
+    if axis_name not in AXES:
+        raise fail(f'"progress_axis": expected "x" or "y", found {shown(axis_name)}')
+    progress_axis = AXES.index(axis_name)
+    lateral = 1 - progress_axis
+    lo, hi, name = bounds[2 * lateral], bounds[2 * lateral + 1], AXES[lateral]
+    if not lo < 0.0 < hi:
+        raise fail(f'"bounds": expected {name}min < 0 < {name}max (the start, {name} = 0, between '
+                   f"the walls), found {name}min {lo:g}, {name}max {hi:g}")
     obstacles = data["obstacles"]
     if not isinstance(obstacles, list):
         raise fail('"obstacles": expected a list')
@@ -137,19 +148,23 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -
             bounds=bounds,
             obstacles=polygons,
             source=where if source is None else source,
+            progress_axis=progress_axis,
         )
     except (PolygonError, ArrayValidationError) as exc:
         raise fail(str(exc)) from None
 
 
 def forest_to_dict(forest: Forest) -> dict:
-    return {
+    out = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "goal_y": forest.goal_y,
         "bounds": list(forest.bounds),
         "obstacles": [{"vertices": v.tolist()} for v in forest.obstacles],
     }
+    if forest.progress_axis != 1:  # files of the plane stay as they were
+        out["progress_axis"] = AXES[forest.progress_axis]
+    return out
 
 
 def read_forest_json(path, what: str = "forest"):

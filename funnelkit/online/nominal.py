@@ -44,7 +44,12 @@ class NominalPlanner:
         self.horizon = horizon
         self.preview = preview
         self.cap = float(clearance_cap)
-        self._rotate = library.placement == "shift-xy-heading"
+        from funnelkit.models import model_for_library
+
+        model = model_for_library(library)
+        self._heading = model.heading_index
+        self._axis = model.progress_axis
+        self._rotate = library.placement == "shift-xy-heading" and self._heading is not None
         self._paths = padded_paths([simplified_path(f.x0[:, :2]) for f in library.funnels])
         self._samples = [f.x0[:, :2] for f in library.funnels]
         self._tails = {}  # (funnel, first sample) -> simplified path from that sample on
@@ -80,11 +85,13 @@ class NominalPlanner:
         F, H = self.sections.count, self.horizon
         funnel = np.arange(F)
         parent = np.full(F, -1)
-        pose = np.tile(np.array(pose_of(x)), (F, 1))
+        pose = np.tile(np.array(pose_of(x, self._heading)), (F, 1))
         above = np.full(F, np.inf)
         levels = []
         for level in range(H + self.preview):
-            turn, start, position, end = place_batch(self.sections, self._rotate, pose, funnel)
+            turn, start, position, end = place_batch(
+                self.sections, self._rotate, pose, funnel, self._heading
+            )
             # The plan's levels need their clearance; preview levels only whether
             # their path is clear (a small cap keeps that cheap).
             cap = self.cap if level < H else PREVIEW_CAP
@@ -112,9 +119,10 @@ class NominalPlanner:
         if len(leaves):
             # Deepest clear level below each leaf, and the largest progress there.
             depth = np.full(len(last["funnel"]), H)
-            reached = last["end"][:, 1] - x[1]
+            axis = self._axis
+            reached = last["end"][:, axis] - x[axis]
             for k in range(H, len(levels)):
-                best = np.where(levels[k]["ok"], levels[k]["end"][:, 1] - x[1], -np.inf)
+                best = np.where(levels[k]["ok"], levels[k]["end"][:, axis] - x[axis], -np.inf)
                 for j in range(k, H - 1, -1):
                     up = np.full(len(levels[j - 1]["funnel"]), -np.inf)
                     np.maximum.at(up, levels[j]["parent"], best)
@@ -125,8 +133,8 @@ class NominalPlanner:
             order = np.lexsort((-reached[leaves], -last["score"][leaves], -depth[leaves]))
             best_leaf = int(leaves[order[0]])
             plan = Plan(
-                steps_of(levels[:H], best_leaf),
-                float(last["end"][best_leaf, 1] - x[1]),
+                steps_of(levels[:H], best_leaf, self._heading),
+                float(last["end"][best_leaf, axis] - x[axis]),
                 float(last["score"][best_leaf]),
                 False,
                 int(depth[best_leaf]),

@@ -1,5 +1,10 @@
 """Placing a funnel in the world by a rigid motion of its cyclic coordinates.
 
+The position is the first two states.  A model with a heading coordinate
+(:attr:`Model.heading_index`, the plane's psi) may be placed with a turn;
+otherwise (the quadrotor, whose gravity breaks rotation) placements only
+translate, ``turn = 0``.
+
 The plane's velocity direction is ``(-cos psi, sin psi)``: adding ``D`` to the
 heading turns it *clockwise* by ``D``.  So the motion that maps solutions of
 the dynamics to solutions (wind rotated along, which a wind disc allows) is
@@ -28,32 +33,34 @@ from funnelkit.online.geometry import rotation
 @dataclass(frozen=True)
 class Placement:
     """The rigid motion own frame -> world: turn ``turn`` (rad), ``start`` (own
-    start position, m) -> ``position`` (world, m)."""
+    start position, m) -> ``position`` (world, m); ``heading`` is the state
+    coordinate the turn adds to (None: the model has none, and ``turn`` is 0)."""
 
     turn: float
     start: tuple[float, float]
     position: tuple[float, float]
+    heading: int | None = 2
 
     @property
     def to_world_rotation(self) -> np.ndarray:
         return rotation(-self.turn)
 
     def to_world(self, x: np.ndarray) -> np.ndarray:
-        """Own-frame states ``(..., 4)`` (or positions ``(..., 2)``) to world."""
+        """Own-frame states ``(..., n)`` (or positions ``(..., 2)``) to world."""
         x = np.asarray(x, dtype=float)
         out = x.copy()
         out[..., :2] = (x[..., :2] - self.start) @ rotation(-self.turn).T + self.position
-        if x.shape[-1] > 2:
-            out[..., 2] = x[..., 2] + self.turn
+        if x.shape[-1] > 2 and self.heading is not None:
+            out[..., self.heading] = x[..., self.heading] + self.turn
         return out
 
     def to_own(self, x: np.ndarray) -> np.ndarray:
-        """World states ``(..., 4)`` (or positions ``(..., 2)``) to the own frame."""
+        """World states ``(..., n)`` (or positions ``(..., 2)``) to the own frame."""
         x = np.asarray(x, dtype=float)
         out = x.copy()
         out[..., :2] = (x[..., :2] - self.position) @ rotation(self.turn).T + self.start
-        if x.shape[-1] > 2:
-            out[..., 2] = x[..., 2] - self.turn
+        if x.shape[-1] > 2 and self.heading is not None:
+            out[..., self.heading] = x[..., self.heading] - self.turn
         return out
 
     def vector_to_world(self, v: np.ndarray) -> np.ndarray:
@@ -64,32 +71,24 @@ class Placement:
         return np.asarray(v, dtype=float) @ rotation(self.turn).T
 
 
-def place(start: np.ndarray, pose, mode: str) -> Placement:
+def place(start: np.ndarray, pose, mode: str, heading: int | None = 2) -> Placement:
     """The placement putting a funnel that starts at own-frame state ``start``
-    at the world pose ``pose = (x, y, psi)``."""
+    at the world pose ``pose = (x, y, heading value)`` (:func:`pose_of`)."""
     if mode not in PLACEMENTS:
         raise ValueError(f"unknown placement {mode!r}")
-    turn = float(wrap_angle(pose[2] - start[2])) if mode == "shift-xy-heading" else 0.0
+    rotate = mode == "shift-xy-heading" and heading is not None
+    turn = float(wrap_angle(pose[2] - start[heading])) if rotate else 0.0
     return Placement(
         turn=turn,
         start=(float(start[0]), float(start[1])),
         position=(float(pose[0]), float(pose[1])),
+        heading=heading,
     )
 
 
-def shifted_coordinates(cyclic, angular, mode: str) -> np.ndarray:
-    """Which state coordinates a placement moves a funnel along: all cyclic ones
-    for ``shift-xy-heading``, the cyclic non-angular ones (the position) for
-    ``shift-xy``.  Placed at a state's pose, the state's deviation there is zero;
-    the inlet test is over every other coordinate."""
-    if mode not in PLACEMENTS:
-        raise ValueError(f"unknown placement {mode!r}")
-    cyclic = np.asarray(cyclic, dtype=bool)
-    return cyclic if mode == "shift-xy-heading" else cyclic & ~np.asarray(angular, dtype=bool)
-
-
-def pose_of(x: np.ndarray) -> tuple[float, float, float]:
-    return float(x[0]), float(x[1]), float(x[2])
+def pose_of(x: np.ndarray, heading: int | None = 2) -> tuple[float, float, float]:
+    """``(position, heading value)`` of a state (heading 0 for a model without one)."""
+    return float(x[0]), float(x[1]), float(x[heading]) if heading is not None else 0.0
 
 
 def halfplanes_to_own(placement: Placement, normals: np.ndarray, offsets: np.ndarray):

@@ -52,7 +52,7 @@ from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (modul
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
-from funnelkit.online.placement import Placement, pose_of, shifted_coordinates
+from funnelkit.online.placement import Placement, pose_of
 from funnelkit.online.sections import LibrarySections
 
 #: Plan leaves whose preview subtrees are checked per batch.
@@ -126,7 +126,7 @@ class InletTest:
         model = model_for_library(library)
         self.x00 = np.array([f.x0[0] for f in library.funnels])
         self.A0 = np.array([f.S[0] / f.rho[0] for f in library.funnels])
-        self.free = ~shifted_coordinates(model.cyclic, model.angular, library.placement)
+        self.free = ~model.shifted_coordinates(library.placement)
         self.angular = np.asarray(model.angular, dtype=bool)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -136,20 +136,23 @@ class InletTest:
         return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
 
 
-def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray):
-    """Placements of ``funnel (n,)`` at world poses ``pose (n, 3)``: arrays
-    ``turn (n,)``, own ``start (n, 2)``, world ``position (n, 2)``, and the
-    nominal world end pose ``(n, 3)`` (see :mod:`placement`)."""
+def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
+                heading: int | None = 2):
+    """Placements of ``funnel (n,)`` at world poses ``pose (n, 3)`` (position and
+    heading value, :func:`placement.pose_of`): arrays ``turn (n,)``, own ``start
+    (n, 2)``, world ``position (n, 2)``, and the nominal world end pose ``(n, 3)``
+    (see :mod:`placement`).  ``heading``: the model's heading coordinate."""
     start = sections.start[funnel]
     end = sections.end[funnel]
-    turn = wrap_angle(pose[:, 2] - start[:, 2]) if rotate else np.zeros(len(funnel))
+    rotate = rotate and heading is not None
+    turn = wrap_angle(pose[:, 2] - start[:, heading]) if rotate else np.zeros(len(funnel))
     c, s = np.cos(turn), np.sin(turn)
     rel = end[:, :2] - start[:, :2]
     end_pose = np.stack(  # R(-turn) (p - start) + position
         [
             c * rel[:, 0] + s * rel[:, 1] + pose[:, 0],
             -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
-            end[:, 2] + turn,
+            (end[:, heading] if heading is not None else np.zeros(len(funnel))) + turn,
         ],
         axis=1,
     )
@@ -169,7 +172,7 @@ def sequence_reach(sections: LibrarySections, depth: int) -> float:
     return (depth - 1) * length + reach + errors
 
 
-def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
+def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]:
     """The plan steps from the root to ``leaf`` of the last level (parent links)."""
     steps = []
     k = leaf
@@ -178,6 +181,7 @@ def steps_of(levels, leaf: int) -> tuple[PlanStep, ...]:
             turn=float(nodes["turn"][k]),
             start=(float(nodes["start"][k, 0]), float(nodes["start"][k, 1])),
             position=(float(nodes["position"][k, 0]), float(nodes["position"][k, 1])),
+            heading=heading,
         )
         steps.append(
             PlanStep(
@@ -216,7 +220,10 @@ class FunnelPlanner:
         self.preview = preview
         self.objective = objective
         self.margin_cap = margin_cap
-        self._rotate = library.placement == "shift-xy-heading"
+        model = model_for_library(library)
+        self._heading = model.heading_index
+        self._axis = model.progress_axis  # progress is measured along this position axis
+        self._rotate = library.placement == "shift-xy-heading" and self._heading is not None
         self._turn_err = sections.outlet_turn if self._rotate else np.zeros(sections.count)
         self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
         self._inlet = InletTest(library)
@@ -232,7 +239,7 @@ class FunnelPlanner:
         return self._inlet(x)
 
     def _children(self, pose: np.ndarray, funnel: np.ndarray):
-        return place_batch(self.sections, self._rotate, pose, funnel)
+        return place_batch(self.sections, self._rotate, pose, funnel, self._heading)
 
     def sequence_tree(self, x: np.ndarray, inlet: np.ndarray) -> list[dict]:
         """Every sequence prefix of ``horizon + preview`` funnels from state ``x``
@@ -243,7 +250,7 @@ class FunnelPlanner:
         funnel = np.flatnonzero(inlet)
         n = len(funnel)
         row, parent = funnel.copy(), np.full(n, -1)
-        pose = np.tile(np.array(pose_of(x)), (n, 1))
+        pose = np.tile(np.array(pose_of(x, self._heading)), (n, 1))
         shift, spin = np.zeros(n), np.zeros(n)  # pose errors the row does not cover
         err_shift, err_spin = np.zeros(n), np.zeros(n)  # all pose errors of the start
         levels = []
@@ -323,8 +330,8 @@ class FunnelPlanner:
                 best, depth = self._rank(levels, leaves, guaranteed, x, trees, margin_mode)
                 last = levels[H - 1]
                 plan = Plan(
-                    steps_of(levels[:H], best),
-                    float(last["end"][best, 1] - x[1]),
+                    steps_of(levels[:H], best, self._heading),
+                    float(last["end"][best, self._axis] - x[self._axis]),
                     float(last["margin"][best]),
                     bool(guaranteed[best]),
                     depth,
@@ -369,7 +376,7 @@ class FunnelPlanner:
         """The preferred plan leaf and its depth (see the module docstring)."""
         H = self.horizon
         last = levels[H - 1]
-        progress = last["end"][leaves, 1] - x[1]
+        progress = last["end"][leaves, self._axis] - x[self._axis]
         tier = guaranteed[leaves].astype(float)
         margin = last["margin"][leaves] if margin_mode else np.zeros(len(leaves))
         if not self.preview or len(levels) <= H:
@@ -379,7 +386,7 @@ class FunnelPlanner:
         # depth); its best possible value (full depth, its deepest descendants'
         # largest progress) is known without checking anything.
         D = len(levels)
-        val = levels[D - 1]["end"][:, 1] - x[1]
+        val = levels[D - 1]["end"][:, self._axis] - x[self._axis]
         for k in range(D - 1, H - 1, -1):
             up = np.full(len(levels[k - 1]["funnel"]), -np.inf)
             np.maximum.at(up, levels[k]["parent"], val)
@@ -408,7 +415,7 @@ class FunnelPlanner:
         of ``ids`` whose parents are clear."""
         H = self.horizon
         depth = np.full(len(ids), H)
-        reached = levels[H - 1]["end"][ids, 1] - x[1]
+        reached = levels[H - 1]["end"][ids, self._axis] - x[self._axis]
         current, owner = ids, np.arange(len(ids))  # clear nodes, and their leaf
         for k in range(H, len(levels)):
             parent = levels[k]["parent"]
@@ -421,7 +428,7 @@ class FunnelPlanner:
                 break
             owner = owner[where[parent[clear]]]
             best = np.full(len(ids), -np.inf)
-            np.maximum.at(best, owner, levels[k]["end"][clear, 1] - x[1])
+            np.maximum.at(best, owner, levels[k]["end"][clear, self._axis] - x[self._axis])
             got = np.isfinite(best)
             depth[got] = k + 1
             reached[got] = best[got]

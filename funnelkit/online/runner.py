@@ -127,7 +127,10 @@ def fly_once(job: FlightJob) -> dict:
     if loaded.sha256 != job.library_sha256:
         raise LibraryFormatError(job.library_path, "this worker's copy differs from the one the "
                                  "evaluation started with (sha256 mismatch)")
-    forest = generate_forest(job.forest_settings, job.forest_seed)
+    from funnelkit.models import MODELS
+
+    axis = MODELS[loaded.library.model].progress_axis
+    forest = generate_forest(job.forest_settings, job.forest_seed, axis)
     log, error = simulate_flight(loaded.library, forest, loaded.flight_settings, job.planner,
                                  job.wind, job.wind_seed)
     metrics = flight_metrics(log, forest=f"seed{job.forest_seed}", library_sha256=loaded.sha256,

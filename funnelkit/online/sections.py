@@ -275,10 +275,17 @@ def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
     return out
 
 
-def outlet_pose_shape(funnel: Funnel) -> np.ndarray:
+def outlet_pose_shape(funnel: Funnel, heading: int | None = 2) -> np.ndarray:
     """``Sigma (3, 3)``: the outlet's pose errors ``(dx, dy, dpsi)`` (own frame) fill
-    ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the cyclic coordinates)."""
-    return funnel.rho[-1] * np.linalg.inv(funnel.S[-1])[:3, :3]
+    ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the position and the
+    heading ``heading``; without a heading, the third row and column are zero)."""
+    S_inv = funnel.rho[-1] * np.linalg.inv(funnel.S[-1])
+    if heading is None:
+        Sigma = np.zeros((3, 3))
+        Sigma[:2, :2] = S_inv[:2, :2]
+        return Sigma
+    index = [0, 1, heading]
+    return S_inv[np.ix_(index, index)]
 
 
 def grown_sections(
@@ -328,15 +335,18 @@ def library_sections(
 ) -> LibrarySections:
     """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
     ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
+    from funnelkit.models import model_for_library
+
+    heading = model_for_library(library).heading_index
     funnels = library.funnels
     F = len(funnels)
     merged = [merge_sections(raw_sections(f), tol) for f in funnels]
     per = [finish_sections(m, f.x0[0]) for m, f in zip(merged, funnels)]
-    rotate = library.placement == "shift-xy-heading"
+    rotate = library.placement == "shift-xy-heading" and heading is not None
     for fi in funnels:
-        Sigma = outlet_pose_shape(fi)
+        Sigma = outlet_pose_shape(fi, heading if rotate else None)
         for j, fj in enumerate(funnels):
-            phi = float(wrap_angle(fi.x0[-1, 2] - fj.x0[0, 2])) if rotate else 0.0
+            phi = float(wrap_angle(fi.x0[-1, heading] - fj.x0[0, heading])) if rotate else 0.0
             grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
             per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))
     out = _padded(per, max(len(p["interval"]) for p in per))
@@ -345,7 +355,7 @@ def library_sections(
     for f, funnel in enumerate(funnels):
         S_inv = np.linalg.inv(funnel.S[-1])
         shift[f] = np.sqrt(funnel.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
-        turn[f] = np.sqrt(funnel.rho[-1] * S_inv[2, 2])
+        turn[f] = np.sqrt(funnel.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
     return LibrarySections(
         names=tuple(library.names),
         start=np.array([f.x0[0] for f in funnels]),

@@ -1,6 +1,8 @@
 """The sensor: trees enter the planner's map when they intersect the region
-ahead of the plane, ``{p : |p - pos| <= range, (p - pos) . heading >= 0}``
-(a half-disc of radius ``range`` facing the velocity direction).  Once seen, a
+ahead of the robot, ``{p : |p - pos| <= range, (p - pos) . forward >= 0}``
+(a half-disc of radius ``range`` facing the model's
+:meth:`~funnelkit.models.base.Model.sensor_direction`: the plane's heading,
+the quadrotor's velocity).  Once seen, a
 tree stays known.  The forest's walls are not sensed: they are known from the
 start (:class:`funnelkit.online.collision.TreeSet` always carries them).
 """
@@ -35,8 +37,13 @@ def distance_to_convex(points: np.ndarray, position: np.ndarray) -> float:
 
 
 def sees(vertices: np.ndarray, position: np.ndarray, psi: float, sensor_range: float) -> bool:
-    """Whether a convex tree meets the half-disc ahead (exact)."""
-    forward = heading_vector(psi)
+    """Whether a convex tree meets the half-disc ahead of the plane at heading ``psi``."""
+    return sees_along(vertices, position, heading_vector(psi), sensor_range)
+
+
+def sees_along(vertices, position, forward, sensor_range: float) -> bool:
+    """Whether a convex tree meets the half-disc facing unit ``forward`` (exact)."""
+    forward = np.asarray(forward, dtype=float)
     ahead = clip_halfplane(vertices, -forward, -float(forward @ position))
     if len(ahead) == 0:
         return False
@@ -46,8 +53,10 @@ def sees(vertices: np.ndarray, position: np.ndarray, psi: float, sensor_range: f
 class Sensor:
     """Accumulates the known trees of a forest as the plane advances."""
 
-    def __init__(self, forest: Forest, sensor_range: float):
+    def __init__(self, forest: Forest, sensor_range: float, model=None):
+        """``model`` gives the facing direction (default: the plane's heading)."""
         self.forest = forest
+        self.model = model
         self.range = float(sensor_range)
         self.known = np.zeros(len(forest), dtype=bool)
 
@@ -57,10 +66,14 @@ class Sensor:
             return np.zeros(0, dtype=int)
         position = np.asarray(x[:2], dtype=float)
         near = self.forest.grid.within(position, self.range)  # the trees in range, not all
+        if self.model is None:
+            forward = heading_vector(float(x[2]))
+        else:
+            forward = self.model.sensor_direction(x)
         fresh = [
             i
             for i in near[~self.known[near]]
-            if sees(self.forest.obstacles[i], position, float(x[2]), self.range)
+            if sees_along(self.forest.obstacles[i], position, forward, self.range)
         ]
         self.known[fresh] = True
         return np.array(fresh, dtype=int)

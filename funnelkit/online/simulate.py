@@ -47,7 +47,26 @@ from funnelkit.online.wind import Wind
 
 OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")
+#: The plane's start (the library's funnels start here, at the origin heading +y).
 START_STATE = (0.0, 0.0, math.pi / 2, 0.0)
+
+
+def start_state(library: FunnelLibrary) -> np.ndarray:
+    """Where a flight starts: the library's first funnel's start, moved to the origin."""
+    x = np.array(library.funnels[0].x0[0], dtype=float)
+    x[:2] = 0.0
+    return x
+
+
+def csv_columns(model) -> tuple[str, ...]:
+    """The columns of ``flight.csv`` (and of :attr:`FlightLog.rows`) for a model."""
+    names = model.state_names
+    heading = () if model.heading_index is None else (f"placement_{names[model.heading_index]}",)
+    return (
+        "t", *names, *model.input_names, *model.uncertainty.names, *model.disturbance_names,
+        "funnel", f"placement_{names[0]}", f"placement_{names[1]}", *heading,
+        "funnel_time", "V_over_rho", *(f"{u}_demand" for u in model.input_names),
+    )
 #: ``V/rho`` above 1 + this counts as outside the funnel.
 EXIT_TOL = 1e-9
 #: A funnel ends when its internal time is this close to its duration (s).
@@ -84,6 +103,7 @@ class FlightLog:
     warnings: list = field(default_factory=list)
     qps: int = 0
     uncertified: int = 0  # funnels entered that meet a known tree (the nominal planner's gambles)
+    columns: tuple = ()  # the names of the entries of each of ``rows`` (csv_columns)
 
 
 def _quality(plan) -> tuple[bool, int]:
@@ -136,10 +156,11 @@ class Flight:
                 settings.preview,
             )
         self.wind = Wind(
-            wind, self.model.bounds, seed, settings.wind_correlation_s, settings.wind_bias
+            wind, self.model, seed, settings.wind_correlation_s, settings.wind_bias
         )
-        self.sensor = Sensor(forest, settings.sensor_range_m)
+        self.sensor = Sensor(forest, settings.sensor_range_m, self.model)
         self.log = FlightLog(planner, wind, seed, objective)
+        self.log.columns = csv_columns(self.model)
         self.log.max_abs_input = [0.0] * self.model.n_inputs
         self._current = None
         reach = float(self.sections.reach[: self.sections.count].max())
@@ -163,7 +184,8 @@ class Flight:
     def _fallback(self, x, step: PlanStep):
         """The planned next funnel, placed at the actual pose and checked exactly."""
         funnel = self.library.funnels[step.funnel]
-        placement = place(funnel.x0[0], pose_of(x), self.library.placement)
+        heading = self.model.heading_index
+        placement = place(funnel.x0[0], pose_of(x, heading), self.library.placement, heading)
         exact = PlanStep(step.funnel, placement)
         if funnel.value(placement.to_own(x), funnel.t[0]) > funnel.rho[0]:
             return None
@@ -174,7 +196,7 @@ class Flight:
     # -- the loop ---------------------------------------------------------------
     def run(self) -> FlightLog:
         s, log, lib = self.settings, self.log, self.library
-        x = np.array(START_STATE)
+        x = start_state(lib)
         t = 0.0
         self.sensor.update(x)
         plan = self._replan(x)
@@ -251,7 +273,7 @@ class Flight:
             theta = self.wind.theta(t, x, (track, tau))
             self._record(t, x, u, demand, theta, step, tau, ratio)
             # Trees that can set the clearance (or be hit) during this control step.
-            close = nearby(x[:2], log.min_clearance + 1.5 * h * lib.v_max)
+            close = nearby(x[:2], log.min_clearance + 1.5 * h * self.model.speed_bound(x), x)
             outcome = None
             u_hold = tuple(float(v) for v in u)
             for k in range(n):
@@ -305,11 +327,12 @@ class Flight:
         tree's bound plus twice a control step's travel: a tree farther than that
         can neither be the nearest during the step nor be hit."""
         grid = self.forest.grid
-        travel = 1.5 * self.library.v_max / self.settings.control_rate_hz
+        rate = self.settings.control_rate_hz
 
-        def nearby(position, radius):
+        def nearby(position, radius, x):
             if not math.isfinite(radius):
-                radius = grid.nearest_bound(position) + 2.0 * travel
+                speed = self.model.speed_bound(x)
+                radius = grid.nearest_bound(position) + 2.0 * 1.5 * speed / rate
             return grid.within(position, radius)
 
         return nearby
@@ -322,12 +345,14 @@ class Flight:
             log.min_clearance = min(log.min_clearance, d)
             if d <= 0.0:
                 return "collision"
-        x_min, x_max = self.forest.bounds[:2]  # Forest.wall_distance, at plant-step speed
-        wall = min(float(x[0]) - x_min, x_max - float(x[0]))
+        forest = self.forest
+        lo, hi = forest.lateral_bounds()  # Forest.wall_distance, at plant-step speed
+        across = float(x[forest.lateral_axis])
+        wall = min(across - lo, hi - across)
         log.min_wall_clearance = min(log.min_wall_clearance, wall)
         if wall <= 0.0:
             return "left_forest"
-        if x[1] >= self.forest.goal_y:
+        if x[forest.progress_axis] >= forest.goal:
             return "goal"
         if t >= self.settings.max_time_s - TIME_TOL:
             return "timeout"
@@ -355,20 +380,18 @@ class Flight:
     def _record(self, t, x, u, demand, theta, step, tau, ratio):
         p = step.placement
         start_pose = p.to_world(self.sections.start[step.funnel])
+        heading = self.model.heading_index
+        pose = (start_pose[0], start_pose[1]) + (() if heading is None else (start_pose[heading],))
         self.log.rows.append(
             (
                 t,
                 *map(float, x),
-                float(u[0]),
-                float(theta[0]),
-                float(theta[1]),
-                float(theta[2]),
+                *map(float, u),
+                *map(float, theta),
                 self.library.funnels[step.funnel].name,
-                float(start_pose[0]),
-                float(start_pose[1]),
-                float(start_pose[2]),
+                *map(float, pose),
                 tau,
                 ratio,
-                float(demand[0]),
+                *map(float, demand),
             )
         )

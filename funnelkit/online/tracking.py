@@ -28,14 +28,12 @@ class PlacedTrack:
         """World state -> own frame (see :mod:`placement`)."""
         p = self.placement
         rx, ry = x[0] - p.position[0], x[1] - p.position[1]
-        return np.array(
-            [
-                self.cos * rx - self.sin * ry + p.start[0],
-                self.sin * rx + self.cos * ry + p.start[1],
-                x[2] - p.turn,
-                x[3],
-            ]
-        )
+        out = np.array(x, dtype=float)
+        out[0] = self.cos * rx - self.sin * ry + p.start[0]
+        out[1] = self.sin * rx + self.cos * ry + p.start[1]
+        if p.heading is not None:
+            out[p.heading] = x[p.heading] - p.turn
+        return out
 
     def _weights(self, tau: float):
         t = self.times

@@ -40,11 +40,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def wall_halfplanes(bounds) -> np.ndarray:
-    """``(2, 3)`` rows ``(n_x, n_y, b)``: the outside of the forest's side bounds,
-    ``{p : n . p <= b}``, for ``bounds = (x_min, x_max, y_min, y_max)``."""
-    x_min, x_max = float(bounds[0]), float(bounds[1])
-    return np.array([[1.0, 0.0, x_min], [-1.0, 0.0, -x_max]])
+def wall_halfplanes(bounds, axis: int = 0) -> np.ndarray:
+    """``(2, 3)`` rows ``(n_x, n_y, b)``: the outside of the forest's bounds on
+    position axis ``axis`` (0: the sides ``x = x_min, x_max``; 1: the floor and
+    ceiling ``y = y_min, y_max``), ``{p : n . p <= b}``, for ``bounds = (x_min,
+    x_max, y_min, y_max)``."""
+    lo, hi = float(bounds[2 * axis]), float(bounds[2 * axis + 1])
+    n = np.zeros(2)
+    n[axis] = 1.0
+    return np.array([[*n, lo], [*(-n), -hi]])
 
 
 def wall_distance(walls: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -1,13 +1,15 @@
-"""Disturbances for the true plant: speed ``v(t)`` and wind ``w(t)`` inside the
-library's bounds (``v in [v_min, v_max]``; wind in the disc of radius
-``max(|wind_min|, |wind_max|)`` or in ``[wind_min, wind_max] x {0}``).
+"""Disturbances for the true plant: a member of the model's uncertainty set at
+every instant (:class:`funnelkit.models.uncertainty.UncertaintySet`): for the
+plane the speed ``v(t)`` and the wind ``w(t)``, for the quadrotor the
+disturbance acceleration ``d(t)``.
 
-Modes: ``zero`` (nominal speed, no wind), ``random`` (a smooth random process),
-``right`` / ``left`` (random, biased towards +x / -x, as in the paper's
-Figure 4), ``adversarial`` (at each instant the bounded speed and wind that
-make the current funnel's ``V`` grow fastest).  Smooth processes are sums of
-sinusoids with random phases and weights summing to one, so they stay in
-``[-1, 1]`` by construction; the seed fixes them.
+Modes: ``zero`` (the nominal value), ``random`` (a smooth random process),
+``right`` / ``left`` (random, with the disturbance biased to the right / left
+of the direction of progress, as in the paper's Figure 4: +x / -x for the
+plane flying +y, down / up for the quadrotor flying +x), ``adversarial`` (at
+each instant the member that makes the current funnel's ``V`` grow fastest).
+Smooth processes are sums of sinusoids with random phases and weights summing
+to one, so they stay in ``[-1, 1]`` by construction; the seed fixes them.
 """
 
 from __future__ import annotations
@@ -15,8 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from funnelkit.models import UncertaintyBounds
 
 WIND_MODES = ("zero", "random", "right", "left", "adversarial")
 #: Sinusoids per smooth random signal.
@@ -36,63 +36,51 @@ class SmoothSignal:
         return float(np.dot(self.a, np.sin(self.omega * t + self.phi)))
 
 
+def right_of(progress_axis: int) -> np.ndarray:
+    """The unit vector to the right of the direction of progress (clockwise by 90 deg)."""
+    forward = np.zeros(2)
+    forward[progress_axis] = 1.0
+    return np.array([forward[1], -forward[0]])
+
+
 class Wind:
-    """``theta(t, x, flying) -> (v, w_x, w_y)`` in the world frame.
+    """``theta(t, x, flying)``: the model's uncertainty in the world frame.
 
     ``flying`` is ``(track, tau)``: the :class:`tracking.PlacedTrack` being
     flown and its internal time (only the adversarial mode uses it).
     """
 
-    def __init__(
-        self,
-        mode: str,
-        bounds: UncertaintyBounds,
-        seed: int,
-        correlation_s: float = 0.5,
-        bias: float = 0.6,
-    ):
+    def __init__(self, mode: str, model, seed: int, correlation_s: float = 0.5,
+                 bias: float = 0.6):
         if mode not in WIND_MODES:
             raise ValueError(f"unknown wind mode {mode!r}")
         self.mode = mode
-        self.bounds = bounds
+        self.model = model
+        self.set = model.uncertainty
         self.bias = bias
         rng = np.random.default_rng(seed)
-        self.signals = [SmoothSignal(rng, correlation_s) for _ in range(3)]
+        self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.signal_count())]
+        side = right_of(model.progress_axis)
+        self.push = side if mode == "right" else -side if mode == "left" else None
 
-    def theta(self, t: float, x, flying=None) -> tuple[float, float, float]:
-        b = self.bounds
+    def theta(self, t: float, x, flying=None) -> tuple[float, ...]:
         if self.mode == "zero":
-            return b.v_nominal, 0.0, 0.0
+            return tuple(float(v) for v in self.set.nominal)
         if self.mode == "adversarial":
             return self._adversarial(x, flying)
-        s_v, s_1, s_2 = (signal(t) for signal in self.signals)
-        v = 0.5 * (b.v_min + b.v_max) + 0.5 * (b.v_max - b.v_min) * s_v
-        if self.mode == "random":
-            if b.wind_set == "disc":  # (s_1, s_2) / sqrt(2) lies in the unit disc
-                return v, b.wind_radius * s_1 / math.sqrt(2.0), b.wind_radius * s_2 / math.sqrt(2.0)
-            return v, 0.5 * (b.wind_min + b.wind_max) + 0.5 * (b.wind_max - b.wind_min) * s_1, 0.0
-        side = 1.0 if self.mode == "right" else -1.0
-        push = self.bias + (1.0 - self.bias) * s_1  # in [2 bias - 1, 1]
-        if b.wind_set == "disc":  # |w| <= |w_x| + (radius - |w_x|) = radius
-            wx = side * b.wind_radius * push
-            return v, wx, (b.wind_radius - abs(wx)) * s_2
-        edge = b.wind_max if side > 0 else b.wind_min
-        return v, edge * push, 0.0
+        s = [signal(t) for signal in self.signals]
+        return tuple(float(v) for v in self.set.from_signals(s, self.push, self.bias))
 
     def _adversarial(self, x, flying):
-        b = self.bounds
         if flying is None:
-            return b.v_nominal, 0.0, 0.0
+            return tuple(float(v) for v in self.set.nominal)
         track, tau = flying
         _, _, g, x_own = track.evaluate(x, tau)  # g = dV/dx in the own frame
-        psi = x_own[2]
-        # d(Vdot)/dv and d(Vdot)/dw (world wind): V grows fastest at the extremes.
-        g_v = -g[0] * math.cos(psi) + g[1] * math.sin(psi)
-        g_w = track.placement.vector_to_world(g[:2])
-        v = b.v_max if g_v > 0 else b.v_min
-        if b.wind_set == "disc":
-            norm = math.hypot(g_w[0], g_w[1])
-            if norm == 0.0:
-                return v, 0.0, 0.0
-            return v, b.wind_radius * g_w[0] / norm, b.wind_radius * g_w[1] / norm
-        return v, (b.wind_max if g_w[0] > 0 else b.wind_min), 0.0
+        # d(Vdot)/dtheta in the own frame: V grows fastest at the set's maximiser.
+        gain = self.model.uncertainty_gain(x_own).T @ g
+        theta = self.set.maximise(gain)
+        # The disturbance is a vector of the position plane: turn it into the world.
+        d = self.set.disturbance_slice
+        if np.any(theta[d]):
+            theta[d] = track.placement.vector_to_world(theta[d])
+        return tuple(float(v) for v in theta)

@@ -29,11 +29,20 @@ WALL_BAND_M = 1.5
 
 
 def draw_walls(ax, forest, y_range) -> None:
-    """The forest's walls ``x = x_min`` and ``x = x_max`` over ``y_range``: a line
-    and a hatched band outside (:attr:`Forest.bounds`)."""
-    x_min, x_max = forest.bounds[:2]
+    """The forest's walls (:meth:`Forest.lateral_bounds`: the plane's sides
+    ``x = x_min, x_max``, the quadrotor's floor and ceiling ``z = z_min, z_max``)
+    over ``y_range`` (the range along the progress axis): a line and a hatched
+    band outside."""
+    lo, hi = forest.lateral_bounds()
     y0, y1 = y_range
-    for x, outward in ((x_min, -1.0), (x_max, 1.0)):
-        ax.fill_betweenx([y0, y1], x, x + outward * WALL_BAND_M, facecolor="none",
-                         edgecolor=WALL_COLOR, hatch="///", linewidth=0.0, zorder=0)
-        ax.plot([x, x], [y0, y1], color=WALL_COLOR, linewidth=1.6, zorder=1)
+    vertical = forest.lateral_axis == 0
+    for x, outward in ((lo, -1.0), (hi, 1.0)):
+        band = (x, x + outward * WALL_BAND_M)
+        if vertical:
+            ax.fill_betweenx([y0, y1], *band, facecolor="none", edgecolor=WALL_COLOR,
+                             hatch="///", linewidth=0.0, zorder=0)
+            ax.plot([x, x], [y0, y1], color=WALL_COLOR, linewidth=1.6, zorder=1)
+        else:
+            ax.fill_between([y0, y1], *band, facecolor="none", edgecolor=WALL_COLOR,
+                            hatch="///", linewidth=0.0, zorder=0)
+            ax.plot([y0, y1], [x, x], color=WALL_COLOR, linewidth=1.6, zorder=1)

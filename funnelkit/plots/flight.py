@@ -58,23 +58,35 @@ def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
 
 
 def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> None:
-    """Draw a flight (a :class:`funnelkit.online.simulate.FlightLog`) to ``path`` (PNG)."""
-    fig = Figure(figsize=(6.4, 9.0), dpi=DPI)
+    """Draw a flight (a :class:`funnelkit.online.simulate.FlightLog`) to ``path`` (PNG).
+
+    The picture is the position plane of the library's model (the plane's x-y,
+    the quadrotor's x-z), with the progress axis up for the plane and to the
+    right for the quadrotor."""
+    from funnelkit.models import MODELS
+
+    model = MODELS[library.model]
+    along, across = forest.progress_axis, forest.lateral_axis
+    tall = along == 1
+    fig = Figure(figsize=(6.4, 9.0) if tall else (11.0, 4.6), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     known = np.zeros(len(forest), dtype=bool)
     known[np.asarray(log.known, dtype=int)] = True
     rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
-    xmin, xmax, ymin, ymax = forest.bounds
-    xmin, xmax = xmin - WALL_BAND_M, xmax + WALL_BAND_M  # the walls and a band beyond
+    lo, hi = forest.lateral_bounds()
+    lo, hi = lo - WALL_BAND_M, hi + WALL_BAND_M  # the walls and a band beyond
     if len(rows):  # widened to show all of the path
-        xmin, xmax = min(xmin, rows[:, 0].min() - 2.0), max(xmax, rows[:, 0].max() + 2.0)
-    y_range = (min(ymin, -2.0), max(ymax, forest.goal_y) + 2.0)
+        lo, hi = min(lo, rows[:, across].min() - 2.0), max(hi, rows[:, across].max() + 2.0)
+    start, end = forest.progress_bounds()
+    y_range = (min(start, -2.0), max(end, forest.goal) + 2.0)
+    box = [None, None]
+    box[across], box[along] = (lo, hi), y_range
     if len(forest):
         # Only the trees in view are drawn: a forest file may hold many more.
         c, r = forest.centers, forest.radii
-        shown = ((c[:, 0] + r >= xmin) & (c[:, 0] - r <= xmax)
-                 & (c[:, 1] + r >= y_range[0]) & (c[:, 1] - r <= y_range[1]))
+        shown = ((c[:, 0] + r >= box[0][0]) & (c[:, 0] - r <= box[0][1])
+                 & (c[:, 1] + r >= box[1][0]) & (c[:, 1] - r <= box[1][1]))
         ax.add_collection(
             PolyCollection(
                 [forest.obstacles[i] for i in np.flatnonzero(shown & ~known)],
@@ -99,27 +111,33 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     if len(rows):
         ax.plot(rows[:, 0], rows[:, 1], color=PATH_COLOR, linewidth=1.2)
         ax.plot(rows[-1, 0], rows[-1, 1], marker="o", color=OUTCOME_COLORS.get(log.outcome, "k"))
-    ax.axhline(forest.goal_y, color="tab:green", linestyle="--", linewidth=1.0)
+    goal = dict(color="tab:green", linestyle="--", linewidth=1.0)
+    ax.axhline(forest.goal, **goal) if tall else ax.axvline(forest.goal, **goal)
     draw_walls(ax, forest, y_range)
-    ax.plot(0.0, 0.0, marker="^", color="black")
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(*y_range)
+    ax.plot(0.0, 0.0, marker="^" if tall else ">", color="black")
+    ax.set_xlim(*box[0])
+    ax.set_ylim(*box[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    x_label, y_label = model.position_labels
+    ax.set_xlabel(x_label.replace("[m]", "(m)"))
+    ax.set_ylabel(y_label.replace("[m]", "(m)"))
     ax.set_title(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
     fig.legend(
         handles=[
             Patch(facecolor=KNOWN_COLOR, edgecolor="black", label="sensed tree"),
             Patch(facecolor="none", edgecolor=UNKNOWN_COLOR, label="unsensed tree"),
-            Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (x-y shadow)"),
+            Patch(facecolor=FUNNEL_COLOR, alpha=0.4, label="funnels flown (position shadow)"),
             Line2D([], [], color=PATH_COLOR, label="true path"),
             Line2D([], [], color="tab:green", linestyle="--", label="goal line"),
             Patch(facecolor="none", edgecolor=WALL_COLOR, hatch="///", label="wall"),
         ],
-        loc="center right",
+        loc="center right" if tall else "lower center",
+        ncol=1 if tall else 3,
         fontsize=8,
         framealpha=0.9,
     )
-    fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
+    if tall:
+        fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
+    else:
+        fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.3)
     save_figure(fig, path)

@@ -1,0 +1,207 @@
+"""Uncertainty sets as objects: what the certificate, Monte Carlo and the
+simulated wind all need to know about ``theta``, in one place.
+
+``theta = (p_1, ..., p_k, d_a, d_b)``: ``k`` scalar parameters, each in an
+interval (the plane's speed), followed by a 2-vector disturbance ``d`` in the
+position plane (the plane's wind velocity, the quadrotor's disturbance
+acceleration), in a disc or, for the paper's cross-wind, in an interval of
+the first axis.  The dynamics are affine in ``theta``:
+``xdot = F(x, u) + G(x) theta`` (:meth:`funnelkit.models.base.Model.uncertainty_gain`).
+
+A set answers:
+
+- ``parts(extra)``: the polytope the certificate uses, as a Minkowski sum of
+  vertex arrays; ``extra`` enlarges the disturbance by a bound (the Taylor
+  remainder), whose direction is unknown, so it is added as a disc (or a box
+  for the interval set);
+- ``vertices(extra)``: the same polytope's vertices;
+- ``contains(theta)``: membership of the *true* set (disc, not polygon);
+- ``maximise(gain)``: the member maximising ``gain . theta`` (Monte Carlo's
+  worst case and the adversarial wind);
+- ``extremes(rng, count)``: random extreme members;
+- ``from_signals(s, push)``: a member from signals in ``[-1, 1]`` (the
+  simulated wind), optionally pushed along a unit direction of the plane.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+DISTURBANCE_SETS = ("disc", "x-interval")
+
+
+@dataclass(frozen=True)
+class UncertaintySet:
+    """Intervals ``[lo_i, hi_i]`` with nominal values, times a 2-D disturbance set.
+
+    ``disturbance`` is ``"disc"`` (``|d| <= radius``) or ``"x-interval"``
+    (``d = (w, 0)``, ``w in [d_min, d_max]``).  ``polygon_vertices``: the
+    regular polygon that circumscribes the disc in the certificate.
+    """
+
+    names: tuple[str, ...]
+    lower: tuple[float, ...]
+    nominal_values: tuple[float, ...]
+    upper: tuple[float, ...]
+    disturbance: str = "disc"
+    radius: float = 0.0  # disc
+    d_min: float = 0.0  # x-interval
+    d_max: float = 0.0
+    polygon_vertices: int = 8
+
+    def __post_init__(self):
+        if self.disturbance not in DISTURBANCE_SETS:
+            raise ValueError(f"unknown disturbance set {self.disturbance!r}")
+
+    @property
+    def n_scalars(self) -> int:
+        return len(self.names)
+
+    @property
+    def dim(self) -> int:
+        return self.n_scalars + 2
+
+    @property
+    def disturbance_slice(self) -> slice:
+        """Where ``d`` sits in ``theta``."""
+        return slice(self.n_scalars, self.n_scalars + 2)
+
+    @property
+    def disturbance_radius(self) -> float:
+        """The largest ``|d|``."""
+        if self.disturbance == "disc":
+            return float(self.radius)
+        return max(abs(self.d_min), abs(self.d_max))
+
+    @property
+    def nominal(self) -> np.ndarray:
+        return np.array([*self.nominal_values, 0.0, 0.0])
+
+    # -- the certificate's polytope ---------------------------------------------
+
+    def disturbance_polygon(self, extra: float = 0.0) -> np.ndarray:
+        """Vertices (k, 2) of a polygon containing every disturbance plus a disc ``extra``."""
+        if self.disturbance == "x-interval":
+            lo, hi = self.d_min - extra, self.d_max + extra
+            if extra == 0.0:
+                return np.array([[lo, 0.0], [hi, 0.0]])
+            return np.array([[lo, -extra], [hi, -extra], [hi, extra], [lo, extra]])
+        # The disturbance disc and the extra disc add to one disc; a regular
+        # polygon circumscribing it (vertex 0 on the first axis) contains it.
+        n = self.polygon_vertices
+        radius = (self.radius + extra) / math.cos(math.pi / n)
+        angles = 2.0 * math.pi * np.arange(n) / n
+        return radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+
+    def scalar_corners(self) -> np.ndarray:
+        """Corners (2^k, k) of the box of scalar parameters (one empty row for k = 0)."""
+        if not self.n_scalars:
+            return np.zeros((1, 0))
+        grids = np.meshgrid(*[(lo, hi) for lo, hi in zip(self.lower, self.upper)], indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
+
+    def parts(self, extra: float = 0.0) -> list[np.ndarray]:
+        """The polytope as a Minkowski sum: the scalar box (with ``d = 0``) plus
+        the disturbance polygon (with the scalars at 0).  Without scalars the first
+        part is the single point ``theta = 0``: the certificate then proves the
+        drift once, with a full multiplier, and each polygon vertex's (linear)
+        disturbance term with a small one (:func:`funnelkit.offline.interval.split_conditions`)."""
+        polygon = self.disturbance_polygon(extra)
+        k = self.n_scalars
+        second = np.column_stack([np.zeros((len(polygon), k)), polygon])
+        corners = self.scalar_corners()
+        first = np.column_stack([corners, np.zeros((len(corners), 2))])
+        return [first, second]
+
+    def vertices(self, extra: float = 0.0) -> np.ndarray:
+        """Vertices (v, dim) of the whole polytope (every scalar corner with every
+        polygon vertex)."""
+        polygon = self.disturbance_polygon(extra)
+        corners = self.scalar_corners()
+        return np.array([[*c, *d] for c in corners for d in polygon])
+
+    # -- the true set --------------------------------------------------------------
+
+    def contains(self, theta, tol: float = 1e-9) -> bool:
+        theta = np.asarray(theta, dtype=float)
+        k = self.n_scalars
+        for value, lo, hi in zip(theta[:k], self.lower, self.upper):
+            if not lo - tol <= value <= hi + tol:
+                return False
+        d = theta[k:k + 2]
+        if self.disturbance == "disc":
+            return math.hypot(d[0], d[1]) <= self.radius + tol
+        return self.d_min - tol <= d[0] <= self.d_max + tol and abs(d[1]) <= tol
+
+    def maximise(self, gain: np.ndarray) -> np.ndarray:
+        """The member (..., dim) maximising ``gain . theta`` for ``gain (..., dim)``."""
+        gain = np.asarray(gain, dtype=float)
+        k = self.n_scalars
+        out = np.empty(gain.shape[:-1] + (self.dim,))
+        for i in range(k):
+            out[..., i] = np.where(gain[..., i] > 0.0, self.upper[i], self.lower[i])
+        gx, gy = gain[..., k], gain[..., k + 1]
+        if self.disturbance == "x-interval":
+            out[..., k] = np.where(gx > 0.0, self.d_max, self.d_min)
+            out[..., k + 1] = 0.0
+        else:
+            norm = np.hypot(gx, gy)
+            safe = np.where(norm > 0.0, norm, 1.0)
+            out[..., k] = np.where(norm > 0.0, self.radius * gx / safe, self.radius)
+            out[..., k + 1] = np.where(norm > 0.0, self.radius * gy / safe, 0.0)
+        return out
+
+    def extremes(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """``count`` random extreme members (count, dim): scalars at an interval end,
+        the disturbance at an interval end or on the disc's circle."""
+        k = self.n_scalars
+        out = np.empty((count, self.dim))
+        for i in range(k):
+            out[:, i] = rng.choice([self.lower[i], self.upper[i]], size=count)
+        if self.disturbance == "x-interval":
+            out[:, k] = rng.choice([self.d_min, self.d_max], size=count)
+            out[:, k + 1] = 0.0
+        else:
+            angle = rng.uniform(0.0, 2.0 * math.pi, size=count)
+            out[:, k], out[:, k + 1] = self.radius * np.cos(angle), self.radius * np.sin(angle)
+        return out
+
+    def signal_count(self) -> int:
+        """Signals :meth:`from_signals` reads: one per scalar and two for ``d``."""
+        return self.n_scalars + 2
+
+    def from_signals(self, s, push=None, bias: float = 0.6) -> np.ndarray:
+        """A member from signals ``s`` in ``[-1, 1]`` (``signal_count`` of them).
+
+        Without ``push``: scalars across their intervals, ``d`` over the set.
+        With a unit 2-vector ``push``: ``d`` biased along ``push``, its component
+        there in ``[(2 bias - 1) R, R]`` (a steady cross-wind, the paper's
+        Figure 4); it stays in the set by construction.
+        """
+        k = self.n_scalars
+        out = np.empty(self.dim)
+        for i in range(k):
+            out[i] = 0.5 * (self.lower[i] + self.upper[i]) + 0.5 * (self.upper[i] - self.lower[i]) * s[i]
+        s1, s2 = float(s[k]), float(s[k + 1])
+        if push is None:
+            if self.disturbance == "disc":  # (s1, s2) / sqrt(2) lies in the unit disc
+                out[k:] = self.radius * s1 / math.sqrt(2.0), self.radius * s2 / math.sqrt(2.0)
+            else:
+                out[k:] = 0.5 * (self.d_min + self.d_max) + 0.5 * (self.d_max - self.d_min) * s1, 0.0
+            return out
+        push = np.asarray(push, dtype=float)
+        level = bias + (1.0 - bias) * s1  # in [2 bias - 1, 1]
+        if self.disturbance == "disc":  # along push, plus a bounded part across it
+            along = self.radius * level
+            across = (self.radius - abs(along)) * s2
+            normal = np.array([-push[1], push[0]])
+            if normal[np.argmax(np.abs(normal))] < 0.0:  # one fixed side across, whatever push
+                normal = -normal
+            out[k:] = along * push + across * normal
+            return out
+        edge = self.d_max if push[0] > 0 else self.d_min
+        out[k:] = edge * level * (1.0 if abs(push[0]) > 0.5 else 0.0), 0.0
+        return out
