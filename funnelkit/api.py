@@ -378,7 +378,7 @@ class Planner:
         self.checker = CollisionChecker(library.sections, mode=s.collision_check)
         self._planner = FunnelPlanner(
             library.data, library.sections, self.checker, s.horizon, s.objective,
-            s.margin_cap, s.look_ahead, s.preview,
+            s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
         )
 
     def replan(self, state, obstacles, walls=None) -> Plan | None:

@@ -7,5 +7,9 @@ PLACEMENTS = ("shift-xy-heading", "shift-xy")
 OBJECTIVES = ("progress", "margin")
 #: flight.look_ahead: what is asked of a plan's later funnels (online/planner.py).
 LOOK_AHEAD = ("outlet", "prefer-outlet", "nominal")
+#: flight.preview_chain: which funnel may follow which in the preview levels (they
+#: only rank plans): the composability relation, or any funnel whose inlet holds the
+#: previous funnel's nominal end (online/planner.py).
+PREVIEW_CHAINS = ("composable", "nominal")
 #: flight.collision_check: the exact prune then QP (7), or QP (7) for every pair.
 CHECK_MODES = ("prune", "qp")

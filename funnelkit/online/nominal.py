@@ -21,7 +21,14 @@ from funnelkit.library import FunnelLibrary
 from funnelkit.online.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.collision import TreeSet
 from funnelkit.online.placement import pose_of
-from funnelkit.online.planner import Plan, PlanStep, ReplanResult, place_batch, steps_of
+from funnelkit.online.planner import (
+    Plan,
+    PlanStep,
+    ReplanResult,
+    place_batch,
+    preview_relation,
+    steps_of,
+)
 from funnelkit.online.sections import LibrarySections
 
 #: Clearance cap (m) of preview levels: only "is the path clear" is asked there.
@@ -38,8 +45,10 @@ class NominalPlanner:
         horizon: int = 2,
         clearance_cap: float = 5.0,
         preview: int = 0,
+        preview_chain: str = "composable",
     ):
         self.library = library
+        self._chain = preview_relation(library, preview_chain)
         self.sections = sections
         self.horizon = horizon
         self.preview = preview
@@ -108,7 +117,8 @@ class NominalPlanner:
             if level == H + self.preview - 1:
                 break
             keep = np.flatnonzero(ok)
-            local, funnel = np.nonzero(self.library.composable[levels[-1]["funnel"][keep]])
+            relation = self.library.composable if level + 1 < H else self._chain
+            local, funnel = np.nonzero(relation[levels[-1]["funnel"][keep]])
             parent = keep[local]
             pose = end[parent]
             above = score[parent] if level + 1 < H else np.ones(len(parent))

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
-from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
+from funnelkit.choices import LOOK_AHEAD, PREVIEW_CHAINS  # how later funnels are checked (module docstring)
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
@@ -136,6 +136,19 @@ class InletTest:
         return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
 
 
+def preview_relation(library: FunnelLibrary, chain: str) -> np.ndarray:
+    """Which funnel may follow which in the preview levels (which only rank plans,
+    nothing is certified there): the composability relation, or (``nominal``)
+    any funnel whose inlet holds the previous funnel's nominal end once placed
+    there (a library whose funnels do not compose can still look ahead)."""
+    if chain not in PREVIEW_CHAINS:
+        raise ValueError(f"unknown preview chain {chain!r}")
+    if chain == "composable":
+        return library.composable
+    test = InletTest(library)
+    return np.array([test(f.x0[-1]) <= 1.0 for f in library.funnels])
+
+
 def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
                 heading: int | None = 2):
     """Placements of ``funnel (n,)`` at world poses ``pose (n, 3)`` (position and
@@ -209,9 +222,11 @@ class FunnelPlanner:
         margin_cap: float = 9.0,
         look_ahead: str = "prefer-outlet",
         preview: int = 0,
+        preview_chain: str = "composable",
     ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
+        self._chain = preview_relation(library, preview_chain)
         self.look_ahead = look_ahead
         self.library = library
         self.sections = sections
@@ -272,7 +287,8 @@ class FunnelPlanner:
             )
             if level == depth - 1 or not len(funnel):
                 break
-            kid_of, child = np.nonzero(self.library.composable[funnel])
+            relation = self.library.composable if level + 1 < self.horizon else self._chain
+            kid_of, child = np.nonzero(relation[funnel])
             f_prev = funnel[kid_of]
             # The child's grown row covers its parent's outlet; errors of the
             # parent's own placement move the parent's end (by <= shift + spin *

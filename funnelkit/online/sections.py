@@ -107,11 +107,12 @@ class LibrarySections:
 
 
 def shadow_whitening(W: np.ndarray, delta: np.ndarray):
-    """``G (.., 2, 4)`` and ``d (.., 4)`` of QP (7) for a section known only by
-    its position shadow ``W``: the pseudo shape ``S/rho = blockdiag(W^-1, I)``
-    has exactly that shadow, and its free non-position coordinates drop out."""
+    """``G (.., 2, n)`` and ``d (.., n)`` of QP (7) for a section known only by
+    its position shadow ``W`` (``n`` the state dimension, ``delta (.., n)``):
+    the pseudo shape ``S/rho = blockdiag(W^-1, I)`` has exactly that shadow, and
+    its free non-position coordinates drop out."""
     F2 = np.linalg.cholesky(np.linalg.inv(W))  # W^-1 = F2 F2'
-    G = np.zeros(W.shape[:-2] + (2, 4))
+    G = np.zeros(W.shape[:-2] + (2, np.shape(delta)[-1]))
     G[..., :2] = np.linalg.inv(np.swapaxes(F2, -1, -2))
     d = np.array(delta, dtype=float, copy=True)
     d[..., :2] = np.einsum("...ji,...j->...i", F2, delta[..., :2])
@@ -196,7 +197,7 @@ def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
             i += 1
             continue
         cover, extra, j = best
-        chord = np.zeros(4)
+        chord = np.zeros(delta.shape[-1])
         chord[:2] = ends[j] - origin[i]
         G, d = shadow_whitening(cover, chord)
         for key, value in (
@@ -330,6 +331,33 @@ def grown_sections(
     return dict(sec, W=Wg, G=G, d=d, grow=sec["grow"] + grow)
 
 
+#: QP (7) is posed in this many whitened coordinates (the plane's state dimension).
+QP_DIM = 4
+
+
+def reduce_whitening(G: np.ndarray, d: np.ndarray, k: int = QP_DIM):
+    """``G (.., 2, n)``, ``d (.., n)`` of QP (7) in at most ``k >= 3`` coordinates.
+
+    QP (7) is ``min |w - s d|^2`` subject to rows on ``G w``.  Write ``w = Q a +
+    w_perp`` with ``Q`` an orthonormal basis of the span of ``G``'s rows and
+    ``d`` (dimension <= 3): ``G w_perp = 0`` and ``|w - s d|^2 = |a - s Q'd|^2 +
+    |w_perp|^2``, so the optimum has ``w_perp = 0`` and the QP in ``(G Q, Q'd)``
+    has the same value, exactly.  States of dimension <= k are left as they are.
+    """
+    n = G.shape[-1]
+    if n <= k:
+        return G, d
+    flat_G = G.reshape(-1, 2, n)
+    flat_d = d.reshape(-1, n)
+    out_G = np.zeros((len(flat_G), 2, k))
+    out_d = np.zeros((len(flat_d), k))
+    for i, (g, v) in enumerate(zip(flat_G, flat_d)):
+        Q, R = np.linalg.qr(np.column_stack([g.T, v]))  # (n, 3)
+        out_G[i, :, :3] = g @ Q
+        out_d[i, :3] = Q.T @ v
+    return out_G.reshape(G.shape[:-1] + (k,)), out_d.reshape(d.shape[:-1] + (k,))
+
+
 def library_sections(
     library: FunnelLibrary, tol: float = MERGE_TOL, tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD
 ) -> LibrarySections:
@@ -350,6 +378,7 @@ def library_sections(
             grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
             per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))
     out = _padded(per, max(len(p["interval"]) for p in per))
+    out["G"], out["d"] = reduce_whitening(out["G"], out["d"])
     shift = np.empty(F)
     turn = np.empty(F)
     for f, funnel in enumerate(funnels):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES
+from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
 from funnelkit.config import _Section
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import (
@@ -57,6 +57,7 @@ class FlightSettings:
     nominal_clearance_cap_m: float = 5.0
     wind_correlation_s: float = 0.5
     wind_bias: float = 0.6
+    preview_chain: str = "composable"
 
 
 def _range(section: _Section, name: str, default, *, integer=False, positive=True):
@@ -177,6 +178,7 @@ def parse_flight_settings(data) -> FlightSettings:
             "wind_correlation_s", d.wind_correlation_s, positive=True
         ),
         wind_bias=section.number("wind_bias", d.wind_bias, nonnegative=True),
+        preview_chain=section.choice("preview_chain", PREVIEW_CHAINS, d.preview_chain),
     )
     section.finish()
     if settings.horizon > 4:

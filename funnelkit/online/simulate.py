@@ -146,6 +146,7 @@ class Flight:
                 settings.margin_cap,
                 settings.look_ahead,
                 settings.preview,
+                settings.preview_chain,
             )
         else:
             self.planner = NominalPlanner(
@@ -154,6 +155,7 @@ class Flight:
                 settings.horizon,
                 settings.nominal_clearance_cap_m,
                 settings.preview,
+                settings.preview_chain,
             )
         self.wind = Wind(
             wind, self.model, seed, settings.wind_correlation_s, settings.wind_bias

@@ -123,7 +123,7 @@ def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
         closed = np.concatenate([outlines, outlines[:, :1]], axis=1)
         ax.add_collection(LineCollection(closed, colors=color, linewidths=0.4, alpha=OUTLINE_ALPHA))
         _draw_path(ax, funnel, color, linewidth=1.0)
-    handles = [Patch(facecolor="C0", alpha=FILL_ALPHA, label="funnel (x-y projection)")]
+    handles = [Patch(facecolor="C0", alpha=FILL_ALPHA, label="funnel (position projection)")]
     if any_unverified:
         handles.append(
             Patch(
@@ -134,7 +134,7 @@ def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
             )
         )
     ax.legend(handles=handles, loc="best", fontsize=8)
-    ax.set_title("(b) Funnels projected onto the x-y plane")
+    ax.set_title("(b) Funnels projected onto the position plane")
 
 
 def plot_library(
@@ -165,9 +165,12 @@ def plot_library(
                 "names", f"unknown funnels {unknown}; the library has {library.names}"
             )
         _draw_funnels(axes[1], library, chosen)
+    from funnelkit.models import MODELS
+
+    x_label, y_label = (label.replace("[m]", "(m)") for label in MODELS[library.model].position_labels)
     for ax in axes:
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
+        ax.set_xlabel(x_label)
+        ax.set_ylabel(y_label)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, linewidth=0.3, alpha=0.5)
     return save_figure(fig, path, dpi=DPI, format="png")

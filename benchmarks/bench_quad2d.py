@@ -1,0 +1,103 @@
+"""Benchmark: the planar quadrotor's library (libraries/quad2d.h5) and flights.
+
+Prints figures, asserts nothing:
+- per funnel, what the build spent (from the stored diagnostics), its
+  samples, SDP solve times, outlet half-widths and input range;
+- the Monte Carlo verification (``--samples`` per funnel): escapes, largest
+  ``V/rho``, wall time;
+- flights of both planners on the same forests (``--forests`` seeds, the
+  library's stored forest and flight settings, ``--wind`` modes): goal and
+  crash rates, and the replanning time in flight (median, p99).
+
+    python benchmarks/bench_quad2d.py [--samples 1000] [--forests 10] [--wind random,right]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from funnelkit.libio import read_library  # noqa: E402
+from funnelkit.models import model_for_library  # noqa: E402
+from funnelkit.montecarlo import verify_library  # noqa: E402
+from funnelkit.online.forest import generate_forest  # noqa: E402
+from funnelkit.online.settings import settings_from_config_text  # noqa: E402
+from funnelkit.online.simulate import Flight  # noqa: E402
+
+CRASHES = ("collision", "left_forest")
+
+
+def library_figures(library) -> None:
+    names = library.state_names
+    print(f"library: {len(library.funnels)} funnels, "
+          f"{int(library.composable.sum())} of {len(library.funnels) ** 2} pairs composable")
+    total = 0.0
+    for f in library.funnels:
+        d = f.diagnostics
+        seconds = float(d.get("seconds", np.nan))
+        total += seconds
+        solves = np.asarray(d.get("solve_time_s", []), float)
+        hw = f.half_widths(len(f.t) - 1)
+        lo, hi = f.input_range()
+        print(f"  {f.name:<7s} {seconds:6.1f} s, {len(f.t):3d} samples, SDP "
+              f"{np.mean(solves):.2f} s mean over {len(solves)}, outlet "
+              + ", ".join(f"{n} {w:.3f}" for n, w in zip(names, hw))
+              + f"; u in [{lo.min():.2f}, {hi.max():.2f}] N")
+    print(f"  funnel time summed over funnels: {total:.0f} s")
+
+
+def verify_figures(library, samples: int) -> None:
+    start = time.perf_counter()
+    checks = verify_library(library, samples=samples, seed=0)
+    wall = time.perf_counter() - start
+    escapes = sum(c.escapes for c in checks)
+    worst = max(c.max_ratio for c in checks)
+    print(f"verify: {samples} samples per funnel, {escapes} escapes, largest V/rho "
+          f"{worst:.3f}, {wall:.1f} s")
+
+
+def flight_figures(library, forests: int, winds) -> None:
+    forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
+    axis = model_for_library(library).progress_axis
+    for wind in winds:
+        for planner in ("funnel", "nominal"):
+            outcomes, replan = [], []
+            for seed in range(forests):
+                forest = generate_forest(forest_settings, seed, axis)
+                log = Flight(library, forest, flight_settings, planner, wind, seed).run()
+                outcomes.append(log.outcome)
+                replan.extend(log.replan_ms)
+            n = len(outcomes)
+            goal = outcomes.count("goal") / n
+            crash = sum(o in CRASHES for o in outcomes) / n
+            refused = outcomes.count("no_safe_plan") / n
+            ms = np.asarray(replan)
+            print(f"  wind {wind:<11s} {planner:<7s}: goal {100 * goal:5.1f}%, crash "
+                  f"{100 * crash:5.1f}%, no_safe_plan {100 * refused:5.1f}% of {n}; replan "
+                  f"{np.median(ms):.2f} ms median, {np.percentile(ms, 99):.2f} ms p99")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--library", default=str(ROOT / "libraries" / "quad2d.h5"))
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--forests", type=int, default=10)
+    parser.add_argument("--wind", default="random,right,adversarial")
+    args = parser.parse_args()
+    library = read_library(args.library)
+    library_figures(library)
+    verify_figures(library, args.samples)
+    print(f"flights: {args.forests} forests (seeds 0..{args.forests - 1}), both planners")
+    flight_figures(library, args.forests, args.wind.split(","))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
