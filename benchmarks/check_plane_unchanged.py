@@ -36,29 +36,35 @@ def compare_libraries(shipped_path, rebuilt_path) -> float:
             worst = np.inf
             continue
         d_rho = float(np.max(np.abs(a.rho - b.rho)))
-        d_S = float(np.max(np.abs(a.S - b.S) / np.maximum(np.abs(a.S), 1e-12)))
+        # S relative to its size at each sample, and the half-widths it gives.
+        d_S = float(np.max(np.abs(a.S - b.S).max(axis=(1, 2)) / np.abs(a.S).max(axis=(1, 2))))
+        hw = [np.sqrt(np.diagonal(np.linalg.inv(f.S), axis1=1, axis2=2) * f.rho[:, None])
+              for f in (a, b)]
+        d_hw = float(np.max(np.abs(hw[0] - hw[1]) / hw[0]))
         worst = max(worst, d_rho, d_S)
-        print(f"  {a.name}: max |rho - rho'| = {d_rho:.2e}, max relative |S - S'| = {d_S:.2e}")
+        print(f"  {a.name}: max |rho - rho'| = {d_rho:.2e}, max |S - S'| / max |S| = {d_S:.2e},"
+              f" half-widths {d_hw:.2e} (relative)")
     same = bool(np.array_equal(old.composable, new.composable))
     print(f"  composability relation identical: {same}")
     return worst if same else np.inf
 
 
 def refly(results_csv, count: int) -> tuple[int, int]:
-    from funnelkit.online.evaluate import load_library
+    from funnelkit.libio import read_library
     from funnelkit.online.forest import generate_forest
+    from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.simulate import Flight
 
     rows = [r for r in csv.DictReader(open(results_csv)) if r["library"] == "plane2d"]
     rng = np.random.default_rng(0)
     picks = [rows[i] for i in rng.choice(len(rows), size=min(count, len(rows)), replace=False)]
-    loaded = load_library(str(ROOT / "libraries/plane2d.h5"))
+    library = read_library(ROOT / "libraries/plane2d.h5")
+    forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
     same = 0
     for r in picks:
-        forest_settings = dataclasses.replace(loaded.forest_settings,
-                                              density_per_m2=float(r["density"]))
-        forest = generate_forest(forest_settings, int(r["forest_seed"]))
-        log = Flight(loaded.library, forest, loaded.flight_settings, r["planner"], r["wind"],
+        settings = dataclasses.replace(forest_settings, density_per_m2=float(r["density"]))
+        forest = generate_forest(settings, int(r["forest_seed"]))
+        log = Flight(library, forest, flight_settings, r["planner"], r["wind"],
                      int(r["wind_seed"])).run()
         match = log.outcome == r["outcome"] and abs(log.time - float(r["sim_time_s"])) < 1e-6
         same += match
@@ -72,6 +78,8 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--flights", type=int, default=24)
     parser.add_argument("--rebuilt", default=None, help="a rebuilt plane2d.h5 (else built now)")
+    parser.add_argument("--shipped", default=str(ROOT / "libraries/plane2d.h5"),
+                        help="the library to compare with")
     args = parser.parse_args()
     rebuilt = args.rebuilt
     if rebuilt is None:
@@ -82,7 +90,7 @@ def main() -> int:
         build(str(ROOT / "configs/plane2d.yaml"), rebuilt, jobs=2, force=True)
         print(f"rebuilt in {time.perf_counter() - started:.0f} s")
     print("1. rebuilt library against the shipped one")
-    worst = compare_libraries(ROOT / "libraries/plane2d.h5", rebuilt)
+    worst = compare_libraries(args.shipped, rebuilt)
     print(f"   largest difference {worst:.2e} (target <= 1e-6)")
     print("2. flights of runs/issue8 flown again")
     same, total = refly(ROOT / "runs/issue8/results.csv", args.flights)

@@ -164,6 +164,23 @@ def test_the_adversary_pushes_hardest(library):
                 assert worst >= vdot(theta) - 1e-9
 
 
+def test_the_adversary_does_not_push_where_v_is_flat(library):
+    """On the funnel's centre (dV/dx = 0) no push makes V grow: the adversarial
+    wind is zero there, as it always was (a regression of the model refactor
+    pushed at full radius along x, and changed every adversarial flight)."""
+    from funnelkit.models import model_for_library
+    from funnelkit.online.placement import place
+    from funnelkit.online.tracking import PlacedTrack
+
+    model = model_for_library(library)
+    funnel = library.funnels[0]
+    placement = place(funnel.x0[0], (0.0, 0.0, funnel.x0[0][2]), library.placement)
+    theta = Wind("adversarial", model, 0).theta(
+        0.0, placement.to_world(funnel.x0[0]), (PlacedTrack(funnel, placement), 0.0)
+    )
+    assert theta[1:] == (0.0, 0.0)
+
+
 def test_a_translation_only_library_with_an_x_interval_wind():
     """Placement shift-xy: funnels are translated only, the wind is the paper's
     x-interval; the inlet test is then what keeps turns from being chained."""

@@ -81,6 +81,8 @@ class Wind:
         theta = self.set.maximise(gain)
         # The disturbance is a vector of the position plane: turn it into the world.
         d = self.set.disturbance_slice
-        if np.any(theta[d]):
+        if self.set.disturbance == "disc" and not np.any(gain[d]):
+            theta[d] = 0.0  # V does not depend on it here: no push (at the funnel's centre)
+        elif np.any(theta[d]):
             theta[d] = track.placement.vector_to_world(theta[d])
         return tuple(float(v) for v in theta)
