@@ -53,6 +53,53 @@ def library_figures(library) -> None:
     print(f"  funnel time summed over funnels: {total:.0f} s")
 
 
+def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
+    """Outlet half-width / the largest deviation reached at T, per coordinate.
+
+    Trajectories of the true dynamics (explicit Euler, 1 ms) start on the inlet's boundary with zero
+    position deviation (where a placed funnel starts) and fly the funnel's
+    controller (input clipped at the limits) under three disturbances: the
+    Monte Carlo worst case (the member maximising dV/dt), a random extreme held,
+    and random extremes switched every 0.1 s."""
+    from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
+
+    model = model_for_library(library)
+    rng = np.random.default_rng(0)
+    names = library.state_names
+    print(f"tightness (outlet half-width / largest deviation reached at T, {samples} "
+          "trajectories per funnel):")
+    for f in library.funnels:
+        free = ~model.shifted_coordinates(library.placement)
+        A = f.S[0][np.ix_(free, free)] / f.rho[0]  # the inlet's slice at zero position
+        vals, vecs = np.linalg.eigh(A)
+        u = rng.standard_normal((samples, int(free.sum())))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        x = np.repeat(f.x0[:1], samples, axis=0)
+        x[:, free] += u @ ((vecs / np.sqrt(vals)) @ vecs.T)
+        steps = int(np.ceil(f.duration / dt))
+        h = f.duration / steps
+        held = random_extreme_uncertainty(model.uncertainty, samples, rng)
+        third = samples // 3
+        worst = 0.0
+        for k in range(steps):
+            t = k * h
+            x0, u0, K = (f.interpolate_at(key, np.array([t]))[0] for key in ("x0", "u0", "K"))
+            S, rho = f.interpolate_at("S", np.array([t]))[0], f.interpolate_at("rho", np.array([t]))[0]
+            xbar = x - x0
+            worst = max(worst, float(np.max(np.einsum("ni,ij,nj->n", xbar, S, xbar) / rho)))
+            theta = held.copy()
+            theta[:third] = worst_case_uncertainty(model, x[:third], 2.0 * xbar[:third] @ S)
+            if k % max(1, int(0.1 / h)) == 0:
+                held[third:2 * third] = random_extreme_uncertainty(model.uncertainty, third, rng)
+            demand = u0 - xbar @ K.T
+            x = x + h * model.dynamics_array(x, model.saturate(demand), theta)
+        reached = np.max(np.abs(x - f.x0[-1]), axis=0)
+        outlet = f.half_widths(len(f.t) - 1)
+        print(f"  {f.name:<7s} " + ", ".join(
+            f"{n} {o:.3f}/{r:.3f} ({o / r:.1f}x)" for n, o, r in zip(names, outlet, reached))
+            + f"; largest V/rho {worst:.3f}")
+
+
 def verify_figures(library, samples: int) -> None:
     start = time.perf_counter()
     checks = verify_library(library, samples=samples, seed=0)
@@ -93,6 +140,7 @@ def main() -> int:
     args = parser.parse_args()
     library = read_library(args.library)
     library_figures(library)
+    tightness_figures(library)
     verify_figures(library, args.samples)
     print(f"flights: {args.forests} forests (seeds 0..{args.forests - 1}), both planners")
     flight_figures(library, args.forests, args.wind.split(","))

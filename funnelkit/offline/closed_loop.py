@@ -36,32 +36,36 @@ class ScaledVdot:
         return poly
 
 
-def input_terms(B, u0, K, T, n: int) -> list[Polynomial]:
+def input_terms(B, u0, K, T, n: int, split: bool = False):
     """``B(x0 + T zeta) (u0 - K T zeta)``, component by component, in ``zeta``.
 
     ``B`` holds the Taylor polynomials of the input matrix
     (:class:`funnelkit.models.base.TaylorParts`).  A constant column (the
-    plane's) contributes a linear and a constant term exactly.
+    plane's) contributes a linear and a constant term exactly.  With ``split``
+    the constant columns' constant terms ``B u0`` are returned apart, as a
+    vector: ``(polynomials, constants)`` (so that a caller adds them to its own
+    constants in one rounding, as the plane's certificate always did).
     """
-    gain = np.asarray(K, float) @ T  # (m, n): K xbar = gain zeta
+    K = np.asarray(K, float)
     u0 = np.asarray(u0, float)
+    # The constant entries of B act as a matrix: -(B K) T and B u0, computed as the
+    # plane's certificate always computed them (same roundings).
+    Bc = np.array([[b.coefficient((0,) * n) if b.terms and b.degree == 0 else 0.0
+                    for b in row] for row in B])
+    feedback = -(Bc @ K) @ T
+    constants = Bc @ u0
+    gain = K @ T  # (m, n): K xbar = gain zeta
     out = []
-    for row in B:
-        poly = Polynomial.constant(0.0, n)
-        linear = np.zeros(n)
-        constant = 0.0
+    for c, row in enumerate(B):
+        poly = Polynomial.linear(feedback[c], n)
         for j, b in enumerate(row):
-            if not b.terms:
-                continue
-            if b.degree == 0:
-                value = b.coefficient((0,) * n)
-                linear -= value * gain[j]
-                constant += value * float(u0[j])
-            else:
-                feedback = Polynomial.constant(float(u0[j]), n) + Polynomial.linear(-gain[j], n)
-                poly = poly + b.substitute_linear(T) * feedback
-        out.append(poly + Polynomial.linear(linear, n) + constant)
-    return out
+            if b.terms and b.degree > 0:
+                feedback_j = Polynomial.constant(float(u0[j]), n) + Polynomial.linear(-gain[j], n)
+                poly = poly + b.substitute_linear(T) * feedback_j
+        out.append(poly)
+    if split:
+        return out, constants
+    return [p + float(k) for p, k in zip(out, constants)]
 
 
 def scaling_matrix(S: np.ndarray, rho: float) -> np.ndarray:

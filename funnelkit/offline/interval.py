@@ -164,13 +164,15 @@ def deviation_operator(
     low = MonomialBasis(n, 3)
     parts = model.taylor_parts(end.x0, order)
     F, G = parts.F, parts.G
-    inputs = input_terms(parts.B, end.u0, end.K, T, n) if drift else None
+    if drift:
+        inputs, constant = input_terms(parts.B, end.u0, end.K, T, n, split=True)
+        constant = constant - x0dot
     columns = []
     for c in range(n):
         poly = Polynomial.constant(0.0, n)
         if drift:
             poly = F[c].substitute_linear(T) + inputs[c]
-            poly = poly - float(x0dot[c])
+            poly = poly + float(constant[c])
         for m, value in enumerate(theta):
             if G[c][m].terms:
                 poly = poly + G[c][m].substitute_linear(T) * float(value)
