@@ -23,9 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from funnelkit.libio import read_library  # noqa: E402
-from funnelkit.online.forest import Forest, generate_forest  # noqa: E402
 from funnelkit.online.settings import settings_from_config_text  # noqa: E402
-from funnelkit.online.simulate import Flight  # noqa: E402
+from funnelkit.online.simulation.simulate import Flight  # noqa: E402
+from funnelkit.online.world.forest import Forest, generate_forest  # noqa: E402
 
 
 def far_trees(forest: Forest, count: int) -> list:

@@ -26,9 +26,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.online.forest import generate_forest  # noqa: E402
-from funnelkit.online.runner import flight_seeds, load_library  # noqa: E402
-from funnelkit.online.simulate import Flight  # noqa: E402
+from funnelkit.online.experiment.runner import flight_seeds, load_library  # noqa: E402
+from funnelkit.online.simulation.simulate import Flight  # noqa: E402
+from funnelkit.online.world.forest import generate_forest  # noqa: E402
 
 
 def fly(library, forest_settings, flight_settings, planner, seeds, record=False):

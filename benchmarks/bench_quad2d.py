@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT))
 from funnelkit.libio import read_library  # noqa: E402
 from funnelkit.models import model_for_library  # noqa: E402
 from funnelkit.montecarlo import verify_library  # noqa: E402
-from funnelkit.online.forest import generate_forest  # noqa: E402
 from funnelkit.online.settings import settings_from_config_text  # noqa: E402
-from funnelkit.online.simulate import Flight  # noqa: E402
+from funnelkit.online.simulation.simulate import Flight  # noqa: E402
+from funnelkit.online.world.forest import generate_forest  # noqa: E402
 
 CRASHES = ("collision", "left_forest")
 
@@ -84,7 +84,8 @@ def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
         for k in range(steps):
             t = k * h
             x0, u0, K = (f.interpolate_at(key, np.array([t]))[0] for key in ("x0", "u0", "K"))
-            S, rho = f.interpolate_at("S", np.array([t]))[0], f.interpolate_at("rho", np.array([t]))[0]
+            S = f.interpolate_at("S", np.array([t]))[0]
+            rho = f.interpolate_at("rho", np.array([t]))[0]
             xbar = x - x0
             worst = max(worst, float(np.max(np.einsum("ni,ij,nj->n", xbar, S, xbar) / rho)))
             theta = held.copy()

@@ -51,9 +51,9 @@ def compare_libraries(shipped_path, rebuilt_path) -> float:
 
 def refly(results_csv, count: int) -> tuple[int, int]:
     from funnelkit.libio import read_library
-    from funnelkit.online.forest import generate_forest
     from funnelkit.online.settings import settings_from_config_text
-    from funnelkit.online.simulate import Flight
+    from funnelkit.online.simulation.simulate import Flight
+    from funnelkit.online.world.forest import generate_forest
 
     rows = [r for r in csv.DictReader(open(results_csv)) if r["library"] == "plane2d"]
     rng = np.random.default_rng(0)

@@ -38,7 +38,7 @@ _LAZY = {
     "build": "funnelkit.api",
     "load": "funnelkit.api",
     "ArrayValidationError": "funnelkit.arrays",
-    "PolygonError": "funnelkit.online.geometry",
+    "PolygonError": "funnelkit.online.world.geometry",
 }
 
 __all__ = [
@@ -63,7 +63,7 @@ __all__ = [
 if TYPE_CHECKING:
     from funnelkit.api import Library, Plan, PlannedFunnel, Planner, build, load  # noqa: F401
     from funnelkit.arrays import ArrayValidationError  # noqa: F401
-    from funnelkit.online.geometry import PolygonError  # noqa: F401
+    from funnelkit.online.world.geometry import PolygonError  # noqa: F401
 
 
 def __getattr__(name: str):

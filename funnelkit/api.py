@@ -10,11 +10,11 @@ inside it and which input to apply.
 This module is a thin layer over the stages the CLI uses: :func:`build` runs
 the offline pipeline of ``funnelkit build`` (imported only when called, so the
 online side never loads CasADi or cvxpy); :class:`Planner` is
-:class:`~funnelkit.online.planner.FunnelPlanner` over
-:func:`~funnelkit.online.sections.library_sections` and a
-:class:`~funnelkit.online.collision.CollisionChecker`; a
+:class:`~funnelkit.online.planning.planner.FunnelPlanner` over
+:func:`~funnelkit.online.planning.sections.library_sections` and a
+:class:`~funnelkit.online.planning.collision.CollisionChecker`; a
 :class:`PlannedFunnel` evaluates the funnel as the flight does
-(:class:`~funnelkit.online.tracking.PlacedTrack`) and clips the input with the
+(:class:`~funnelkit.online.planning.tracking.PlacedTrack`) and clips the input with the
 model's ``saturate``.  Every error is a one-line
 :class:`~funnelkit.errors.FunnelkitError`.
 
@@ -40,18 +40,18 @@ from funnelkit.errors import ArgumentError, ConfigError, UnverifiedFunnelError, 
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.limits import MAX_JOBS
 from funnelkit.models import Model, model_for_library
-from funnelkit.online.collision import CollisionChecker, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.placement import Placement, place, pose_of
-from funnelkit.online.planner import FunnelPlanner, PlanStep
-from funnelkit.online.sections import LibrarySections, library_sections
+from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+from funnelkit.online.planning.placement import Placement, place, pose_of
+from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
+from funnelkit.online.planning.sections import LibrarySections, library_sections
+from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.settings import (
     FlightSettings,
     parse_flight_settings,
     settings_from_config_text,
 )
-from funnelkit.online.tracking import PlacedTrack
-from funnelkit.online.walls import wall_halfplanes
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.walls import wall_halfplanes
 
 #: A time this far (s) outside ``[0, duration]`` is taken as the nearer end.
 TIME_TOL = 1e-9
@@ -411,7 +411,8 @@ class Planner:
         times = funnel.funnel.t
         interval = int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
         step = PlanStep(funnel.index, funnel.placement)
-        return self._planner.check_plan([step], known_obstacles(obstacles, walls, self._lateral), interval)[0]
+        trees = known_obstacles(obstacles, walls, self._lateral)
+        return self._planner.check_plan([step], trees, interval)[0]
 
 
 def _planner_settings(library: Library, given: dict) -> FlightSettings:

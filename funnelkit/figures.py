@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from funnelkit.online.scenario import (
+from funnelkit.online.experiment.scenario import (
     FlownScenario,
     fly_scenario,
     lateral_offset,
@@ -48,7 +48,7 @@ class FlightFacts:
 
 def describe(flown: FlownScenario, library) -> dict:
     """``label -> FlightFacts`` for every flight of a flown scenario."""
-    from funnelkit.online.runner import certify_flown
+    from funnelkit.online.experiment.runner import certify_flown
 
     forest = flown.scenario.forest
     marked = flown.scenario.marked
@@ -90,7 +90,7 @@ class FiguresReport:
 
 def fly_figures(library_path, scenarios_dir, names=SCENARIOS) -> tuple[object, dict, dict]:
     """Fly the scenarios; return ``(library, flown, facts)`` (no files written)."""
-    from funnelkit.online.runner import load_library
+    from funnelkit.online.experiment.runner import load_library
 
     loaded = load_library(library_path)
     flown, facts = {}, {}

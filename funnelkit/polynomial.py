@@ -244,3 +244,22 @@ def residual_gram(n_vars: int, half_degree: int, residual: np.ndarray) -> np.nda
     R = np.zeros(m * m)
     R[cols] = residual[rows] / counts[rows]
     return R.reshape(m, m)
+
+
+def trig_taylor(index: int, angle: float, order: int, n_vars: int) -> tuple[Polynomial, Polynomial]:
+    """Taylor polynomials of ``cos(angle + p)`` and ``sin(angle + p)`` to ``order``
+    in the variable ``p = z[index]`` of ``n_vars`` (the derivatives are the
+    angle shifted by quarter turns).  Their joint remainder has modulus at most
+    ``|p|^(order+1) / (order+1)!`` (that of ``e^{ip}``)."""
+    import math
+
+    p = Polynomial.variable(index, n_vars)
+    cos_t = Polynomial.constant(0.0, n_vars)
+    sin_t = Polynomial.constant(0.0, n_vars)
+    power = Polynomial.constant(1.0, n_vars)
+    for k in range(order + 1):
+        # d^k/dp^k cos(angle + p) = cos(angle + k pi/2)
+        cos_t = cos_t + power * (math.cos(angle + k * math.pi / 2) / math.factorial(k))
+        sin_t = sin_t + power * (math.sin(angle + k * math.pi / 2) / math.factorial(k))
+        power = power * p
+    return cos_t, sin_t

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 from conftest_online import DEFAULT_TURNS, make_library
 
-from funnelkit.online.sections import library_sections
+from funnelkit.online.planning.sections import library_sections
 
 
 @pytest.fixture(scope="module")

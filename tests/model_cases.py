@@ -4,7 +4,7 @@ A row says what the :class:`Model` interface does not (yet) say of itself: how
 to build instances (one per uncertainty variant worth checking), the true
 uncertainty set written out independently of the model's vertices (members,
 extreme points and near misses), the typical size of states and of funnel
-deviations, and how the pipeline places the model (:mod:`funnelkit.online.placement`).
+deviations, and how the pipeline places the model (:mod:`funnelkit.online.planning.placement`).
 Adding a model to :data:`funnelkit.models.MODELS` means adding its rows to
 :data:`CASES`; the suite fails for a registered model that has none.
 """
@@ -21,7 +21,7 @@ from funnelkit.models.base import Model
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds, plane_uncertainty_description
 from funnelkit.models.quad2d import Quad2D
 from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
-from funnelkit.online.placement import place, pose_of
+from funnelkit.online.planning.placement import place, pose_of
 
 
 @dataclass(frozen=True)

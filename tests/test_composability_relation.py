@@ -24,7 +24,7 @@ from funnelkit.offline.composability import (
     composable_pair,
     heading_rotation,
 )
-from funnelkit.online.placement import place, pose_of
+from funnelkit.online.planning.placement import place, pose_of
 
 #: Outlet boundary states sampled per pair.
 SAMPLES = 2000

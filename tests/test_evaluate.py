@@ -13,9 +13,9 @@ from typer.testing import CliRunner
 
 from funnelkit.cli import evaluate as _evaluate  # noqa: F401  (register)
 from funnelkit.cli.common import app
-from funnelkit.online.evaluate import make_plan, pending_jobs
-from funnelkit.online.results import RESULTS_NAME, read_results
-from funnelkit.online.runner import MEASURED_COLUMNS, RESULT_COLUMNS, flight_seeds
+from funnelkit.online.experiment.evaluate import make_plan, pending_jobs
+from funnelkit.online.experiment.results import RESULTS_NAME, read_results
+from funnelkit.online.experiment.runner import MEASURED_COLUMNS, RESULT_COLUMNS, flight_seeds
 
 #: A 20 m corridor flown at a coarse (but allowed) integration step: ~0.1 s a flight.
 TINY = """
@@ -186,8 +186,8 @@ def test_dask_cluster_gives_the_rows_of_one_process(library, tmp_path):
 
 
 def test_journal_rows_are_on_disk_before_the_run_ends(library, tmp_path):
-    from funnelkit.online.results import ResultsJournal
-    from funnelkit.online.runner import fly_once
+    from funnelkit.online.experiment.results import ResultsJournal
+    from funnelkit.online.experiment.runner import fly_once
 
     plan = make_plan([library], [0.03], 2, ["random"], ["funnel"], seed=1)
     rows = [fly_once(job) for job in plan.jobs()]
@@ -203,7 +203,7 @@ def test_journal_rows_are_on_disk_before_the_run_ends(library, tmp_path):
 def test_a_folder_being_written_is_refused_and_a_stale_lock_taken_over(library, tmp_path):
     import subprocess
 
-    from funnelkit.online.results import LOCK_NAME
+    from funnelkit.online.experiment.results import LOCK_NAME
 
     out = tmp_path / "run"
     out.mkdir()

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from funnelkit.online.stats import Z95, summarize, wilson_interval
+from funnelkit.online.experiment.stats import Z95, summarize, wilson_interval
 
 #: Agreement with closed forms (pure rounding).
 CLOSED_FORM_TOL = 1e-12

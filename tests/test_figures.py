@@ -13,9 +13,9 @@ from funnelkit.cli import evaluate, offline, online  # noqa: F401  (register the
 from funnelkit.cli.common import app
 from funnelkit.errors import ConfigError, LibraryFormatError
 from funnelkit.figures import make_figures
-from funnelkit.online.forestio import load_forest
-from funnelkit.online.scenario import load_scenario, scenario_settings
+from funnelkit.online.experiment.scenario import load_scenario, scenario_settings
 from funnelkit.online.settings import FlightSettings
+from funnelkit.online.world.forestio import load_forest
 
 ROOT = Path(__file__).resolve().parents[1]
 LIBRARY = ROOT / "libraries" / "plane2d.h5"

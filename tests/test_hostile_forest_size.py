@@ -1,5 +1,5 @@
 """Bounded work in a large forest: the sensor and the flight's clearance check
-ask the forest's grid (:mod:`funnelkit.online.spatial`) for the trees near
+ask the forest's grid (:mod:`funnelkit.online.world.spatial`) for the trees near
 the plane, so 100,000 trees off the path change nothing in a flight, not its
 log and not the number of trees it examines; and the batched polygon check
 that makes loading such a forest cheap agrees with the one-by-one check.
@@ -16,10 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.libio import read_library
-from funnelkit.online.forest import Forest, generate_forest
-from funnelkit.online.geometry import PolygonError, validate_polygon, validate_polygons
 from funnelkit.online.settings import settings_from_config_text
-from funnelkit.online.spatial import TreeGrid
+from funnelkit.online.world.forest import Forest, generate_forest
+from funnelkit.online.world.geometry import PolygonError, validate_polygon, validate_polygons
+from funnelkit.online.world.spatial import TreeGrid
 
 COORD = st.floats(-200.0, 200.0)
 RADIUS = st.floats(0.01, 30.0)
@@ -62,7 +62,8 @@ def _with_far_trees(forest: Forest, count: int) -> Forest:
 
 
 def _counted_flight(library, forest, monkeypatch):
-    from funnelkit.online import sensing, simulate
+    from funnelkit.online.simulation import simulate
+    from funnelkit.online.world import sensing
 
     calls = {"distance": 0, "sees": 0}
     distance, sees = simulate.distance_to_polygon, sensing.sees

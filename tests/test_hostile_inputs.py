@@ -33,8 +33,8 @@ from hypothesis import strategies as st
 
 from funnelkit.config import parse_config
 from funnelkit.errors import EXIT_INTERNAL, ConfigError, LibraryFormatError
-from funnelkit.online.forestio import forest_from_dict
 from funnelkit.online.settings import FlightSettings, ForestSettings, settings_from_config_text
+from funnelkit.online.world.forestio import forest_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = (ROOT / "configs" / "small.yaml").read_text()
@@ -123,7 +123,7 @@ def test_a_goal_behind_the_start_is_refused_by_fly_and_nothing_is_written(tiny, 
 
 
 def test_forest_files_nested_too_deeply_or_too_large(tmp_path, monkeypatch):
-    from funnelkit.online import forestio
+    from funnelkit.online.world import forestio
 
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000 + "]" * 100_000)
@@ -270,7 +270,7 @@ def test_usage_errors_in_a_real_process_are_one_line(tmp_path):
 # -- internal errors ------------------------------------------------------------------------
 def test_an_internal_error_has_its_own_code_one_line_and_a_debug_traceback(tiny, tmp_path,
                                                                           capsys, monkeypatch):
-    from funnelkit.online import simulate
+    from funnelkit.online.simulation import simulate
 
     def broken(self, *args, **kwargs):
         raise TypeError("a bug in the flight")
@@ -301,7 +301,7 @@ def test_the_fixtures_themselves_are_valid():
 ])
 def test_hostile_evaluation_records_are_refused_on_resume(tiny, tmp_path, capsys, name, text,
                                                          words):
-    from funnelkit.online.runner import RESULT_COLUMNS
+    from funnelkit.online.experiment.runner import RESULT_COLUMNS
 
     out = tmp_path / "eval"
     out.mkdir()
@@ -335,7 +335,7 @@ def test_hostile_scenario_flights_are_refused(tiny, tmp_path, capsys, flight, wo
 
 
 def test_scenario_flight_settings_are_validated_like_a_config(tiny, tmp_path):
-    from funnelkit.online.scenario import scenario_settings
+    from funnelkit.online.experiment.scenario import scenario_settings
 
     with pytest.raises(ConfigError, match="flight.horizon"):
         scenario_settings(FlightSettings(), {"horizon": "two"})
@@ -349,9 +349,9 @@ def test_scenario_flight_settings_are_validated_like_a_config(tiny, tmp_path):
 def test_a_forest_the_settings_accept_is_a_forest_file_fly_accepts(width, length, radius,
                                                                    density, seed):
     """``forest seedN -o F`` never writes what ``fly --forest F`` refuses."""
-    from funnelkit.online.forest import generate_forest
-    from funnelkit.online.forestio import forest_to_dict
     from funnelkit.online.settings import parse_forest_settings
+    from funnelkit.online.world.forest import generate_forest
+    from funnelkit.online.world.forestio import forest_to_dict
 
     if density * width * length > 2_000:
         density = 2_000 / (width * length)  # keep the example quick
@@ -369,7 +369,7 @@ def test_a_forest_the_settings_accept_is_a_forest_file_fly_accepts(width, length
 
 def test_a_bug_mid_flight_is_exit_70_with_its_metrics_and_a_numerical_one_exit_3(
         tiny, tmp_path, capsys, monkeypatch):
-    from funnelkit.online.simulate import Flight
+    from funnelkit.online.simulation.simulate import Flight
 
     rk4 = Flight._rk4
     for error, code, words in ((TypeError("a bug in the plant"), EXIT_INTERNAL,

@@ -112,7 +112,7 @@ def test_a_flight_whose_picture_fails_leaves_no_partial_run_folder(tiny, tmp_pat
 
 def test_an_evaluation_that_fails_before_its_first_flight_leaves_no_trace(tiny, tmp_path, capsys,
                                                                          monkeypatch):
-    from funnelkit.online import evaluate
+    from funnelkit.online.experiment import evaluate
 
     def broken(job):
         raise RuntimeError("worker lost")

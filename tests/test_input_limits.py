@@ -21,9 +21,9 @@ from funnelkit.libio import FORMAT_VERSION, read_library, write_library
 from funnelkit.models import model_for_library
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.montecarlo import verify_funnel
-from funnelkit.online.forest import Forest
 from funnelkit.online.settings import FlightSettings
-from funnelkit.online.simulate import Flight
+from funnelkit.online.simulation.simulate import Flight
+from funnelkit.online.world.forest import Forest
 
 BOUNDS = UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, "disc")
 #: The conic solver's extremes of u over a section vs the closed form (relative).

@@ -266,7 +266,7 @@ def test_a_crash_mid_flight_still_writes_metrics(library, tmp_path, monkeypatch)
 
     import funnelkit.cli.online  # noqa: F401  (registers the commands)
     from funnelkit.cli.common import app
-    from funnelkit.online.simulate import Flight
+    from funnelkit.online.simulation.simulate import Flight
 
     calls = {"n": 0}
     rk4 = Flight._rk4
@@ -293,7 +293,7 @@ def test_each_outcome_has_its_exit_code(library, tmp_path, monkeypatch):
 
     import funnelkit.cli.online  # noqa: F401
     from funnelkit.cli.common import app
-    from funnelkit.online.simulate import Flight
+    from funnelkit.online.simulation.simulate import Flight
 
     run = Flight.run
     for outcome, code in (
@@ -351,8 +351,12 @@ try:
     main()
 except SystemExit as exc:
     assert exc.code == 0, exc.code
-import funnelkit.online.collision, funnelkit.online.planner, funnelkit.online.simulate  # noqa
-import funnelkit.online.nominal, funnelkit.online.report, funnelkit.plots.flight  # noqa
+import funnelkit.online.planning.collision  # noqa
+import funnelkit.online.planning.planner  # noqa
+import funnelkit.online.planning.nominal  # noqa
+import funnelkit.online.simulation.simulate  # noqa
+import funnelkit.online.simulation.report  # noqa
+import funnelkit.plots.flight  # noqa
 bad = sorted(m for m in sys.modules if m.split(".")[0] in ("casadi", "cvxpy", "clarabel")
              or m.startswith("funnelkit.offline"))
 print("BAD", bad)
@@ -367,10 +371,10 @@ print("BAD", bad)
 def test_numpy_is_all_the_plan_needs(library):
     """The planner's inputs are the library file only (no offline imports)."""
     from funnelkit.libio import read_library
-    from funnelkit.online.collision import CollisionChecker, TreeSet
-    from funnelkit.online.forest import Forest
-    from funnelkit.online.planner import FunnelPlanner
-    from funnelkit.online.sections import library_sections
+    from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+    from funnelkit.online.planning.planner import FunnelPlanner
+    from funnelkit.online.planning.sections import library_sections
+    from funnelkit.online.world.forest import Forest
 
     lib = read_library(library)
     sections = library_sections(lib)

@@ -10,13 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.geometry import halfplanes
-from funnelkit.online.osqp_adapter import OsqpSectionSolver
-from funnelkit.online.placement import place
-from funnelkit.online.qp import build_section_qp, certified_bound
-from funnelkit.online.sections import outlet_pose_shape
+from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.osqp_adapter import OsqpSectionSolver
+from funnelkit.online.planning.placement import place
+from funnelkit.online.planning.qp import build_section_qp, certified_bound
+from funnelkit.online.planning.sections import outlet_pose_shape
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.geometry import halfplanes
 
 #: Relative agreement of OSQP's certified bound with the closed form.
 QP_REL = 2e-3
@@ -286,7 +286,7 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
 
 def test_cover_sections_contain_the_funnel_at_every_instant(lib):
     """Every point of the funnel's shadow at any time lies in some (merged) section."""
-    from funnelkit.online.sections import merge_sections, raw_sections
+    from funnelkit.online.planning.sections import merge_sections, raw_sections
 
     funnel = lib.funnels[1]
     raw = raw_sections(funnel)
@@ -322,7 +322,7 @@ def test_cover_sections_contain_the_funnel_at_every_instant(lib):
 def test_the_prune_agrees_with_qp7_solved_for_every_pair(lib, sections, seed):
     """Mode ``qp`` runs OSQP on every pair the boxes leave; the exact prune must
     reach the same verdicts (and margins within MARGIN_GAP)."""
-    from funnelkit.online.collision import MARGIN_GAP
+    from funnelkit.online.planning.collision import MARGIN_GAP
 
     rng = np.random.default_rng(seed)
     f, funnel, placement, polygons = scene(rng, lib, trees=3)

@@ -12,10 +12,10 @@ from conftest_online import DEFAULT_TURNS, make_library
 
 from funnelkit.libio import read_library
 from funnelkit.models import model_for_library
-from funnelkit.online.forest import Forest, generate_forest
 from funnelkit.online.settings import FlightSettings, ForestSettings
-from funnelkit.online.simulate import Flight
-from funnelkit.online.wind import WIND_MODES, Wind
+from funnelkit.online.simulation.simulate import Flight
+from funnelkit.online.simulation.wind import WIND_MODES, Wind
+from funnelkit.online.world.forest import Forest, generate_forest
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
 SHORT_FOREST = ForestSettings(
@@ -93,8 +93,8 @@ def test_the_control_rate_is_the_hold_and_the_fine_step_is_the_plant(library):
 
 
 def test_the_fast_track_agrees_with_the_library_funnel(library):
-    from funnelkit.online.placement import place
-    from funnelkit.online.tracking import PlacedTrack
+    from funnelkit.online.planning.placement import place
+    from funnelkit.online.planning.tracking import PlacedTrack
 
     rng = np.random.default_rng(1)
     for funnel in library.funnels[::3]:
@@ -138,8 +138,8 @@ def test_wind_modes_stay_in_the_bounds_and_are_reproducible(library):
 def test_the_adversary_pushes_hardest(library):
     """The adversarial choice makes V grow at least as fast as any vertex of the set."""
     from funnelkit.models import model_for_library
-    from funnelkit.online.placement import place
-    from funnelkit.online.tracking import PlacedTrack
+    from funnelkit.online.planning.placement import place
+    from funnelkit.online.planning.tracking import PlacedTrack
 
     model = model_for_library(library)
     funnel = library.funnels[3]
@@ -169,8 +169,8 @@ def test_the_adversary_does_not_push_where_v_is_flat(library):
     wind is zero there, as it always was (a regression of the model refactor
     pushed at full radius along x, and changed every adversarial flight)."""
     from funnelkit.models import model_for_library
-    from funnelkit.online.placement import place
-    from funnelkit.online.tracking import PlacedTrack
+    from funnelkit.online.planning.placement import place
+    from funnelkit.online.planning.tracking import PlacedTrack
 
     model = model_for_library(library)
     funnel = library.funnels[0]

@@ -11,15 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.errors import ConfigError, LibraryFormatError
-from funnelkit.online.forest import Forest, generate_forest
-from funnelkit.online.forestio import forest_to_dict, load_forest, save_forest
-from funnelkit.online.geometry import (
-    PolygonError,
-    distance_to_polygon,
-    halfplanes,
-    validate_polygon,
-)
-from funnelkit.online.sensing import Sensor, sees
 from funnelkit.online.settings import (
     FlightSettings,
     ForestSettings,
@@ -27,6 +18,15 @@ from funnelkit.online.settings import (
     parse_forest_settings,
     settings_from_config_text,
 )
+from funnelkit.online.world.forest import Forest, generate_forest
+from funnelkit.online.world.forestio import forest_to_dict, load_forest, save_forest
+from funnelkit.online.world.geometry import (
+    PolygonError,
+    distance_to_polygon,
+    halfplanes,
+    validate_polygon,
+)
+from funnelkit.online.world.sensing import Sensor, sees
 
 SQUARE = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
 

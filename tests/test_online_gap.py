@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from funnelkit.libio import read_library
-from funnelkit.online.collision import CollisionChecker, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.planner import FunnelPlanner
-from funnelkit.online.sections import library_sections
+from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+from funnelkit.online.planning.planner import FunnelPlanner
+from funnelkit.online.planning.sections import library_sections
 from funnelkit.online.settings import FlightSettings
-from funnelkit.online.simulate import START_STATE, Flight
+from funnelkit.online.simulation.simulate import START_STATE, Flight
+from funnelkit.online.world.forest import Forest
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
 GAP = 4.5  # m, centred on the start's heading

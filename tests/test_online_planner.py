@@ -11,13 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_online_collision import funnel_min_ratio, random_polygon
 
-from funnelkit.online.clearance import PATH_TOL, path_clearance, simplified_path
-from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.nominal import NominalPlanner
-from funnelkit.online.placement import place
-from funnelkit.online.planner import FunnelPlanner, composable_sequences, inlet_values
-from funnelkit.online.sections import outlet_pose_shape
+from funnelkit.online.planning.clearance import PATH_TOL, path_clearance, simplified_path
+from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.nominal import NominalPlanner
+from funnelkit.online.planning.placement import place
+from funnelkit.online.planning.planner import FunnelPlanner, composable_sequences, inlet_values
+from funnelkit.online.planning.sections import outlet_pose_shape
+from funnelkit.online.world.forest import Forest
 
 seeds = st.integers(0, 2**31 - 1)
 
@@ -227,7 +227,7 @@ def test_path_clearance_against_dense_sampling(seed):
     forest = Forest(goal_y=50.0, bounds=(-6.0, 6.0, -10.0, 60.0), obstacles=tuple(polygons))
     trees = TreeSet.of(forest)
     path = np.cumsum(rng.normal(size=(4, 2)) * 1.5, axis=0)
-    from funnelkit.online.geometry import distance_to_polygon
+    from funnelkit.online.world.geometry import distance_to_polygon
 
     s = np.linspace(0, 1, 801)[:, None]
     dense = np.concatenate([a + s * (b - a) for a, b in zip(path[:-1], path[1:])])

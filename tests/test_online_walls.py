@@ -16,15 +16,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.libio import read_library
-from funnelkit.online.clearance import PATH_TOL
-from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.forestio import forest_from_dict, load_forest, save_forest
-from funnelkit.online.nominal import NominalPlanner
-from funnelkit.online.placement import place
-from funnelkit.online.report import EXIT_CODES, flight_metrics
-from funnelkit.online.sections import outlet_pose_shape
-from funnelkit.online.simulate import Flight
+from funnelkit.online.planning.clearance import PATH_TOL
+from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.nominal import NominalPlanner
+from funnelkit.online.planning.placement import place
+from funnelkit.online.planning.sections import outlet_pose_shape
+from funnelkit.online.simulation.report import EXIT_CODES, flight_metrics
+from funnelkit.online.simulation.simulate import Flight
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.forestio import forest_from_dict, load_forest, save_forest
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
 #: Time samples per interval of the dense-in-time oracle.

@@ -15,10 +15,10 @@ from funnelkit.libio import read_library
 from funnelkit.models import MODELS, model_for_library
 from funnelkit.models.quad2d import Quad2D
 from funnelkit.montecarlo import verify_funnel
-from funnelkit.online.forest import generate_forest
 from funnelkit.online.settings import settings_from_config_text
-from funnelkit.online.simulate import Flight
-from funnelkit.online.wind import Wind
+from funnelkit.online.simulation.simulate import Flight
+from funnelkit.online.simulation.wind import Wind
+from funnelkit.online.world.forest import generate_forest
 
 LIBRARY = Path(__file__).resolve().parents[1] / "libraries" / "quad2d.h5"
 

@@ -122,7 +122,7 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
     )
 
     from funnelkit.executor import default_jobs
-    from funnelkit.online.evaluate import make_plan, run_evaluation
+    from funnelkit.online.experiment.evaluate import make_plan, run_evaluation
     from funnelkit.outputs import check_output_folder
 
     jobs = default_jobs() if jobs is None else jobs

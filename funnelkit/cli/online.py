@@ -53,8 +53,8 @@ def _seed_of(option: str, spec: str):
 
 
 def _forest(spec: str, settings, progress_axis: int = 1):
-    from funnelkit.online.forest import generate_forest
-    from funnelkit.online.forestio import AXES, load_forest
+    from funnelkit.online.world.forest import generate_forest
+    from funnelkit.online.world.forestio import AXES, load_forest
 
     seed = _seed_of("--forest", spec)
     if seed is not None:
@@ -108,8 +108,8 @@ def forest_command(
 ) -> None:
     """Write the forest that ``fly --forest seedN`` would fly through."""
     with guarded():
-        from funnelkit.online.forest import generate_forest
-        from funnelkit.online.forestio import save_forest
+        from funnelkit.online.world.forest import generate_forest
+        from funnelkit.online.world.forestio import save_forest
         from funnelkit.outputs import check_output_file
 
         seed = _seed_of("SPEC", spec)
@@ -137,7 +137,7 @@ def _write_run(folder: Path, metrics: dict, log, picture) -> None:
     """metrics.json, flight.csv and (``picture = (library, forest)``) flight.png; on a
     failure, the files written here (and the folder, if made here) are removed."""
     from funnelkit.errors import OutputError
-    from funnelkit.online.report import write_flight_csv, write_metrics
+    from funnelkit.online.simulation.report import write_flight_csv, write_metrics
     from funnelkit.outputs import remove_new_outputs
 
     created = not folder.exists()
@@ -202,9 +202,9 @@ def _fly(
 ) -> int:
     from funnelkit.choices import OBJECTIVES
     from funnelkit.libio import file_sha256, read_library
-    from funnelkit.online.report import EXIT_CODES, flight_metrics
-    from funnelkit.online.simulate import PLANNERS, Flight
-    from funnelkit.online.wind import WIND_MODES
+    from funnelkit.online.simulation.report import EXIT_CODES, flight_metrics
+    from funnelkit.online.simulation.simulate import PLANNERS, Flight
+    from funnelkit.online.simulation.wind import WIND_MODES
 
     _choice("--wind", wind, WIND_MODES)
     _choice("--planner", planner, PLANNERS)

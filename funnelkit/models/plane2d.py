@@ -11,14 +11,13 @@ the bound on the Taylor remainder.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from dataclasses import dataclass
-
 from funnelkit.models.base import Mirror, Model, TaylorParts
 from funnelkit.models.uncertainty import UncertaintySet
-from funnelkit.polynomial import Polynomial
+from funnelkit.polynomial import Polynomial, trig_taylor
 
 
 @dataclass(frozen=True)
@@ -201,16 +200,7 @@ class Plane2D(Model):
 
     def taylor_parts(self, x0: np.ndarray, order: int):
         n = 4
-        psi0 = float(x0[2])
-        p = Polynomial.variable(2, n)
-        cos_t = Polynomial.constant(0.0, n)
-        sin_t = Polynomial.constant(0.0, n)
-        power = Polynomial.constant(1.0, n)
-        for k in range(order + 1):
-            # d^k/dp^k cos(psi0 + p) = cos(psi0 + k pi/2)
-            cos_t = cos_t + power * (math.cos(psi0 + k * math.pi / 2) / math.factorial(k))
-            sin_t = sin_t + power * (math.sin(psi0 + k * math.pi / 2) / math.factorial(k))
-            power = power * p
+        cos_t, sin_t = trig_taylor(2, float(x0[2]), order, n)
         zero = Polynomial.constant(0.0, n)
         one = Polynomial.constant(1.0, n)
         F = [zero, zero, Polynomial.constant(float(x0[3]), n) + Polynomial.variable(3, n), zero]

@@ -21,7 +21,7 @@ import numpy as np
 
 from funnelkit.models.base import Model, TaylorParts
 from funnelkit.models.uncertainty import UncertaintySet
-from funnelkit.polynomial import Polynomial
+from funnelkit.polynomial import Polynomial, trig_taylor
 
 #: The issue's (and Drake's ``Quadrotor2D``'s) parameters.
 DEFAULTS = {"m": 0.486, "l": 0.25, "J": 0.00383, "g": 9.81, "disturbance_radius": 0.5}
@@ -163,15 +163,7 @@ class Quad2D(Model):
 
     def taylor_parts(self, x0, order: int) -> TaylorParts:
         n = 6
-        theta0 = float(x0[2])
-        p = Polynomial.variable(2, n)
-        cos_t = Polynomial.constant(0.0, n)
-        sin_t = Polynomial.constant(0.0, n)
-        power = Polynomial.constant(1.0, n)
-        for k in range(order + 1):
-            cos_t = cos_t + power * (math.cos(theta0 + k * math.pi / 2) / math.factorial(k))
-            sin_t = sin_t + power * (math.sin(theta0 + k * math.pi / 2) / math.factorial(k))
-            power = power * p
+        cos_t, sin_t = trig_taylor(2, float(x0[2]), order, n)
         zero = Polynomial.constant(0.0, n)
         one = Polynomial.constant(1.0, n)
 

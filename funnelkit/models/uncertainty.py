@@ -184,13 +184,15 @@ class UncertaintySet:
         k = self.n_scalars
         out = np.empty(self.dim)
         for i in range(k):
-            out[i] = 0.5 * (self.lower[i] + self.upper[i]) + 0.5 * (self.upper[i] - self.lower[i]) * s[i]
+            lo, hi = self.lower[i], self.upper[i]
+            out[i] = 0.5 * (lo + hi) + 0.5 * (hi - lo) * s[i]
         s1, s2 = float(s[k]), float(s[k + 1])
         if push is None:
             if self.disturbance == "disc":  # (s1, s2) / sqrt(2) lies in the unit disc
                 out[k:] = self.radius * s1 / math.sqrt(2.0), self.radius * s2 / math.sqrt(2.0)
             else:
-                out[k:] = 0.5 * (self.d_min + self.d_max) + 0.5 * (self.d_max - self.d_min) * s1, 0.0
+                middle, half = 0.5 * (self.d_min + self.d_max), 0.5 * (self.d_max - self.d_min)
+                out[k:] = middle + half * s1, 0.0
             return out
         push = np.asarray(push, dtype=float)
         level = bias + (1.0 - bias) * s1  # in [2 bias - 1, 1]

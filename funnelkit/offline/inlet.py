@@ -76,24 +76,20 @@ def disturbance_matrix(model, x0: np.ndarray) -> np.ndarray:
     return np.hstack(columns) * np.sqrt(1.0 + unc.n_scalars)
 
 
-def invariant_inlet(model, x0, u0, K, weights, scale: float, shifted=None,
-                    shifted_halfwidths=None, where: str = "inlet") -> tuple[np.ndarray, np.ndarray]:
+def invariant_inlet(model, x0, u0, K, weights, scale: float,
+                    where: str = "inlet") -> tuple[np.ndarray, np.ndarray]:
     """The inlet shape ``P`` (``X0_des = {xbar' P xbar <= 1}``) from the robust
     invariant ellipsoid of the linearised closed loop at ``(x0, u0)``, gain ``K``.
 
     ``{xbar' X^-1 xbar <= 1}`` is invariant for ``xbar' = (A - B K) xbar + E w``,
     ``|w| <= 1`` (:func:`disturbance_matrix`), when for some ``alpha > 0``
     ``(A - BK) X + X (A - BK)' + alpha X + E E' / alpha <= 0`` (bounded-peak
-    LMI); ``tr(W X)`` is minimised over a grid of ``alpha``.  The inlet keeps
-    the projection of ``scale^2 X`` on the coordinates that a placement does
-    not shift, and the half-widths ``shifted_halfwidths`` on the ``shifted``
-    ones (a placement zeroes those: the next funnel is placed where the robot
-    is), block-diagonally, so its slice at zero shift is that whole projection.
-    A funnel that starts there and contracts towards the invariant set then
-    ends inside the next funnel's inlet, and manoeuvres between the same trim
-    compose.  Without ``shifted`` the inlet is ``scale^2 X`` itself.  Only the
-    funnel's start is chosen here: what the funnel certifies is decided, and
-    re-checked, by the sweep.
+    LMI); ``tr(W X)`` is minimised over a grid of ``alpha``.  The inlet is
+    ``{xbar' (scale^2 X)^-1 xbar <= 1}``, so a funnel starts from a shape the
+    closed loop can hold.  Only the funnel's start is chosen here: what the
+    funnel certifies is decided, and re-checked, by the sweep.  (Keeping only
+    the non-position block, or rounding the ellipsoid, let the pitch grow in
+    the quadrotor's sweep.)
     Returns ``(P, X)``: the inlet's shape and the invariant ellipsoid's ``X``.
     """
     import cvxpy as cp
@@ -128,12 +124,5 @@ def invariant_inlet(model, x0, u0, K, weights, scale: float, shifted=None,
                              "the start", hint="the controller does not stabilise the trim, or "
                              "the disturbance is too large: retune controller.Q/R")
     X = best[1]
-    if shifted is None:
-        P = np.linalg.inv(scale**2 * X)
-        return 0.5 * (P + P.T), X
-    free = ~np.asarray(shifted, bool)
-    Q = np.zeros((n, n))
-    Q[np.ix_(free, free)] = scale**2 * X[np.ix_(free, free)]
-    Q[~free, ~free] = np.square(np.asarray(shifted_halfwidths, float)[~free])
-    P = np.linalg.inv(Q)
+    P = np.linalg.inv(scale**2 * X)
     return 0.5 * (P + P.T), X

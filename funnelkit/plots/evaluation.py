@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from funnelkit.online.stats import SummaryRow, wilson_interval
+from funnelkit.online.experiment.stats import SummaryRow, wilson_interval
 from funnelkit.plots.common import save_figure
 
 DPI = 130

@@ -58,7 +58,7 @@ def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
 
 
 def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> None:
-    """Draw a flight (a :class:`funnelkit.online.simulate.FlightLog`) to ``path`` (PNG).
+    """Draw a flight (a :class:`funnelkit.online.simulation.simulate.FlightLog`) to ``path`` (PNG).
 
     The picture is the position plane of the library's model (the plane's x-y,
     the quadrotor's x-z), with the progress axis up for the plane and to the

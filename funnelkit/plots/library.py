@@ -167,7 +167,8 @@ def plot_library(
         _draw_funnels(axes[1], library, chosen)
     from funnelkit.models import MODELS
 
-    x_label, y_label = (label.replace("[m]", "(m)") for label in MODELS[library.model].position_labels)
+    labels = MODELS[library.model].position_labels
+    x_label, y_label = (label.replace("[m]", "(m)") for label in labels)
     for ax in axes:
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)

@@ -60,7 +60,7 @@ def _panel(ax, library, forest, log, marked, title, window):
 
 
 def plot_scenario(path, library, flown, titles: dict, window=None, suptitle: str = "") -> Path:
-    """Draw every flight of a :class:`funnelkit.online.scenario.FlownScenario` side
+    """Draw every flight of a :class:`funnelkit.online.experiment.scenario.FlownScenario` side
     by side; ``titles`` maps a flight label to its panel title."""
     scenario = flown.scenario
     forest = scenario.forest

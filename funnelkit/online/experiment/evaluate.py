@@ -19,7 +19,7 @@ from typing import Callable
 
 from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
 from funnelkit.limits import MAX_FLIGHTS, MAX_SEED
-from funnelkit.online.results import (
+from funnelkit.online.experiment.results import (
     LOCK_NAME,
     MANIFEST_NAME,
     RESULTS_NAME,
@@ -33,9 +33,15 @@ from funnelkit.online.results import (
     write_manifest,
     write_summary,
 )
-from funnelkit.online.runner import FlightJob, density_text, flight_seeds, fly_once, load_library
+from funnelkit.online.experiment.runner import (
+    FlightJob,
+    density_text,
+    flight_seeds,
+    fly_once,
+    load_library,
+)
+from funnelkit.online.experiment.stats import SummaryRow, summarize
 from funnelkit.online.settings import ForestSettings, check_forest_size
-from funnelkit.online.stats import SummaryRow, summarize
 
 
 @dataclass(frozen=True)
@@ -106,8 +112,8 @@ def make_plan(library_paths, densities, forests: int, winds, planners, seed: int
               allow_unverified: bool = False) -> EvaluationPlan:
     """Validate the options and read the libraries (once, here, for their hashes)."""
     from funnelkit.online.settings import settings_from_config_text
-    from funnelkit.online.simulate import PLANNERS
-    from funnelkit.online.wind import WIND_MODES
+    from funnelkit.online.simulation.simulate import PLANNERS
+    from funnelkit.online.simulation.wind import WIND_MODES
 
     winds = _choices("--wind", winds, WIND_MODES)
     planners = _choices("--planner", planners, PLANNERS)

@@ -1,6 +1,6 @@
 """QP (7) for one swept section and one tree, built as plain arrays (no solver).
 
-In the whitened variables of :mod:`funnelkit.online.sections`, for a section
+In the whitened variables of :mod:`funnelkit.online.planning.sections`, for a section
 with data ``(G, d)`` and a tree with own-frame rows ``a_k . p <= beta_k``
 (positions relative to the section origin ``x0_i``):
 

@@ -1,7 +1,7 @@
 """The one place that calls OSQP.
 
 One solver per polygon size ``K`` is set up once with the fixed sparsity of
-:func:`funnelkit.online.qp.pattern`; every QP of a replan is then
+:func:`funnelkit.online.planning.qp.pattern`; every QP of a replan is then
 ``update(Px, Ax, l, u)`` and ``solve()``, which refactors a 5-variable KKT
 system instead of redoing the set-up.  A solve that does not converge is not an
 error: its multipliers still certify a (weaker) bound, see :mod:`qp`.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.online.qp import SectionQP, pattern
+from funnelkit.online.planning.qp import SectionQP, pattern
 
 #: Tolerances of each QP.  The verdict is certified from the multipliers, so
 #: these decide only how tight the certificate is, never its soundness.

@@ -33,17 +33,17 @@ import numpy as np
 
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
-from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
-from funnelkit.online.forest import Forest
-from funnelkit.online.geometry import distance_to_polygon
-from funnelkit.online.nominal import NominalPlanner
-from funnelkit.online.placement import place, pose_of
-from funnelkit.online.planner import FunnelPlanner, PlanStep
-from funnelkit.online.sections import library_sections
-from funnelkit.online.sensing import Sensor
+from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.nominal import NominalPlanner
+from funnelkit.online.planning.placement import place, pose_of
+from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
+from funnelkit.online.planning.sections import library_sections
+from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.settings import FlightSettings
-from funnelkit.online.tracking import PlacedTrack
-from funnelkit.online.wind import Wind
+from funnelkit.online.simulation.wind import Wind
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.geometry import distance_to_polygon
+from funnelkit.online.world.sensing import Sensor
 
 OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")

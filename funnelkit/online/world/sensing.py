@@ -4,7 +4,7 @@ ahead of the robot, ``{p : |p - pos| <= range, (p - pos) . forward >= 0}``
 :meth:`~funnelkit.models.base.Model.sensor_direction`: the plane's heading,
 the quadrotor's velocity).  Once seen, a
 tree stays known.  The forest's walls are not sensed: they are known from the
-start (:class:`funnelkit.online.collision.TreeSet` always carries them).
+start (:class:`funnelkit.online.planning.collision.TreeSet` always carries them).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from funnelkit.online.forest import Forest
-from funnelkit.online.geometry import clip_halfplane
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.geometry import clip_halfplane
 
 
 def heading_vector(psi: float) -> np.ndarray:

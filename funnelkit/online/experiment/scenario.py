@@ -22,8 +22,8 @@ import numpy as np
 
 from funnelkit.errors import ConfigError, LibraryFormatError, shown
 from funnelkit.limits import MAX_SEED
-from funnelkit.online.forest import Forest
-from funnelkit.online.forestio import forest_from_dict
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.forestio import forest_from_dict
 
 
 @dataclass(frozen=True)
@@ -52,8 +52,8 @@ class FlownScenario:
 
 
 def _flight(path, k: int, item) -> ScenarioFlight:
-    from funnelkit.online.simulate import PLANNERS
-    from funnelkit.online.wind import WIND_MODES
+    from funnelkit.online.simulation.simulate import PLANNERS
+    from funnelkit.online.simulation.wind import WIND_MODES
 
     where = f'"scenario.flights[{k}]"'
     if not isinstance(item, dict) or not {"label", "planner", "wind"} <= set(item) \
@@ -78,7 +78,7 @@ def _flight(path, k: int, item) -> ScenarioFlight:
 
 def load_scenario(path) -> Scenario:
     """Read a scenario file; problems are one-line LibraryFormatErrors naming the key."""
-    from funnelkit.online.forestio import read_forest_json
+    from funnelkit.online.world.forestio import read_forest_json
 
     path = Path(path)
     data = read_forest_json(path, "scenario")
@@ -125,7 +125,7 @@ def scenario_settings(base, overrides: dict):
 
 def fly_scenario(scenario: Scenario, library, base_settings) -> FlownScenario:
     """Fly every flight of ``scenario`` (crashes are kept, outcome ``error``)."""
-    from funnelkit.online.runner import simulate_flight
+    from funnelkit.online.experiment.runner import simulate_flight
 
     settings = scenario_settings(base_settings, scenario.flight_settings)
     logs, errors = {}, {}

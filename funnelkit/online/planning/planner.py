@@ -48,12 +48,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
-from funnelkit.choices import LOOK_AHEAD, PREVIEW_CHAINS  # how later funnels are checked (module docstring)
+from funnelkit.choices import (  # how later funnels are checked (module docstring)
+    LOOK_AHEAD,
+    PREVIEW_CHAINS,
+)
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
-from funnelkit.online.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
-from funnelkit.online.placement import Placement, pose_of
-from funnelkit.online.sections import LibrarySections
+from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
+from funnelkit.online.planning.placement import Placement, pose_of
+from funnelkit.online.planning.sections import LibrarySections
 
 #: Plan leaves whose preview subtrees are checked per batch.
 PREVIEW_CHUNK = 8

@@ -27,7 +27,7 @@ import numpy as np
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.choices import PLACEMENTS
-from funnelkit.online.geometry import rotation
+from funnelkit.online.world.geometry import rotation
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from funnelkit.library import Funnel
-from funnelkit.online.placement import Placement
+from funnelkit.online.planning.placement import Placement
 
 
 class PlacedTrack:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from funnelkit.libio import atomic_writer
-from funnelkit.online.simulate import FlightLog
+from funnelkit.online.simulation.simulate import FlightLog
 
 #: The plane's ``flight.csv`` columns (every model's are :func:`simulate.csv_columns`).
 CSV_COLUMNS = (

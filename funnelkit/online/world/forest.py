@@ -28,10 +28,10 @@ import numpy as np
 from funnelkit.arrays import ArrayValidationError, checked_array
 from funnelkit.errors import ConfigError
 from funnelkit.limits import MAX_TREES
-from funnelkit.online.geometry import validate_polygons
 from funnelkit.online.settings import ForestSettings
-from funnelkit.online.spatial import TreeGrid
-from funnelkit.online.walls import wall_distance, wall_halfplanes
+from funnelkit.online.world.geometry import validate_polygons
+from funnelkit.online.world.spatial import TreeGrid
+from funnelkit.online.world.walls import wall_distance, wall_halfplanes
 
 #: Largest relative jitter of a vertex angle around the regular polygon's.
 ANGLE_JITTER = 0.3
@@ -49,7 +49,7 @@ class Forest:
     vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs; and
     ``walls (2, 3)``, the outside of each wall as ``n . p <= b`` (rows
     ``n_x, n_y, b``; :func:`walls.wall_halfplanes`); and ``grid``, a
-    :class:`~funnelkit.online.spatial.TreeGrid` of the bounding discs, which the
+    :class:`~funnelkit.online.world.spatial.TreeGrid` of the bounding discs, which the
     sensor and the flight's clearance check query so that their cost grows
     with the trees near the plane, not with the forest.
     """

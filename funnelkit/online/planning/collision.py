@@ -50,12 +50,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from funnelkit.choices import CHECK_MODES  # prune: the exact prune, then QP (7); qp: QP (7) only
-from funnelkit.online.forest import Forest
-from funnelkit.online.osqp_adapter import OsqpSectionSolver
-from funnelkit.online.placement import Placement
-from funnelkit.online.qp import build_section_qp, certified_bound
-from funnelkit.online.sections import LibrarySections
-from funnelkit.online.walls import box_support_min, swept_wall_values, walls_to_own
+from funnelkit.online.planning.osqp_adapter import OsqpSectionSolver
+from funnelkit.online.planning.placement import Placement
+from funnelkit.online.planning.qp import build_section_qp, certified_bound
+from funnelkit.online.planning.sections import LibrarySections
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.walls import box_support_min, swept_wall_values, walls_to_own
 
 #: Columns of the packed section table.
 _COLUMNS = (

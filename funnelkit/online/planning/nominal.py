@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from funnelkit.library import FunnelLibrary
-from funnelkit.online.clearance import padded_paths, path_clearance, simplified_path
-from funnelkit.online.collision import TreeSet
-from funnelkit.online.placement import pose_of
-from funnelkit.online.planner import (
+from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
+from funnelkit.online.planning.collision import TreeSet
+from funnelkit.online.planning.placement import pose_of
+from funnelkit.online.planning.planner import (
     Plan,
     PlanStep,
     ReplanResult,
@@ -29,7 +29,7 @@ from funnelkit.online.planner import (
     preview_relation,
     steps_of,
 )
-from funnelkit.online.sections import LibrarySections
+from funnelkit.online.planning.sections import LibrarySections
 
 #: Clearance cap (m) of preview levels: only "is the path clear" is asked there.
 PREVIEW_CAP = 1e-3

@@ -24,7 +24,7 @@ of the section ``k`` is
 
     ((min_s n . c(s) - b)_+)^2 / (n' W_k n)                          (**)
 
-(:func:`funnelkit.online.qp.halfplane_bound` with one row, which is QP (7)'s
+(:func:`funnelkit.online.planning.qp.halfplane_bound` with one row, which is QP (7)'s
 optimum for one half-plane), and the section is clear iff (**) ``>= 1``.  A
 merged cover or a look-ahead row is a section like any other (its ``W``
 contains its members); the look-ahead row's distance ``eps`` (its ``grow``

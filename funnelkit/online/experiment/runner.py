@@ -104,7 +104,7 @@ def load_library(path) -> LoadedLibrary:
 
 def simulate_flight(library, forest, flight_settings, planner: str, wind: str, seed: int):
     """Fly once; return ``(log, error)``: a crash keeps its log with outcome ``error``."""
-    from funnelkit.online.simulate import Flight
+    from funnelkit.online.simulation.simulate import Flight
 
     flight = Flight(library, forest, flight_settings, planner, wind, seed)
     try:
@@ -119,8 +119,8 @@ def simulate_flight(library, forest, flight_settings, planner: str, wind: str, s
 
 def fly_once(job: FlightJob) -> dict:
     """Fly ``job`` and return its ``results.csv`` row (a dict of RESULT_COLUMNS)."""
-    from funnelkit.online.forest import generate_forest
-    from funnelkit.online.report import flight_metrics
+    from funnelkit.online.simulation.report import flight_metrics
+    from funnelkit.online.world.forest import generate_forest
 
     started = time.perf_counter()
     loaded = load_library(job.library_path)
@@ -174,8 +174,8 @@ def certify_flown(library, forest, flown) -> list[bool]:
     """For each funnel a flight entered (``log.flown``: index, placement, ...), whether
     the funnel checker certifies it, as placed, to miss every tree and wall of the
     forest."""
-    from funnelkit.online.collision import CollisionChecker, PlacedFunnel, TreeSet
-    from funnelkit.online.sections import library_sections
+    from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+    from funnelkit.online.planning.sections import library_sections
 
     if not flown:
         return []

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.online.walls import wall_distance
+from funnelkit.online.world.walls import wall_distance
 
 #: Tolerance (m) of the simplified nominal paths.
 PATH_TOL = 0.01

@@ -16,7 +16,7 @@ the start would end every flight at t = 0).  Each polygon must be convex and cou
 others are refused with a one-line LibraryFormatError (nothing is silently
 reordered).  Sizes are bounded (:mod:`funnelkit.limits`: bytes, trees,
 vertices, coordinates), and keys outside the schema are refused, except
-``"scenario"`` (:mod:`funnelkit.online.scenario`).
+``"scenario"`` (:mod:`funnelkit.online.experiment.scenario`).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from funnelkit.limits import (
     MAX_TREES,
     MAX_VERTICES,
 )
-from funnelkit.online.forest import Forest
-from funnelkit.online.geometry import PolygonError
+from funnelkit.online.world.forest import Forest
+from funnelkit.online.world.geometry import PolygonError
 
 FORMAT = "funnelkit.forest"
 FORMAT_VERSION = 1

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
 from funnelkit.libio import atomic_writer
-from funnelkit.online.runner import KEY_COLUMNS, RESULT_COLUMNS
+from funnelkit.online.experiment.runner import KEY_COLUMNS, RESULT_COLUMNS
 
 RESULTS_NAME = "results.csv"
 LOCK_NAME = ".evaluate.lock"
@@ -47,7 +47,7 @@ def row_order(row: dict) -> tuple:
 
 def row_key(row: dict) -> tuple:
     """The identity of a flight (compare with :attr:`FlightJob.key`)."""
-    from funnelkit.online.runner import density_text
+    from funnelkit.online.experiment.runner import density_text
 
     return (row["library"], density_text(row["density"]), row["wind"], row["planner"],
             int(row["forest"]))
