@@ -244,6 +244,32 @@ def test_declarations_have_consistent_sizes(case):
 
 
 @pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
+def test_geometry_declarations_are_what_the_online_stage_reads(case):
+    """Positions are the first two states (cyclic, not angular); a heading, if
+    declared, is a cyclic angle; the placements are known ones; progress is
+    along a position axis; the sensor faces a unit direction; the stored
+    parameters rebuild the same model."""
+    from funnelkit.choices import PLACEMENTS
+
+    model = case.model
+    assert tuple(model.position) == (0, 1)
+    assert all(model.cyclic[k] and not model.angular[k] for k in model.position)
+    if model.heading_index is not None:
+        assert model.cyclic[model.heading_index] and model.angular[model.heading_index]
+    else:
+        assert "shift-xy-heading" not in model.placements
+    assert set(model.placements) <= set(PLACEMENTS)
+    assert model.progress_axis in (0, 1)
+    assert len(model.position_labels) == len(model.disturbance_names) == 2
+    x = random_state(case, np.random.default_rng(1))
+    assert np.linalg.norm(model.sensor_direction(x)) == pytest.approx(1.0)
+    assert model.speed_bound(x) > 0.0
+    again = type(model).from_parameters(model.parameters(), model.input_min, model.input_max)
+    assert again.parameters() == model.parameters()
+    np.testing.assert_array_equal(again.theta_vertices(), model.theta_vertices())
+
+
+@pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
 def test_path_frame_is_orthogonal(case):
     rng = np.random.default_rng(1)
     for _ in range(5):

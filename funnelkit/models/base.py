@@ -67,7 +67,8 @@ class Model(ABC):
     cyclic: tuple[bool, ...]
     #: True for angle coordinates whose differences are wrapped to (-pi, pi].
     angular: tuple[bool, ...]
-    #: The two state coordinates that are the position in the obstacles' plane.
+    #: The two state coordinates that are the position in the obstacles' plane.  The
+    #: online stage reads positions as the first two states, so this must be (0, 1).
     position: tuple[int, int] = (0, 1)
     #: Axis labels of that plane, for pictures.
     position_labels: tuple[str, str] = ("x [m]", "y [m]")

@@ -47,7 +47,8 @@ from funnelkit.online.world.sensing import Sensor
 
 OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")
-#: The plane's start (the library's funnels start here, at the origin heading +y).
+#: The plane's start (its library's funnels start here, at the origin heading +y);
+#: a flight starts at :func:`start_state`, which is this for the plane.
 START_STATE = (0.0, 0.0, math.pi / 2, 0.0)
 
 
