@@ -397,12 +397,13 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
             "shift-xy-heading rotates funnels, so it needs uncertainty.wind_set: disc "
             "(an x-interval wind is not invariant under rotation)",
         )
-    order_limit = 3  # the interval certificate proves quartics: deviation degree <= 3
-    if funnel.certificate == "interval" and cls.deviation_degree(funnel.taylor_order) > 3:
+    degree_limit = 3  # the interval certificate proves quartics: deviation degree <= 3
+    degree = cls.deviation_degree(funnel.taylor_order)
+    if funnel.certificate == "interval" and degree > degree_limit:
         raise ConfigError(
             "funnel.taylor_order",
-            f"the interval certificate needs a deviation of degree <= {order_limit}; the "
-            f"{model} model's is {cls.deviation_degree(funnel.taylor_order)} at order "
+            f"the interval certificate needs a deviation of degree <= {degree_limit}; the "
+            f"{model} model's is {degree} at order "
             f"{funnel.taylor_order}",
         )
 

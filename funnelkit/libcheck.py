@@ -38,11 +38,12 @@ def check_library(library: FunnelLibrary, where) -> None:
                    f"(the {library.model} model's inputs), found {len(library.input_min)}")
     try:
         model = cls.from_parameters(library.parameters, library.input_min, library.input_max)
-    except (KeyError, ValueError) as exc:
-        problem = f"missing parameter {exc}" if isinstance(exc, KeyError) else str(exc)
-        key = problem.split(":")[0] if isinstance(exc, ValueError) else "/model"
+    except KeyError as exc:
+        raise fail("/model", f"missing parameter {exc}") from None
+    except ValueError as exc:  # from_parameters says "<parameter>: <problem>"
+        key, _, problem = str(exc).partition(": ")
         raise fail(attr_label("/model", key) if key in cls.parameter_kinds else "/model",
-                   problem.split(": ", 1)[-1]) from None
+                   problem or str(exc)) from None
     if library.placement not in model.placements:
         raise fail(attr_label("/composable", "placement"), f"the {library.model} model allows "
                    f"{', '.join(model.placements)}, found {shown(library.placement)}")

@@ -66,7 +66,7 @@ def _counted_flight(library, forest, monkeypatch):
     from funnelkit.online.world import sensing
 
     calls = {"distance": 0, "sees": 0}
-    distance, sees = simulate.distance_to_polygon, sensing.sees
+    distance, sees = simulate.distance_to_polygon, sensing.sees_along
 
     def counted_distance(*args):
         calls["distance"] += 1
@@ -77,7 +77,7 @@ def _counted_flight(library, forest, monkeypatch):
         return sees(*args)
 
     monkeypatch.setattr(simulate, "distance_to_polygon", counted_distance)
-    monkeypatch.setattr(sensing, "sees", counted_sees)
+    monkeypatch.setattr(sensing, "sees_along", counted_sees)
     _, flight_settings = settings_from_config_text(TINY_YAML)
     log = simulate.Flight(library, forest, flight_settings, "funnel", "random", 3).run()
     monkeypatch.undo()
@@ -92,7 +92,8 @@ def test_a_hundred_thousand_trees_off_the_path_change_nothing_in_a_flight(tiny, 
     log_near, calls_near = _counted_flight(tiny, near, monkeypatch)
     log_far, calls_far = _counted_flight(tiny, far, monkeypatch)
     assert calls_far == calls_near  # the trees examined do not grow with the forest
-    assert calls_near["distance"] > 0 and log_near.outcome == log_far.outcome
+    assert calls_near["distance"] > 0 and calls_near["sees"] > 0
+    assert log_near.outcome == log_far.outcome
     assert log_far.rows == log_near.rows and log_far.min_clearance == log_near.min_clearance
     np.testing.assert_array_equal(log_far.known, log_near.known)
 

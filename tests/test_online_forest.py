@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.errors import ConfigError, LibraryFormatError
+from funnelkit.models import Plane2D, UncertaintyBounds
 from funnelkit.online.settings import (
     FlightSettings,
     ForestSettings,
@@ -26,7 +27,7 @@ from funnelkit.online.world.geometry import (
     halfplanes,
     validate_polygon,
 )
-from funnelkit.online.world.sensing import Sensor, sees
+from funnelkit.online.world.sensing import Sensor, sees_along
 
 SQUARE = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
 
@@ -163,15 +164,18 @@ def test_sensor_sees_only_the_half_disc_ahead_and_remembers():
         100.0, (-50, 50, 0, 100), (tree(0, 10), tree(0, -5), tree(0, 40), tree(19.8, 0))
     )
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])  # heading +y
-    sensor = Sensor(forest, 20.0)
+    plane = Plane2D(UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, "disc"))
+    sensor = Sensor(forest, 20.0, plane)
     assert sorted(sensor.update(x)) == [0, 3]  # ahead within 20 m; behind and far are not
     assert sensor.update(x).size == 0  # already known
     assert sorted(sensor.update(np.array([0.0, 25.0, math.pi / 2, 0.0]))) == [2]
     assert sorted(sensor.indices) == [0, 2, 3]
     # psi = 0 flies -x: ahead is x <= 0 (the boundary line counts).
-    assert sees(tree(0.5, 10), np.zeros(2), 0.0, 20.0) is False
-    assert sees(tree(0.0, 10), np.zeros(2), 0.0, 20.0) is True
-    assert sees(tree(-15.0, 0), np.zeros(2), 0.0, 20.0) is True
+    minus_x = np.array([-1.0, 0.0])
+    np.testing.assert_allclose(plane.sensor_direction([0.0, 0.0, 0.0, 0.0]), minus_x, atol=1e-15)
+    assert sees_along(tree(0.5, 10), np.zeros(2), minus_x, 20.0) is False
+    assert sees_along(tree(0.0, 10), np.zeros(2), minus_x, 20.0) is True
+    assert sees_along(tree(-15.0, 0), np.zeros(2), minus_x, 20.0) is True
 
 
 def test_settings_defaults_and_one_line_errors():

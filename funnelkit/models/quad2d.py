@@ -134,9 +134,6 @@ class Quad2D(Model):
         """Hover: each rotor carries half the weight."""
         return np.full(2, 0.5 * self.m * self.g)
 
-    def nominal_speed(self) -> float:
-        return 1.0
-
     def guess_speed(self, start, end) -> float:
         speed = 0.5 * (math.hypot(start[3], start[4]) + math.hypot(end[3], end[4]))
         return speed if speed > 0.1 else 1.0

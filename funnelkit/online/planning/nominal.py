@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from funnelkit.library import FunnelLibrary
+from funnelkit.models import model_for_library
 from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.placement import pose_of
@@ -53,8 +54,6 @@ class NominalPlanner:
         self.horizon = horizon
         self.preview = preview
         self.cap = float(clearance_cap)
-        from funnelkit.models import model_for_library
-
         model = model_for_library(library)
         self._heading = model.heading_index
         self._axis = model.progress_axis

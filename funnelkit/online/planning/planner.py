@@ -139,17 +139,18 @@ class InletTest:
         return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
 
 
-def preview_relation(library: FunnelLibrary, chain: str) -> np.ndarray:
+def preview_relation(library: FunnelLibrary, chain: str, inlet=None) -> np.ndarray:
     """Which funnel may follow which in the preview levels (which only rank plans,
     nothing is certified there): the composability relation, or (``nominal``)
     any funnel whose inlet holds the previous funnel's nominal end once placed
-    there (a library whose funnels do not compose can still look ahead)."""
+    there (a library whose funnels do not compose can still look ahead).
+    ``inlet``: the library's :class:`InletTest`, if the caller has one."""
     if chain not in PREVIEW_CHAINS:
         raise ValueError(f"unknown preview chain {chain!r}")
     if chain == "composable":
         return library.composable
-    test = InletTest(library)
-    return np.array([test(f.x0[-1]) <= 1.0 for f in library.funnels])
+    inlet = InletTest(library) if inlet is None else inlet
+    return np.array([inlet(f.x0[-1]) <= 1.0 + INLET_TOL for f in library.funnels])
 
 
 def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
@@ -229,7 +230,6 @@ class FunnelPlanner:
     ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
-        self._chain = preview_relation(library, preview_chain)
         self.look_ahead = look_ahead
         self.library = library
         self.sections = sections
@@ -245,6 +245,7 @@ class FunnelPlanner:
         self._turn_err = sections.outlet_turn if self._rotate else np.zeros(sections.count)
         self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
         self._inlet = InletTest(library)
+        self._chain = preview_relation(library, preview_chain, self._inlet)
         # Number of sequences of `horizon` funnels starting with each funnel.
         paths = np.ones(sections.count)
         comp = library.composable.astype(float)

@@ -50,6 +50,7 @@ import numpy as np
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.models import model_for_library
 
 #: Consecutive sections are merged into one cover while the cover is at most
 #: 1 + MERGE_TOL times each member's shape (see :func:`merge_sections`).
@@ -363,8 +364,6 @@ def library_sections(
 ) -> LibrarySections:
     """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
     ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
-    from funnelkit.models import model_for_library
-
     heading = model_for_library(library).heading_index
     funnels = library.funnels
     F = len(funnels)

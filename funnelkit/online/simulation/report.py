@@ -14,11 +14,6 @@ import numpy as np
 from funnelkit.libio import atomic_writer
 from funnelkit.online.simulation.simulate import FlightLog
 
-#: The plane's ``flight.csv`` columns (every model's are :func:`simulate.csv_columns`).
-CSV_COLUMNS = (
-    "t", "x", "y", "psi", "psidot", "u", "v", "wind_x", "wind_y", "funnel", "placement_x",
-    "placement_y", "placement_psi", "funnel_time", "V_over_rho", "u_demand",
-)
 #: Exit codes of ``funnelkit fly`` per outcome (2 and 3: bad input, numerical failure).
 EXIT_CODES = {"goal": 0, "collision": 1, "left_forest": 1, "no_safe_plan": 4, "timeout": 5}
 
@@ -85,7 +80,7 @@ def write_flight_csv(path, log: FlightLog) -> None:
     def write(tmp):
         with open(tmp, "w", newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(log.columns or CSV_COLUMNS)
+            writer.writerow(log.columns)  # simulate.csv_columns(model)
             for row in log.rows:
                 writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in row])
 

@@ -1,6 +1,6 @@
 """The flight: Algorithm 1 closed around the true nonlinear plant.
 
-The plant (eq. 9) is integrated with fixed-step RK4 at ``sim_step_s``; the
+The plant (the model's true dynamics) is integrated with fixed-step RK4 at ``sim_step_s``; the
 controller ``u = u0 - K (x - x0)`` of the funnel being flown is evaluated at
 the control rate, clipped to the library's input limits (the plant saturates;
 ``saturated_steps`` counts the control steps where it did) and held in
@@ -10,9 +10,9 @@ outside the funnel it flies in (``funnel_exits``) and, separately, the fine
 steps (``funnel_exits_fine``): the hold's effect is measured, not assumed
 away.
 
-The forest's side bounds are walls: the plane must stay in ``x_min < x <
-x_max``; a plant step that ends on or beyond a wall ends the flight with
-``left_forest`` (a failure like ``collision``).  The planners know the walls
+The forest's lateral bounds are walls (the plane's sides, the quadrotor's
+floor and ceiling): a plant step that ends on or beyond a wall ends the
+flight with ``left_forest`` (a failure like ``collision``).  The planners know the walls
 from the start and check them like trees.
 
 Each control step: sense; if new trees make the plan collide, replan (keep
@@ -68,6 +68,8 @@ def csv_columns(model) -> tuple[str, ...]:
         "funnel", f"placement_{names[0]}", f"placement_{names[1]}", *heading,
         "funnel_time", "V_over_rho", *(f"{u}_demand" for u in model.input_names),
     )
+
+
 #: ``V/rho`` above 1 + this counts as outside the funnel.
 EXIT_TOL = 1e-9
 #: A funnel ends when its internal time is this close to its duration (s).

@@ -9,17 +9,10 @@ start (:class:`funnelkit.online.planning.collision.TreeSet` always carries them)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.geometry import clip_halfplane
-
-
-def heading_vector(psi: float) -> np.ndarray:
-    """The plane's velocity direction for heading ``psi`` (eq. 9)."""
-    return np.array([-math.cos(psi), math.sin(psi)])
 
 
 def distance_to_convex(points: np.ndarray, position: np.ndarray) -> float:
@@ -36,11 +29,6 @@ def distance_to_convex(points: np.ndarray, position: np.ndarray) -> float:
     return float(np.min(np.linalg.norm(rel - s[:, None] * edge, axis=1)))
 
 
-def sees(vertices: np.ndarray, position: np.ndarray, psi: float, sensor_range: float) -> bool:
-    """Whether a convex tree meets the half-disc ahead of the plane at heading ``psi``."""
-    return sees_along(vertices, position, heading_vector(psi), sensor_range)
-
-
 def sees_along(vertices, position, forward, sensor_range: float) -> bool:
     """Whether a convex tree meets the half-disc facing unit ``forward`` (exact)."""
     forward = np.asarray(forward, dtype=float)
@@ -53,8 +41,8 @@ def sees_along(vertices, position, forward, sensor_range: float) -> bool:
 class Sensor:
     """Accumulates the known trees of a forest as the plane advances."""
 
-    def __init__(self, forest: Forest, sensor_range: float, model=None):
-        """``model`` gives the facing direction (default: the plane's heading)."""
+    def __init__(self, forest: Forest, sensor_range: float, model):
+        """``model`` gives the facing direction (:meth:`Model.sensor_direction`)."""
         self.forest = forest
         self.model = model
         self.range = float(sensor_range)
@@ -66,10 +54,7 @@ class Sensor:
             return np.zeros(0, dtype=int)
         position = np.asarray(x[:2], dtype=float)
         near = self.forest.grid.within(position, self.range)  # the trees in range, not all
-        if self.model is None:
-            forward = heading_vector(float(x[2]))
-        else:
-            forward = self.model.sensor_direction(x)
+        forward = self.model.sensor_direction(x)
         fresh = [
             i
             for i in near[~self.known[near]]
