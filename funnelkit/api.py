@@ -10,16 +10,16 @@ inside it and which input to apply.
 This module is a thin layer over the stages the CLI uses: :func:`build` runs
 the offline pipeline of ``funnelkit build`` (imported only when called, so the
 online side never loads CasADi or cvxpy); :class:`Planner` is
-:class:`~funnelkit.online.planning.planner.FunnelPlanner` over
-:func:`~funnelkit.online.planning.sections.library_sections` and a
+:class:`~funnelkit.online.planning.planner.FunnelPlanner` over the library's
+:class:`~funnelkit.online.planning.funnels.FunnelGeometry` and a
 :class:`~funnelkit.online.planning.collision.CollisionChecker`; a
 :class:`PlannedFunnel` evaluates the funnel as the flight does
-(:class:`~funnelkit.online.planning.tracking.PlacedTrack`) and clips the input with the
-model's ``saturate``.  Every error is a one-line
-:class:`~funnelkit.errors.FunnelkitError`.
+(:meth:`FunnelGeometry.track`) and clips the input with the model's
+``saturate``.  Every error is a one-line :class:`~funnelkit.errors.FunnelkitError`.
 
-*Which funnel is certified.*  ``plan.first`` is placed at the state's own pose
-and checked exactly there: flown from a state inside it, the robot stays in
+*Which funnel is certified.*  ``plan.first`` is placed for the state (at its
+own pose, or where ``V`` is least for a library with ``inlet_set:
+projection``) and checked exactly there: flown from a state inside it, the robot stays in
 it and clear of the obstacles given, whatever the disturbance (within the
 library's bounds) does.  The later funnels of a plan are placed at the
 nominal end pose of their predecessor; Algorithm 1 does not fly them there
@@ -41,10 +41,9 @@ from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.limits import MAX_JOBS
 from funnelkit.models import Model, model_for_library
 from funnelkit.online.planning.collision import CollisionChecker, TreeSet
-from funnelkit.online.planning.placement import Placement, place, pose_of
+from funnelkit.online.planning.funnels import FunnelGeometry
+from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
-from funnelkit.online.planning.sections import LibrarySections, library_sections
-from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.settings import (
     FlightSettings,
     parse_flight_settings,
@@ -174,9 +173,10 @@ class Library:
         return self.model.input_max
 
     @cached_property
-    def sections(self) -> LibrarySections:
-        """Swept sections of every funnel (computed once, shared by the planners)."""
-        return library_sections(self.data)
+    def geometry(self) -> FunnelGeometry:
+        """The funnels' sections, inlet test and placements (computed once, shared
+        by the planners)."""
+        return FunnelGeometry(self.data)
 
     def index(self, funnel) -> int:
         """The library index of ``funnel``, given by name or index."""
@@ -200,16 +200,11 @@ class Library:
         return checked_array("state", state, (self.model.n_states,), readonly=False)
 
     def place(self, funnel, state) -> PlannedFunnel:
-        """``funnel`` (name or index) placed at ``state``'s pose, as the planner
-        places a first funnel.  Not checked against any obstacle (see
+        """``funnel`` (name or index) placed for ``state``, as the planner places a
+        first funnel.  Not checked against any obstacle (see
         :meth:`Planner.is_clear`)."""
         index = self.index(funnel)
-        x = self.checked_state(state)
-        heading = self.model.heading_index
-        placement = place(
-            self.data.funnels[index].x0[0], pose_of(x, heading), self.data.placement, heading
-        )
-        return PlannedFunnel(self, index, placement)
+        return PlannedFunnel(self, index, self.geometry.place(index, self.checked_state(state)))
 
 
 class PlannedFunnel:
@@ -237,7 +232,7 @@ class PlannedFunnel:
         self.placement = placement
         self.start_time = float(start_time)
         self.certified = bool(certified)
-        self._track = PlacedTrack(self.funnel, placement)
+        self._track = library.geometry.track(self.index, placement)
 
     def __repr__(self) -> str:
         p = self.placement
@@ -375,9 +370,9 @@ class Planner:
                                                     if v is not None})
         s = self.settings
         self._lateral = 1 - library.model.progress_axis  # the axis the walls bound
-        self.checker = CollisionChecker(library.sections, mode=s.collision_check)
+        self.checker = CollisionChecker(library.geometry.sections, mode=s.collision_check)
         self._planner = FunnelPlanner(
-            library.data, library.sections, self.checker, s.horizon, s.objective,
+            library.geometry, self.checker, s.horizon, s.objective,
             s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
         )
 

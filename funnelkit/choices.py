@@ -3,6 +3,11 @@ or settings parser that validates it and by the module that acts on it."""
 
 #: composability.placement: how a funnel is placed at a pose (online/placement.py).
 PLACEMENTS = ("shift-xy-heading", "shift-xy")
+#: composability.inlet_set: what of the next funnel's inlet an outlet must fit in,
+#: condition (5) of the paper (the inlet's slice at zero shifted deviation: the
+#: next funnel is placed at the state's own pose) or condition (4) (its
+#: projection: the next funnel is placed at the pose that minimises V there).
+INLET_SETS = ("slice", "projection")
 #: flight.objective: the planner's preference after guarantee and depth.
 OBJECTIVES = ("progress", "margin")
 #: flight.look_ahead: what is asked of a plan's later funnels (online/planner.py).

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from funnelkit.choices import INLET_SETS
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_FUNNELS
 from funnelkit.models import MODELS as MODEL_CLASSES
@@ -111,6 +112,8 @@ class BuildConfig:
     placement: str
     text: str
     extra_sections: dict
+    #: composability.inlet_set (:data:`funnelkit.choices.INLET_SETS`).
+    inlet_set: str = "slice"
 
     @property
     def sha256(self) -> str:
@@ -387,8 +390,15 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
 
     comp = root.sub("composability", {})
     placement = comp.choice("placement", cls.placements, cls.placements[0])
+    inlet_set = comp.choice("inlet_set", INLET_SETS, INLET_SETS[0])
     comp.finish()
     funnel = replace(funnel, placement=placement)
+    if inlet_set == "projection" and placement == "shift-xy-heading":
+        raise ConfigError(
+            "composability.inlet_set",
+            "projection places a funnel off the state's pose, which only translation "
+            "placements support: use composability.placement: shift-xy",
+        )
     if funnel.inlet == "invariant" and funnel.shape != "free":
         raise ConfigError("funnel.inlet", "the invariant inlet needs funnel.shape: free")
     if placement == "shift-xy-heading" and parameters.get("wind_set", "disc") != "disc":
@@ -423,6 +433,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
         controller=controller,
         funnel=funnel,
         placement=placement,
+        inlet_set=inlet_set,
         text=text,
         extra_sections=extra,
     )

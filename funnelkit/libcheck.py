@@ -50,6 +50,9 @@ def check_library(library: FunnelLibrary, where) -> None:
     if library.placement == "shift-xy-heading" and model.uncertainty.disturbance != "disc":
         raise fail(attr_label("/composable", "placement"), "shift-xy-heading rotates funnels, so "
                    "it needs /model wind_set 'disc'")
+    if library.inlet_set == "projection" and library.placement == "shift-xy-heading":
+        raise fail(attr_label("/composable", "inlet_set"), "projection places funnels off the "
+                   "state's pose, which only translation placements support (shift-xy)")
     if not library.funnels:
         raise fail("/funnel_names", "expected at least one funnel, found none")
     names = [f.name for f in library.funnels]

@@ -117,6 +117,7 @@ def write_library(library: FunnelLibrary, path) -> None:
                 write_funnel(group.create_group(funnel.name), funnel)
             comp = h5.create_dataset("composable", data=library.composable.astype(np.uint8))
             comp.attrs["placement"] = library.placement
+            comp.attrs["inlet_set"] = library.inlet_set
             for key, value in library.extras.items():
                 h5.create_dataset(f"extras/{key}", data=np.asarray(value))
 

@@ -200,6 +200,11 @@ class FunnelLibrary:
     config_yaml: str = ""
     config_sha256: str = ""
     funnelkit_version: str = ""
+    #: What ``composable`` means and where the online stage places a first funnel
+    #: (:data:`funnelkit.choices.INLET_SETS`): ``slice``, condition (5), placed at
+    #: the state's own pose; ``projection``, condition (4), placed at the pose
+    #: that minimises ``V`` over the shifted coordinates.
+    inlet_set: str = "slice"
     extras: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):

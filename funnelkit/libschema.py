@@ -30,7 +30,10 @@ from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
 
 FORMAT = "funnelkit.library"
-FORMAT_VERSION = 2
+#: Version 3 adds ``/composable`` attribute ``inlet_set`` (what the relation means
+#: and where a first funnel is placed); version 2 files are read as ``slice``.
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (2, 3)
 FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
 #: Per-step float diagnostics the build writes (one entry per step, N - 1).
 DIAGNOSTIC_DATASETS = ("solve_time_s", "gram_min_eig", "residual", "remainder", "rho_lower_bound")
@@ -185,7 +188,7 @@ class _Fields:
 # -- the file ---------------------------------------------------------------------
 
 
-def _header(f: _Fields, root: RawGroup) -> None:
+def _header(f: _Fields, root: RawGroup) -> int:
     fmt = root.attrs.get("format")
     if not isinstance(fmt, (str, bytes, np.bytes_)) or f.text(fmt, "format") != FORMAT:
         raise LibraryFormatError(
@@ -193,17 +196,18 @@ def _header(f: _Fields, root: RawGroup) -> None:
         )
     value, name = f.attr(root, "format_version", "/")
     version = f.integer(value, name)
-    if version != FORMAT_VERSION:
+    if version not in READABLE_VERSIONS:
         hint = "; rebuild it with `funnelkit build CONFIG.yaml`" if 0 < version < 2 else ""
+        expected = " or ".join(map(str, READABLE_VERSIONS))
         raise LibraryFormatError(
-            f.where,
-            f"format_version {version} is not supported (expected {FORMAT_VERSION}){hint}",
+            f.where, f"format_version {version} is not supported (expected {expected}){hint}",
         )
     for key in ("model", "funnel_names", "funnels", "composable"):
         if key not in root.members:
             raise LibraryFormatError(f.where, f"missing '/{key}'")
     f.only(root.attrs, ROOT_ATTRS, "/", "attribute")
     f.only(root.members, ROOT_MEMBERS, "/", "member")
+    return version
 
 
 def _model_fields(f: _Fields, root: RawGroup) -> dict:
@@ -337,8 +341,8 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
         raise LibraryFormatError(f.where, f"{owner}: {exc}") from None
 
 
-def _composable(f: _Fields, root: RawGroup, F: int) -> tuple[np.ndarray, str]:
-    from funnelkit.choices import PLACEMENTS
+def _composable(f: _Fields, root: RawGroup, F: int, version: int) -> tuple[np.ndarray, str, str]:
+    from funnelkit.choices import INLET_SETS, PLACEMENTS
 
     node = f.dataset(root, "composable", "")
     value = node.value
@@ -349,9 +353,13 @@ def _composable(f: _Fields, root: RawGroup, F: int) -> tuple[np.ndarray, str]:
     if not np.all(np.isin(value, (0, 1))):
         bad = value[~np.isin(value, (0, 1))].flat[0]
         raise f.fail("/composable", f"expected entries 0 or 1, found {bad}")
-    f.only(node.attrs, ("placement",), "/composable", "attribute")
+    names = ("placement",) if version < 3 else ("placement", "inlet_set")
+    f.only(node.attrs, names, "/composable", "attribute")
     placement = f.text(*f.attr(node, "placement", "/composable"), choices=PLACEMENTS)
-    return value.astype(bool), placement
+    inlet_set = "slice"
+    if version >= 3:
+        inlet_set = f.text(*f.attr(node, "inlet_set", "/composable"), choices=INLET_SETS)
+    return value.astype(bool), placement, inlet_set
 
 
 def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
@@ -381,17 +389,18 @@ def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
 def library_from_raw(root: RawGroup, where) -> FunnelLibrary:
     """The validated library of a file read into raw nodes (see the module docstring)."""
     f = _Fields(where)
-    _header(f, root)
+    version = _header(f, root)
     model = _model_fields(f, root)
     names = _names(f, root)
     n, m = len(model["state_names"]), len(model["input_min"])
     funnels = [_funnel(f, root.members["funnels"].members[name], name, n, m) for name in names]
-    composable, placement = _composable(f, root, len(names))
+    composable, placement, inlet_set = _composable(f, root, len(names), version)
     texts = {key: f.text(*f.attr(root, key, "/"))
              for key in ("config_yaml", "config_sha256", "funnelkit_version")}
     try:
         library = FunnelLibrary(
             funnels=tuple(funnels), composable=composable, placement=placement,
+            inlet_set=inlet_set,
             extras=_extras(f, root, len(names)), **model, **texts,
         )
     except ArrayValidationError as exc:

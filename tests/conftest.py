@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 from conftest_online import DEFAULT_TURNS, make_library
 
-from funnelkit.online.planning.sections import library_sections
+from funnelkit.online.planning.funnels import FunnelGeometry
 
 
 @pytest.fixture(scope="module")
@@ -18,5 +18,10 @@ def lib():
 
 
 @pytest.fixture(scope="module")
-def sections(lib):
-    return library_sections(lib)
+def geometry(lib):
+    return FunnelGeometry(lib)
+
+
+@pytest.fixture(scope="module")
+def sections(geometry):
+    return geometry.sections

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from cli_helpers import assert_one_line_error, funnelkit
 
+from funnelkit.libio import FORMAT_VERSION
+
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "configs" / "small.yaml"
 
@@ -31,7 +33,7 @@ def test_build_inspect_verify_plot(small_library, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with h5py.File(small_library) as h5:
         assert h5.attrs["format"] == "funnelkit.library"
-        assert int(h5.attrs["format_version"]) == 2
+        assert int(h5.attrs["format_version"]) == FORMAT_VERSION
         np.testing.assert_array_equal(h5["model"].attrs["input_min"], [-20.0])
         np.testing.assert_array_equal(h5["model"].attrs["input_max"], [20.0])
         names = [n.decode() if isinstance(n, bytes) else n for n in h5["funnel_names"][()]]
@@ -120,7 +122,7 @@ def test_wrong_format_version_and_missing_dataset(small_library, tmp_path):
     other = tmp_path / "v3.h5"
     shutil.copy(small_library, other)
     with h5py.File(other, "a") as h5:
-        h5.attrs["format_version"] = 3
+        h5.attrs["format_version"] = FORMAT_VERSION + 1
     assert_one_line_error(funnelkit("inspect", other), 2, "format_version")
     broken = tmp_path / "broken.h5"
     shutil.copy(small_library, broken)

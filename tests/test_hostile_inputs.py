@@ -267,6 +267,18 @@ def test_usage_errors_in_a_real_process_are_one_line(tmp_path):
     assert_refused(result.returncode, result.stderr, 2, "--samples")
 
 
+@pytest.mark.parametrize("args", [("--help",), ("build", "--help")])
+def test_help_into_a_closed_pipe_is_quiet(args):
+    """``funnelkit build --help | head -1``: the reader is gone before the help is
+    written; no traceback, the shell's broken-pipe status."""
+    process = subprocess.Popen([sys.executable, "-m", "funnelkit", *args], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
+    process.stdout.close()
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141, stderr
+    assert stderr == ""
+
+
 # -- internal errors ------------------------------------------------------------------------
 def test_an_internal_error_has_its_own_code_one_line_and_a_debug_traceback(tiny, tmp_path,
                                                                           capsys, monkeypatch):

@@ -46,7 +46,7 @@ def test_library_round_trip_keeps_the_input_limits(tmp_path):
     path = tmp_path / "lib.h5"
     write_library(library, path)
     with h5py.File(path) as h5:
-        assert int(h5.attrs["format_version"]) == FORMAT_VERSION == 2
+        assert int(h5.attrs["format_version"]) == FORMAT_VERSION == 3
         np.testing.assert_array_equal(h5["model"].attrs["input_min"], [-12.5])
         np.testing.assert_array_equal(h5["model"].attrs["input_max"], [12.5])
     again = read_library(path)

@@ -131,3 +131,41 @@ def test_the_shipped_library_survives_a_rewrite(tmp_path):
     path = tmp_path / "copy.h5"
     write_library(library, path)
     assert_same_library(library, read_library(path))
+
+
+def test_the_inlet_set_round_trips_and_version_2_files_read_as_slice(tmp_path):
+    import h5py
+
+    from funnelkit.errors import LibraryFormatError
+
+    library = dataclasses.replace(built_like(make_library(placement="shift-xy")),
+                                  inlet_set="projection")
+    path = tmp_path / "projection.h5"
+    write_library(library, path)
+    assert_same_library(library, read_library(path))
+    with h5py.File(path) as h5:
+        assert h5["composable"].attrs["inlet_set"] == "projection"
+    # A version 2 file has no inlet set: its relation is condition (5), the slice.
+    old = tmp_path / "v2.h5"
+    write_library(dataclasses.replace(library, inlet_set="slice"), old)
+    with h5py.File(old, "a") as h5:
+        h5.attrs["format_version"] = 2
+        del h5["composable"].attrs["inlet_set"]
+    assert read_library(old).inlet_set == "slice"
+    # Version 3 needs the attribute, and version 2 may not carry one.
+    with h5py.File(old, "a") as h5:
+        h5.attrs["format_version"] = 3
+    with pytest.raises(LibraryFormatError, match="inlet_set"):
+        read_library(old)
+    with h5py.File(path, "a") as h5:
+        h5.attrs["format_version"] = 2
+    with pytest.raises(LibraryFormatError, match="inlet_set"):
+        read_library(path)
+
+
+def test_projection_with_a_turning_placement_is_refused(tmp_path):
+    from funnelkit.errors import LibraryFormatError
+
+    library = dataclasses.replace(built_like(make_library()), inlet_set="projection")
+    with pytest.raises(LibraryFormatError, match="inlet_set"):
+        write_library(library, tmp_path / "bad.h5")

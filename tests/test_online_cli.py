@@ -372,14 +372,14 @@ def test_numpy_is_all_the_plan_needs(library):
     """The planner's inputs are the library file only (no offline imports)."""
     from funnelkit.libio import read_library
     from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+    from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.planning.planner import FunnelPlanner
-    from funnelkit.online.planning.sections import library_sections
     from funnelkit.online.world.forest import Forest
 
     lib = read_library(library)
-    sections = library_sections(lib)
+    geometry = FunnelGeometry(lib)
     plan = (
-        FunnelPlanner(lib, sections, CollisionChecker(sections))
+        FunnelPlanner(geometry, CollisionChecker(geometry.sections))
         .replan(np.array([0.0, 0.0, np.pi / 2, 0.0]), TreeSet.of(Forest(30.0, (-9, 9, 0, 30), ())))
         .plan
     )

@@ -10,8 +10,8 @@ import pytest
 
 from funnelkit.libio import read_library
 from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.planner import FunnelPlanner
-from funnelkit.online.planning.sections import library_sections
 from funnelkit.online.settings import FlightSettings
 from funnelkit.online.simulation.simulate import START_STATE, Flight
 from funnelkit.online.world.forest import Forest
@@ -45,8 +45,9 @@ def shipped():
 
 def test_a_wide_gap_ahead_gives_a_guaranteed_plan_at_the_start(shipped):
     forest = Forest(45.0, (-15.0, 15.0, 0.0, 45.0), tree_row(GAP))
-    sections = library_sections(shipped)
-    planner = FunnelPlanner(shipped, sections, CollisionChecker(sections), preview=1)
+    geometry = FunnelGeometry(shipped)
+    sections = geometry.sections
+    planner = FunnelPlanner(geometry, CollisionChecker(sections), preview=1)
     result = planner.replan(np.array(START_STATE), TreeSet.of(forest))
     assert result.plan is not None and result.plan.guaranteed
     # The reachable spread is far smaller than the gap: every outlet's position

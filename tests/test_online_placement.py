@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
+from funnelkit.online.planning.funnels import place_batch
 from funnelkit.online.planning.placement import halfplanes_to_own, place
-from funnelkit.online.planning.planner import place_batch
 
 PLANE = Plane2D(UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, wind_set="disc"))
 #: RK4 at 1 ms over 1.5 s; both runs take the same steps, so they agree to rounding.

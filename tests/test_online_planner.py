@@ -15,7 +15,7 @@ from funnelkit.online.planning.clearance import PATH_TOL, path_clearance, simpli
 from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.planning.nominal import NominalPlanner
 from funnelkit.online.planning.placement import place
-from funnelkit.online.planning.planner import FunnelPlanner, composable_sequences, inlet_values
+from funnelkit.online.planning.planner import FunnelPlanner, composable_sequences
 from funnelkit.online.planning.sections import outlet_pose_shape
 from funnelkit.online.world.forest import Forest
 
@@ -49,13 +49,13 @@ def random_state(rng):
 @given(seeds, st.sampled_from(["progress", "margin"]), st.sampled_from(["outlet", "prefer-outlet"]))
 @settings(max_examples=30, deadline=None)
 def test_a_returned_plan_misses_every_known_tree_and_composes(
-    lib, sections, seed, objective, look_ahead
+    lib, geometry, sections, seed, objective, look_ahead
 ):
     rng = np.random.default_rng(seed)
     x = random_state(rng)
     forest = random_forest(rng, x, int(rng.integers(1, 8)))
     planner = FunnelPlanner(
-        lib, sections, CollisionChecker(sections), objective=objective, look_ahead=look_ahead,
+        geometry, CollisionChecker(sections), objective=objective, look_ahead=look_ahead,
         preview=1,
     )
     plan = planner.replan(x, TreeSet.of(forest)).plan
@@ -132,7 +132,7 @@ def brute_force_keys(lib, sections, checker, x, trees, cap, look_ahead, preview,
 
 @given(seeds)
 @settings(max_examples=15, deadline=None)
-def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections, seed):
+def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, geometry, sections, seed):
     rng = np.random.default_rng(seed)
     x = random_state(rng)
     trees = TreeSet.of(random_forest(rng, x, int(rng.integers(2, 9))))
@@ -141,7 +141,7 @@ def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections
         for look_ahead in ("outlet", "prefer-outlet"):
             for preview in (0, 1):
                 planner = FunnelPlanner(
-                    lib, sections, checker, objective=objective, look_ahead=look_ahead,
+                    geometry, checker, objective=objective, look_ahead=look_ahead,
                     preview=preview,
                 )
                 cap = planner.margin_cap if objective == "margin" else None
@@ -161,8 +161,8 @@ def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, sections
                 assert result.plan.depth == key[1]
 
 
-def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, sections):
-    planner = FunnelPlanner(lib, sections, CollisionChecker(sections))
+def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, geometry, sections):
+    planner = FunnelPlanner(geometry, CollisionChecker(sections))
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     wall = Forest(
         100.0, (-50, 50, 0, 100), [np.array([[-40.0, 6.0], [40.0, 6.0], [40.0, 7.0], [-40.0, 7.0]])]
@@ -177,7 +177,7 @@ def test_no_plan_behind_a_wall_or_outside_every_inlet(lib, sections):
     assert [lib.funnels[s.funnel].name for s in free.plan.steps] == ["straight", "straight"]
 
 
-def test_the_margin_objective_steers_away_from_a_tree(lib, sections):
+def test_the_margin_objective_steers_away_from_a_tree(lib, geometry, sections):
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     tree = Forest(
         100.0,
@@ -186,10 +186,10 @@ def test_the_margin_objective_steers_away_from_a_tree(lib, sections):
     )
     checker = CollisionChecker(sections)
     by_progress = (
-        FunnelPlanner(lib, sections, checker, look_ahead="outlet").replan(x, TreeSet.of(tree)).plan
+        FunnelPlanner(geometry, checker, look_ahead="outlet").replan(x, TreeSet.of(tree)).plan
     )
     by_margin = (
-        FunnelPlanner(lib, sections, checker, objective="margin", look_ahead="outlet")
+        FunnelPlanner(geometry, checker, objective="margin", look_ahead="outlet")
         .replan(x, TreeSet.of(tree))
         .plan
     )
@@ -201,12 +201,12 @@ def test_the_margin_objective_steers_away_from_a_tree(lib, sections):
     assert by_progress.progress > by_margin.progress
 
 
-def test_the_nominal_baseline_prefers_clearance_and_ignores_funnels(lib, sections):
+def test_the_nominal_baseline_prefers_clearance_and_ignores_funnels(lib, geometry, sections):
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     # A tree just off the straight path: the nominal path misses it, the funnel does not.
     tree = np.array([[0.35, 8.0], [1.2, 8.0], [1.2, 9.0], [0.35, 9.0]])
     trees = TreeSet.of(Forest(100.0, (-50, 50, 0, 100), [tree]))
-    baseline = NominalPlanner(lib, sections, clearance_cap=5.0)
+    baseline = NominalPlanner(geometry, clearance_cap=5.0)
     plan = baseline.replan(x, trees).plan
     assert plan is not None
     assert baseline.check_plan(plan.steps, trees) == [True, True]
@@ -256,12 +256,12 @@ def test_simplified_path_stays_within_tolerance(seed):
 
 @given(seeds)
 @settings(max_examples=30, deadline=None)
-def test_the_inlet_test_is_the_funnel_placed_at_the_state(lib, seed):
+def test_the_inlet_test_is_the_funnel_placed_at_the_state(lib, geometry, seed):
     """Every coordinate the placement does not shift counts, whatever the model:
     the vectorised test equals V(x)/rho of each funnel placed at x's pose."""
     rng = np.random.default_rng(seed)
     x = random_state(rng) + np.array([0.0, 0.0, 0.0, rng.normal(scale=0.3)])
-    values = inlet_values(lib, x)
+    values = geometry.inlet(x)
     for f, value in zip(lib.funnels, values):
         placement = place(f.x0[0], tuple(x[:3]), lib.placement)
         assert np.isclose(value, f.value(placement.to_own(x), 0.0) / f.rho[0], rtol=1e-9)

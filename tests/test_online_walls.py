@@ -202,8 +202,8 @@ def test_json_bounds_become_walls(tmp_path):
     np.testing.assert_array_equal(TreeSet.of(again, []).walls, forest.walls)
 
 
-def test_the_baseline_counts_the_walls_in_its_clearance(lib, sections):
-    baseline = NominalPlanner(lib, sections, clearance_cap=5.0)
+def test_the_baseline_counts_the_walls_in_its_clearance(lib, geometry):
+    baseline = NominalPlanner(geometry, clearance_cap=5.0)
     x = np.array([0.0, 0.0, math.pi / 2, 0.0])
     straight = 0  # the nominal straight path runs along x = 0
 

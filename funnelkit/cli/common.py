@@ -116,7 +116,7 @@ def run_app(argv=None) -> int:
     except click_errors.ClickException as exc:  # an unknown option, a value out of range
         typer.echo(f"error: {one_line(exc.format_message())}", err=True)
         return exc.exit_code
-    except click_errors.Abort:
+    except typer.Abort:
         typer.echo("interrupted", err=True)
         return 130
     except KeyboardInterrupt:
@@ -127,6 +127,11 @@ def run_app(argv=None) -> int:
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
+    except SystemExit as exc:  # typer exits by itself when help meets a closed pipe
+        if isinstance(exc.__context__, BrokenPipeError):
+            _silence_stdout()
+            return EXIT_BROKEN_PIPE
+        raise
     except Exception as exc:  # outside any command's guard
         return internal_error(exc)
     return code if isinstance(code, int) else 0

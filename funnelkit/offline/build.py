@@ -21,7 +21,7 @@ from funnelkit.config import BuildConfig, make_model, parse_config
 from funnelkit.errors import FunnelkitError
 from funnelkit.executor import run_jobs
 from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.offline.composability import composability_matrix, composable_fixed
+from funnelkit.offline.composability import RULES, composability_matrix, composable_fixed
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.sweep import fit_funnel_intervals
@@ -273,7 +273,8 @@ def build_library(
     advance = reporter.stage("composability", len(ordered))
     model = make_model(config)
     composable, margins = composability_matrix(
-        ordered, config.placement, model, progress=lambda i: advance()
+        ordered, config.placement, model, rule=RULES[config.inlet_set],
+        progress=lambda i: advance(),
     )
     fixed, _ = composability_matrix(ordered, config.placement, model, rule=composable_fixed)
     timings["composability"] = time.perf_counter() - start
@@ -284,6 +285,7 @@ def build_library(
         funnels=tuple(ordered),
         composable=composable,
         placement=config.placement,
+        inlet_set=config.inlet_set,
         input_min=tuple(model.input_min),
         input_max=tuple(model.input_max),
         config_yaml=config.text,

@@ -7,6 +7,14 @@ says: the projection of the outlet onto the non-cyclic coordinates lies in the
 slice of the inlet at zero cyclic deviation.  Both are ellipsoids, and the
 containment is decided exactly by the S-lemma (:func:`ellipsoid_contains`).
 
+Condition (4), the paper's necessary and sufficient one, asks instead for
+the projection of the outlet inside the *projection* of the inlet: some
+shifted deviation puts the state in the inlet.  For ellipsoids it is exact
+and convex too (:func:`composable_projection`), and the online stage then
+places the next funnel at the shift that minimises ``V`` (a linear function
+of the non-shifted deviation; :mod:`funnelkit.online.planning.funnels`).
+``composability.inlet_set`` says which the library uses.
+
 For comparison, :func:`composable_fixed` asks for the whole outlet inside the
 inlet placed at i's nominal end pose (no shift to the actual state).
 """
@@ -75,15 +83,35 @@ def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     return A, funnel.x0[0][keep]
 
 
-def composable_pair(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[bool, float]:
+def inlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
+    """Shape and centre of the inlet projected onto coordinates ``keep``: the
+    Schur complement of the shifted block, ``min`` of ``V(x, 0)`` over the others."""
+    keep = np.asarray(keep, bool)
+    S_inv = np.linalg.inv(funnel.S[0])
+    A = np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[0]
+    return A, funnel.x0[0][keep]
+
+
+def composable_pair(f_i: Funnel, f_j: Funnel, placement: str, model,
+                    inlet=inlet_slice) -> tuple[bool, float]:
     """Condition (5) for funnel j after funnel i under a placement rule; ``model``
-    says which coordinates the placement shifts (:meth:`Model.shifted_coordinates`)."""
+    says which coordinates the placement shifts (:meth:`Model.shifted_coordinates`).
+    With ``inlet=inlet_projection``, condition (4)."""
     keep = ~model.shifted_coordinates(placement)
     A_out, c_out = outlet_projection(f_i, keep)
-    A_in, c_in = inlet_slice(f_j, keep)
+    A_in, c_in = inlet(f_j, keep)
     angular = np.asarray(f_i.angular)[keep]
     d = np.where(angular, wrap_angle(c_out - c_in), c_out - c_in)
     return ellipsoid_contains(A_in, np.zeros_like(d), A_out, d)
+
+
+def composable_projection(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[bool, float]:
+    """Condition (4): the outlet's projection inside the inlet's projection."""
+    return composable_pair(f_i, f_j, placement, model, inlet=inlet_projection)
+
+
+#: The rule of each ``composability.inlet_set``.
+RULES = {"slice": composable_pair, "projection": composable_projection}
 
 
 def heading_rotation(delta: float, n: int = 4, heading: int = 2, position=(0, 1)) -> np.ndarray:

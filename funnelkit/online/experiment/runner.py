@@ -175,10 +175,10 @@ def certify_flown(library, forest, flown) -> list[bool]:
     the funnel checker certifies it, as placed, to miss every tree and wall of the
     forest."""
     from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
-    from funnelkit.online.planning.sections import library_sections
+    from funnelkit.online.planning.funnels import FunnelGeometry
 
     if not flown:
         return []
-    checker = CollisionChecker(library_sections(library))
+    checker = CollisionChecker(FunnelGeometry(library).sections)
     placed = [PlacedFunnel(int(entry[0]), entry[1]) for entry in flown]
     return [r.clear for r in checker.check(placed, TreeSet.of(forest))]

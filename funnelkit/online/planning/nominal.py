@@ -17,20 +17,10 @@ import time
 
 import numpy as np
 
-from funnelkit.library import FunnelLibrary
-from funnelkit.models import model_for_library
 from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.planning.collision import TreeSet
-from funnelkit.online.planning.placement import pose_of
-from funnelkit.online.planning.planner import (
-    Plan,
-    PlanStep,
-    ReplanResult,
-    place_batch,
-    preview_relation,
-    steps_of,
-)
-from funnelkit.online.planning.sections import LibrarySections
+from funnelkit.online.planning.funnels import FunnelGeometry
+from funnelkit.online.planning.planner import Plan, PlanStep, ReplanResult, steps_of
 
 #: Clearance cap (m) of preview levels: only "is the path clear" is asked there.
 PREVIEW_CAP = 1e-3
@@ -41,23 +31,21 @@ class NominalPlanner:
 
     def __init__(
         self,
-        library: FunnelLibrary,
-        sections: LibrarySections,
+        geometry: FunnelGeometry,
         horizon: int = 2,
         clearance_cap: float = 5.0,
         preview: int = 0,
         preview_chain: str = "composable",
     ):
-        self.library = library
-        self._chain = preview_relation(library, preview_chain)
-        self.sections = sections
+        self.geometry = geometry
+        self.library = library = geometry.library
+        self._chain = geometry.preview_relation(preview_chain)
+        self.sections = geometry.sections
         self.horizon = horizon
         self.preview = preview
         self.cap = float(clearance_cap)
-        model = model_for_library(library)
-        self._heading = model.heading_index
-        self._axis = model.progress_axis
-        self._rotate = library.placement == "shift-xy-heading" and self._heading is not None
+        self._heading = geometry.heading
+        self._axis = geometry.axis
         self._paths = padded_paths([simplified_path(f.x0[:, :2]) for f in library.funnels])
         self._samples = [f.x0[:, :2] for f in library.funnels]
         self._tails = {}  # (funnel, first sample) -> simplified path from that sample on
@@ -93,13 +81,11 @@ class NominalPlanner:
         F, H = self.sections.count, self.horizon
         funnel = np.arange(F)
         parent = np.full(F, -1)
-        pose = np.tile(np.array(pose_of(x, self._heading)), (F, 1))
+        pose = self.geometry.first_poses(x, funnel)
         above = np.full(F, np.inf)
         levels = []
         for level in range(H + self.preview):
-            turn, start, position, end = place_batch(
-                self.sections, self._rotate, pose, funnel, self._heading
-            )
+            turn, start, position, end = self.geometry.place_batch(pose, funnel)
             # The plan's levels need their clearance; preview levels only whether
             # their path is clear (a small cap keeps that cheap).
             cap = self.cap if level < H else PREVIEW_CAP
@@ -119,7 +105,7 @@ class NominalPlanner:
             relation = self.library.composable if level + 1 < H else self._chain
             local, funnel = np.nonzero(relation[levels[-1]["funnel"][keep]])
             parent = keep[local]
-            pose = end[parent]
+            pose = self.geometry.child_poses(end[parent], levels[-1]["funnel"][parent], funnel)
             above = score[parent] if level + 1 < H else np.ones(len(parent))
         plan, leaves = None, []
         if len(levels) >= H:

@@ -4,15 +4,17 @@ A sequence ``(F_1, ..., F_D)`` (consecutive pairs composable in the library's
 ``/composable`` sense; ``D = horizon + preview``) is *acceptable* at state
 ``x`` when
 
-1. *inlet*: ``x`` lies in ``F_1`` placed at ``x``'s own pose, and
+1. *inlet*: ``x`` lies in ``F_1`` placed for ``x`` (at ``x``'s own pose, or
+   off it by the library's ``inlet_set: projection``; see :mod:`funnels`), and
 2. *no collision*: ``F_1 .. F_H`` (``H = horizon``) meet no known tree and no
    wall of the forest (QP (7), :mod:`collision`; the walls are always known).
 
 ``F_1`` is checked exactly where it will be flown, so it is certified: the
 plane flies it collision-free whatever the disturbance does.  ``F_k`` (``k >=
-2``) is checked at the nominal end pose of ``F_{k-1}``.  *Guaranteed* means
-more: ``F_2`` is also collision-free wherever in ``F_1``'s outlet the plane
-arrives (its sections grown for every pose the outlet allows,
+2``) is checked at its nominal start after ``F_{k-1}``
+(:meth:`FunnelGeometry.child_poses`).  *Guaranteed* means more: ``F_2`` is
+also collision-free wherever in ``F_1``'s outlet the plane arrives (its
+sections grown for every start the outlet allows,
 :func:`sections.grown_sections`), so a certified next funnel is waiting at the
 switch whatever the disturbance did.  The ``look_ahead`` setting says what is
 asked of ``F_2 .. F_H``:
@@ -47,21 +49,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.choices import (  # how later funnels are checked (module docstring)
-    LOOK_AHEAD,
-    PREVIEW_CHAINS,
-)
+from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
 from funnelkit.library import FunnelLibrary
-from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
-from funnelkit.online.planning.placement import Placement, pose_of
+from funnelkit.online.planning.funnels import FunnelGeometry
+from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.sections import LibrarySections
 
 #: Plan leaves whose preview subtrees are checked per batch.
 PREVIEW_CHUNK = 8
-#: Slack on the inlet test ``V <= rho``: zero, the test is exact.
-INLET_TOL = 0.0
 
 
 @dataclass(frozen=True)
@@ -112,70 +108,6 @@ def composable_sequences(library: FunnelLibrary, horizon: int) -> list[tuple[int
     return seqs
 
 
-def inlet_values(library: FunnelLibrary, x: np.ndarray) -> np.ndarray:
-    """``V_i(x, 0) / rho_i(0)`` for every funnel placed at ``x``'s pose.
-
-    Placed at ``x``'s own pose, a funnel's start matches ``x`` in the
-    coordinates the placement shifts (:func:`placement.shifted_coordinates`):
-    every other coordinate counts, whatever the model.
-    """
-    return InletTest(library)(x)
-
-
-class InletTest:
-    """The inlet test of every funnel of a library, vectorised."""
-
-    def __init__(self, library: FunnelLibrary):
-        model = model_for_library(library)
-        self.x00 = np.array([f.x0[0] for f in library.funnels])
-        self.A0 = np.array([f.S[0] / f.rho[0] for f in library.funnels])
-        self.free = ~model.shifted_coordinates(library.placement)
-        self.angular = np.asarray(model.angular, dtype=bool)
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        dev = np.asarray(x, dtype=float)[None, :] - self.x00
-        dev[:, self.angular] = wrap_angle(dev[:, self.angular])
-        dev[:, ~self.free] = 0.0
-        return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
-
-
-def preview_relation(library: FunnelLibrary, chain: str, inlet=None) -> np.ndarray:
-    """Which funnel may follow which in the preview levels (which only rank plans,
-    nothing is certified there): the composability relation, or (``nominal``)
-    any funnel whose inlet holds the previous funnel's nominal end once placed
-    there (a library whose funnels do not compose can still look ahead).
-    ``inlet``: the library's :class:`InletTest`, if the caller has one."""
-    if chain not in PREVIEW_CHAINS:
-        raise ValueError(f"unknown preview chain {chain!r}")
-    if chain == "composable":
-        return library.composable
-    inlet = InletTest(library) if inlet is None else inlet
-    return np.array([inlet(f.x0[-1]) <= 1.0 + INLET_TOL for f in library.funnels])
-
-
-def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
-                heading: int | None = 2):
-    """Placements of ``funnel (n,)`` at world poses ``pose (n, 3)`` (position and
-    heading value, :func:`placement.pose_of`): arrays ``turn (n,)``, own ``start
-    (n, 2)``, world ``position (n, 2)``, and the nominal world end pose ``(n, 3)``
-    (see :mod:`placement`).  ``heading``: the model's heading coordinate."""
-    start = sections.start[funnel]
-    end = sections.end[funnel]
-    rotate = rotate and heading is not None
-    turn = wrap_angle(pose[:, 2] - start[:, heading]) if rotate else np.zeros(len(funnel))
-    c, s = np.cos(turn), np.sin(turn)
-    rel = end[:, :2] - start[:, :2]
-    end_pose = np.stack(  # R(-turn) (p - start) + position
-        [
-            c * rel[:, 0] + s * rel[:, 1] + pose[:, 0],
-            -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
-            (end[:, heading] if heading is not None else np.zeros(len(funnel))) + turn,
-        ],
-        axis=1,
-    )
-    return turn, start[:, :2], pose[:, :2], end_pose
-
-
 def sequence_reach(sections: LibrarySections, depth: int) -> float:
     """A bound (m) on how far from its start any funnel of a ``depth``-long
     sequence reaches, in any check row, with every pose error of the
@@ -218,8 +150,7 @@ class FunnelPlanner:
 
     def __init__(
         self,
-        library: FunnelLibrary,
-        sections: LibrarySections,
+        geometry: FunnelGeometry,
         checker: CollisionChecker,
         horizon: int = 2,
         objective: str = "progress",
@@ -231,34 +162,29 @@ class FunnelPlanner:
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
         self.look_ahead = look_ahead
-        self.library = library
-        self.sections = sections
+        self.geometry = geometry
+        self.library = geometry.library
+        self.sections = sections = geometry.sections
         self.checker = checker
         self.horizon = horizon
         self.preview = preview
         self.objective = objective
         self.margin_cap = margin_cap
-        model = model_for_library(library)
-        self._heading = model.heading_index
-        self._axis = model.progress_axis  # progress is measured along this position axis
-        self._rotate = library.placement == "shift-xy-heading" and self._heading is not None
-        self._turn_err = sections.outlet_turn if self._rotate else np.zeros(sections.count)
+        self._heading = geometry.heading
+        self._axis = geometry.axis
+        self._turn_err = sections.outlet_turn if geometry.rotate else np.zeros(sections.count)
         self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
-        self._inlet = InletTest(library)
-        self._chain = preview_relation(library, preview_chain, self._inlet)
+        self._chain = geometry.preview_relation(preview_chain)
         # Number of sequences of `horizon` funnels starting with each funnel.
         paths = np.ones(sections.count)
-        comp = library.composable.astype(float)
+        comp = self.library.composable.astype(float)
         for _ in range(horizon - 1):
             paths = comp @ paths
         self._paths = paths.astype(int)
         self.reach = sequence_reach(sections, horizon + preview)
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
-        return self._inlet(x)
-
-    def _children(self, pose: np.ndarray, funnel: np.ndarray):
-        return place_batch(self.sections, self._rotate, pose, funnel, self._heading)
+        return self.geometry.inlet(x)
 
     def sequence_tree(self, x: np.ndarray, inlet: np.ndarray) -> list[dict]:
         """Every sequence prefix of ``horizon + preview`` funnels from state ``x``
@@ -269,13 +195,13 @@ class FunnelPlanner:
         funnel = np.flatnonzero(inlet)
         n = len(funnel)
         row, parent = funnel.copy(), np.full(n, -1)
-        pose = np.tile(np.array(pose_of(x, self._heading)), (n, 1))
+        pose = self.geometry.first_poses(x, funnel)
         shift, spin = np.zeros(n), np.zeros(n)  # pose errors the row does not cover
         err_shift, err_spin = np.zeros(n), np.zeros(n)  # all pose errors of the start
         levels = []
         depth = self.horizon + self.preview
         for level in range(depth):
-            turn, start, position, end = self._children(pose, funnel)
+            turn, start, position, end = self.geometry.place_batch(pose, funnel)
             levels.append(
                 dict(
                     funnel=funnel,
@@ -308,7 +234,8 @@ class FunnelPlanner:
                 row, shift, spin = grown, g_shift, g_spin
             else:  # the nominal placement
                 row, shift, spin = child.copy(), zeros, zeros
-            funnel, pose, parent = child, end[kid_of], kid_of
+            pose = self.geometry.child_poses(end[kid_of], f_prev, child)
+            funnel, parent = child, kid_of
             if level == 0:
                 levels[0]["next"] = (grown, g_shift, g_spin)
         return levels
@@ -329,7 +256,7 @@ class FunnelPlanner:
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
         trees = trees.near(x[:2], self.reach)  # no checked funnel reaches the others
-        inlet = self.inlet_values(x) <= 1.0 + INLET_TOL
+        inlet = self.geometry.admits(x)
         levels = self.sequence_tree(x, inlet)
         H = self.horizon
         plan, acceptable = None, 0

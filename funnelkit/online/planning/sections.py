@@ -89,7 +89,7 @@ class LibrarySections:
     half: np.ndarray  # (R, M, 2) half-widths of E_k's shadow: box = seg -/+ half
     reach: np.ndarray  # (R, M) largest distance of a section point from the start position
     grow: np.ndarray  # (R, M) distance (m) the trees are grown by for this row
-    outlet_shift: np.ndarray  # (F,) largest position offset inside the outlet (m)
+    outlet_shift: np.ndarray  # (F,) largest start error of a successor (m): outlet offset
     outlet_turn: np.ndarray  # (F,) largest heading offset inside the outlet (rad)
 
     def __post_init__(self):
@@ -360,30 +360,41 @@ def reduce_whitening(G: np.ndarray, d: np.ndarray, k: int = QP_DIM):
 
 
 def library_sections(
-    library: FunnelLibrary, tol: float = MERGE_TOL, tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD
+    library: FunnelLibrary,
+    tol: float = MERGE_TOL,
+    tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD,
+    start_error=None,
 ) -> LibrarySections:
     """Rows ``0..F-1``: each funnel placed exactly.  Row ``F + i F + j``: funnel
-    ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections`."""
+    ``j`` as a look-ahead after ``i``, grown by :func:`grown_sections` for the
+    start errors ``Sigma`` of ``j``: by default ``i``'s outlet pose errors
+    (:func:`outlet_pose_shape`; ``j`` placed at the actual end pose), else
+    ``start_error(i, j)`` (a translation-only placement off the end pose,
+    :mod:`funnels`)."""
     heading = model_for_library(library).heading_index
     funnels = library.funnels
     F = len(funnels)
     merged = [merge_sections(raw_sections(f), tol) for f in funnels]
     per = [finish_sections(m, f.x0[0]) for m, f in zip(merged, funnels)]
     rotate = library.placement == "shift-xy-heading" and heading is not None
-    for fi in funnels:
+    shift = np.empty(F)
+    turn = np.empty(F)
+    for i, fi in enumerate(funnels):
         Sigma = outlet_pose_shape(fi, heading if rotate else None)
+        S_inv = np.linalg.inv(fi.S[-1])
+        shift[i] = np.sqrt(fi.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
+        turn[i] = np.sqrt(fi.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
+        if start_error is not None:
+            shift[i] = 0.0
         for j, fj in enumerate(funnels):
+            if start_error is not None:
+                Sigma = start_error(i, j)
+                shift[i] = max(shift[i], float(np.sqrt(np.linalg.eigvalsh(Sigma[:2, :2])[-1])))
             phi = float(wrap_angle(fi.x0[-1, heading] - fj.x0[0, heading])) if rotate else 0.0
             grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
             per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))
     out = _padded(per, max(len(p["interval"]) for p in per))
     out["G"], out["d"] = reduce_whitening(out["G"], out["d"])
-    shift = np.empty(F)
-    turn = np.empty(F)
-    for f, funnel in enumerate(funnels):
-        S_inv = np.linalg.inv(funnel.S[-1])
-        shift[f] = np.sqrt(funnel.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
-        turn[f] = np.sqrt(funnel.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
     return LibrarySections(
         names=tuple(library.names),
         start=np.array([f.x0[0] for f in funnels]),

@@ -32,12 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from funnelkit.library import FunnelLibrary
-from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.nominal import NominalPlanner
-from funnelkit.online.planning.placement import place, pose_of
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
-from funnelkit.online.planning.sections import library_sections
 from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.settings import FlightSettings
 from funnelkit.online.simulation.wind import Wind
@@ -126,23 +124,26 @@ class Flight:
         wind: str = "zero",
         seed: int = 0,
         objective: str | None = None,
+        geometry: FunnelGeometry | None = None,
     ):
+        """``geometry``: the library's :class:`FunnelGeometry`, when the caller
+        flies it more than once (derived here otherwise)."""
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner {planner!r}")
         self.planner_name = planner
         self.library = library
         self.forest = forest
         self.settings = settings
-        self.model = model_for_library(library)
-        self.sections = library_sections(library)
+        self.geometry = geometry or FunnelGeometry(library)
+        self.model = self.geometry.model
+        self.sections = self.geometry.sections
         self.checker = CollisionChecker(self.sections, mode=settings.collision_check)
         sizes = np.unique(forest.edge_mask.sum(axis=1)) if len(forest) else []
         self.checker.prepare(sizes, settings.margin_cap)
         objective = objective or settings.objective
         if planner == "funnel":
             self.planner = FunnelPlanner(
-                library,
-                self.sections,
+                self.geometry,
                 self.checker,
                 settings.horizon,
                 objective,
@@ -153,8 +154,7 @@ class Flight:
             )
         else:
             self.planner = NominalPlanner(
-                library,
-                self.sections,
+                self.geometry,
                 settings.horizon,
                 settings.nominal_clearance_cap_m,
                 settings.preview,
@@ -187,10 +187,9 @@ class Flight:
         return result.plan
 
     def _fallback(self, x, step: PlanStep):
-        """The planned next funnel, placed at the actual pose and checked exactly."""
+        """The planned next funnel, placed for the actual state and checked exactly."""
         funnel = self.library.funnels[step.funnel]
-        heading = self.model.heading_index
-        placement = place(funnel.x0[0], pose_of(x, heading), self.library.placement, heading)
+        placement = self.geometry.place(step.funnel, x)
         exact = PlanStep(step.funnel, placement)
         if funnel.value(placement.to_own(x), funnel.t[0]) > funnel.rho[0]:
             return None
@@ -365,7 +364,7 @@ class Flight:
 
     def _track(self, step: PlanStep) -> PlacedTrack:
         if self._current is None or self._current[0] is not step:
-            self._current = (step, PlacedTrack(self.library.funnels[step.funnel], step.placement))
+            self._current = (step, self.geometry.track(step.funnel, step.placement))
         return self._current[1]
 
     def _enter(self, step: PlanStep, t: float):

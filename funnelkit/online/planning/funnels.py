@@ -1,0 +1,196 @@
+"""One loaded library's funnels as the online stage uses them, derived once.
+
+:class:`FunnelGeometry` holds, for every funnel of a library:
+
+- its swept sections, the shapes and position shadows QP (7) checks
+  (:mod:`sections`), with the look-ahead rows grown for every start error;
+- the inlet test, vectorised over the library;
+- where a funnel is placed: as a first funnel at a state, and after another
+  funnel at its nominal end (:mod:`placement`);
+- the placed, interpolated funnel a flight tracks (:mod:`tracking`);
+- the relations that chain funnels (composable, and the preview's).
+
+Both planners, the flight and the API ask this object; none of them derives
+``S/rho``, a placement or an inlet again.
+
+*Where a first funnel goes.*  The placement moves a funnel along its
+*shifted* coordinates (the position; the heading too for
+``shift-xy-heading``).  Write ``A = S(0)/rho(0)`` in blocks of the shifted
+coordinates ``c`` and the free ones ``f``, and ``dev = x - x0(0)``.
+
+- ``inlet_set: slice`` (condition (5)): the funnel starts at the state's own
+  pose, the shifted deviation is zero, and the test is ``dev_f' A_ff dev_f
+  <= 1``: the inlet's slice.
+- ``inlet_set: projection`` (condition (4)): the funnel starts where ``V`` is
+  least, at shifted deviation ``c* = -A_cc^-1 A_cf dev_f``, and the test is
+  ``dev_f' (A_ff - A_fc A_cc^-1 A_cf) dev_f <= 1``: the inlet's projection,
+  which contains the slice.  The state lies in the funnel so placed exactly
+  when the test passes.  Only translations are allowed then (the config and
+  the reader refuse rotation), so the funnel's start position is ``p - c*``.
+
+A later funnel ``j`` after ``i`` starts, nominally, where ``j`` would be placed
+at ``i``'s nominal end: ``c*`` of ``j`` at ``x0_i(T)`` (zero for ``slice``, and
+for any two funnels whose ends match).  Where the outlet lets the actual end
+differ by ``y``, ``j``'s start moves by ``y_pos - C_j y`` (``C_j`` the map to
+``c*``), an ellipse of start errors the grown look-ahead rows cover.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from funnelkit.arrays import wrap_angle
+from funnelkit.choices import PREVIEW_CHAINS
+from funnelkit.library import FunnelLibrary
+from funnelkit.models import model_for_library
+from funnelkit.online.planning.placement import Placement, place, pose_of
+from funnelkit.online.planning.sections import (
+    MERGE_TOL,
+    MERGE_TOL_LOOK_AHEAD,
+    LibrarySections,
+    library_sections,
+)
+from funnelkit.online.planning.tracking import PlacedTrack
+
+#: Slack on the inlet test ``V <= rho``: zero, the test is exact.
+INLET_TOL = 0.0
+
+
+def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
+                heading: int | None = 2):
+    """Placements of ``funnel (n,)`` with their starts at world poses ``pose (n, 3)``
+    (position and heading value, :func:`placement.pose_of`): arrays ``turn (n,)``,
+    own ``start (n, 2)``, world ``position (n, 2)``, and the nominal world end
+    pose ``(n, 3)`` (see :mod:`placement`).  ``heading``: the model's heading
+    coordinate."""
+    start = sections.start[funnel]
+    end = sections.end[funnel]
+    rotate = rotate and heading is not None
+    turn = wrap_angle(pose[:, 2] - start[:, heading]) if rotate else np.zeros(len(funnel))
+    c, s = np.cos(turn), np.sin(turn)
+    rel = end[:, :2] - start[:, :2]
+    end_pose = np.stack(  # R(-turn) (p - start) + position
+        [
+            c * rel[:, 0] + s * rel[:, 1] + pose[:, 0],
+            -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
+            (end[:, heading] if heading is not None else np.zeros(len(funnel))) + turn,
+        ],
+        axis=1,
+    )
+    return turn, start[:, :2], pose[:, :2], end_pose
+
+
+class FunnelGeometry:
+    """The funnels of ``library`` as the planners and the flight use them
+    (module docstring).  ``tol``, ``tol_look_ahead``: the sections' merge
+    tolerances (:func:`sections.library_sections`)."""
+
+    def __init__(self, library: FunnelLibrary, tol: float = MERGE_TOL,
+                 tol_look_ahead: float = MERGE_TOL_LOOK_AHEAD):
+        model = model_for_library(library)
+        funnels = library.funnels
+        F, n = len(funnels), model.n_states
+        self.library = library
+        self.model = model
+        self.count = F
+        self.heading = model.heading_index
+        self.axis = model.progress_axis  # progress is measured along this position axis
+        self.rotate = library.placement == "shift-xy-heading" and self.heading is not None
+        self.projection = library.inlet_set == "projection"
+        self.shifted = model.shifted_coordinates(library.placement)
+        self.angular = np.asarray(model.angular, dtype=bool)
+        self.x00 = np.array([f.x0[0] for f in funnels])
+        A = np.array([f.S[0] / f.rho[0] for f in funnels])
+        # offset[f] @ dev: the start's position deviation c* of funnel f (zero: slice).
+        self.offset = np.zeros((F, 2, n))
+        if self.projection:
+            pos, free = list(model.position), ~self.shifted
+            if set(np.flatnonzero(self.shifted)) != set(pos):
+                raise ValueError("inlet_set projection needs a translation-only placement")
+            A_cc = A[:, pos][:, :, pos]
+            self.offset[:, :, free] = -np.linalg.solve(A_cc, A[:, pos][:, :, free])
+            # V at c*: the Schur complement, written in the full state (shifted rows zero).
+            A = np.where((free[:, None] & free[None, :])[None], A, 0.0)
+            A[:, :, free] -= np.einsum("fcm,fcn->fmn", A_cc @ self.offset, self.offset)[:, :, free]
+        self.A0 = A
+        # Nominal start offset of j after i: c* of j at i's nominal end.
+        ends = np.array([f.x0[-1] for f in funnels])
+        self.chain_offset = np.einsum("jcn,ijn->ijc", self.offset, self._deviation(ends))
+        start_error = self._start_error if self.projection else None
+        self.sections = library_sections(library, tol, tol_look_ahead, start_error)
+        self.composable = library.composable
+
+    # -- the inlet ---------------------------------------------------------------
+    def _deviation(self, x: np.ndarray) -> np.ndarray:
+        """``x (..., n) - x0_f(0)`` for every funnel ``f`` (``(..., F, n)``), angles
+        wrapped, shifted coordinates zeroed."""
+        dev = np.asarray(x, dtype=float)[..., None, :] - self.x00
+        dev[..., self.angular] = wrap_angle(dev[..., self.angular])
+        dev[..., self.shifted] = 0.0
+        return dev
+
+    def inlet(self, x: np.ndarray) -> np.ndarray:
+        """``V_f / rho_f`` at time 0 of every funnel ``f`` placed for state ``x``
+        (the state is in ``f``'s inlet when it is at most 1)."""
+        dev = self._deviation(x)
+        return np.einsum("fi,fij,fj->f", dev, self.A0, dev)
+
+    def admits(self, x: np.ndarray) -> np.ndarray:
+        """Which funnels may start at state ``x`` (the inlet test, exact)."""
+        return self.inlet(x) <= 1.0 + INLET_TOL
+
+    # -- placements -----------------------------------------------------------------
+    def first_poses(self, x: np.ndarray, funnel: np.ndarray) -> np.ndarray:
+        """World poses ``(k, 3)`` at which funnels ``funnel (k,)`` start when
+        placed for state ``x`` (module docstring)."""
+        pose = np.tile(np.array(pose_of(x, self.heading)), (len(funnel), 1))
+        if self.projection:
+            dev = self._deviation(x)[funnel]
+            pose[:, :2] -= np.einsum("kcn,kn->kc", self.offset[funnel], dev)
+        return pose
+
+    def child_poses(self, end_pose: np.ndarray, parent: np.ndarray, child: np.ndarray):
+        """Nominal start poses of funnels ``child`` after ``parent``, whose nominal
+        end poses are ``end_pose (k, 3)``."""
+        if not self.projection:
+            return end_pose
+        pose = np.array(end_pose, dtype=float, copy=True)
+        pose[:, :2] -= self.chain_offset[parent, child]
+        return pose
+
+    def place_batch(self, pose: np.ndarray, funnel: np.ndarray):
+        """:func:`place_batch` for this library."""
+        return place_batch(self.sections, self.rotate, pose, funnel, self.heading)
+
+    def place(self, funnel: int, x: np.ndarray) -> Placement:
+        """Funnel ``funnel`` placed for state ``x``, as the planners place a first
+        funnel."""
+        pose = self.first_poses(x, np.array([funnel]))[0]
+        return place(self.library.funnels[funnel].x0[0], pose, self.library.placement,
+                     self.heading)
+
+    def track(self, funnel: int, placement: Placement) -> PlacedTrack:
+        """Funnel ``funnel`` placed by ``placement``, evaluated along a flight."""
+        return PlacedTrack(self.library.funnels[funnel], placement)
+
+    # -- relations ----------------------------------------------------------------
+    def preview_relation(self, chain: str) -> np.ndarray:
+        """Which funnel may follow which in the preview levels (which only rank
+        plans, nothing is certified there): the composability relation, or
+        (``nominal``) any funnel whose inlet holds the previous funnel's nominal
+        end (a library whose funnels do not compose can still look ahead)."""
+        if chain not in PREVIEW_CHAINS:
+            raise ValueError(f"unknown preview chain {chain!r}")
+        if chain == "composable":
+            return self.composable
+        return np.array([self.admits(f.x0[-1]) for f in self.library.funnels])
+
+    def _start_error(self, i: int, j: int) -> np.ndarray:
+        """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed
+        for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
+        f = self.library.funnels[i]
+        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        P = np.zeros((3, len(self.shifted)))
+        P[[0, 1], list(self.model.position)] = 1.0
+        P[:2] -= self.offset[j]
+        return P @ outlet @ P.T
