@@ -13,6 +13,7 @@ from matplotlib.patches import Patch
 
 from funnelkit.library import FunnelLibrary
 from funnelkit.plots.common import WALL_BAND_M, WALL_COLOR, draw_walls, save_figure
+from funnelkit.plots.library import projected_ellipse
 
 DPI = 130
 FUNNEL_COLOR = "tab:blue"
@@ -29,19 +30,6 @@ OUTCOME_COLORS = {
 }
 
 
-def _projected_ellipse(S, rho, center, n=48):
-    try:
-        from funnelkit.plots.library import projected_ellipse
-    except ImportError:  # pragma: no cover - the library plot module is optional
-        projected_ellipse = None
-    if projected_ellipse is not None:
-        return projected_ellipse(S, rho, center, (0, 1), n)
-    M = np.linalg.inv(S)[:2, :2]
-    L = np.linalg.cholesky(0.5 * (M + M.T))
-    angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-    return center[:2] + np.sqrt(rho) * (L @ np.stack([np.cos(angle), np.sin(angle)])).T
-
-
 def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
     """World x-y outlines of every flown funnel at the samples it was flown through.
 
@@ -52,7 +40,7 @@ def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
         funnel = library.funnels[index]
         stop = funnel.duration if t_end is None else t_end - t_start
         for k in np.flatnonzero(funnel.t - funnel.t[0] <= stop + 1e-9):
-            own = _projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k])
+            own = projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k], (0, 1), 48)
             outlines.append(placement.to_world(own))
     return outlines
 
