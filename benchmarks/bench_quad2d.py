@@ -10,6 +10,7 @@ Prints figures, asserts nothing:
   crash rates, and the replanning time in flight (median, p99).
 
     python benchmarks/bench_quad2d.py [--samples 1000] [--forests 10] [--wind random,right]
+        [--density 0.06] [--horizon 1] [--preview 2] [--flights-only]
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from funnelkit.libio import read_library  # noqa: E402
 from funnelkit.models import model_for_library  # noqa: E402
 from funnelkit.montecarlo import verify_library  # noqa: E402
+from funnelkit.online.planning.funnels import FunnelGeometry  # noqa: E402
 from funnelkit.online.settings import settings_from_config_text  # noqa: E402
 from funnelkit.online.simulation.simulate import Flight  # noqa: E402
 from funnelkit.online.world.forest import generate_forest  # noqa: E402
@@ -37,7 +39,8 @@ CRASHES = ("collision", "left_forest")
 def library_figures(library) -> None:
     names = library.state_names
     print(f"library: {len(library.funnels)} funnels, "
-          f"{int(library.composable.sum())} of {len(library.funnels) ** 2} pairs composable")
+          f"{int(library.composable.sum())} of {len(library.funnels) ** 2} pairs composable "
+          f"(inlet set {library.inlet_set})")
     total = 0.0
     for f in library.funnels:
         d = f.diagnostics
@@ -56,8 +59,9 @@ def library_figures(library) -> None:
 def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
     """Outlet half-width / the largest deviation reached at T, per coordinate.
 
-    Trajectories of the true dynamics (explicit Euler, 1 ms) start on the inlet's boundary with zero
-    position deviation (where a placed funnel starts) and fly the funnel's
+    Trajectories of the true dynamics (explicit Euler, 1 ms) start on the inlet's boundary
+    where a placed funnel starts (zero position deviation for the slice inlet set, anywhere
+    for projection) and fly the funnel's
     controller (input clipped at the limits) under three disturbances: the
     Monte Carlo worst case (the member maximising dV/dt), a random extreme held,
     and random extremes switched every 0.1 s."""
@@ -69,8 +73,13 @@ def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
     print(f"tightness (outlet half-width / largest deviation reached at T, {samples} "
           "trajectories per funnel):")
     for f in library.funnels:
+        # Where a placed funnel can start: the inlet's slice at zero position
+        # (inlet_set slice), or the whole inlet (projection: the placement puts the
+        # state at the best position offset, a point of the inlet).
         free = ~model.shifted_coordinates(library.placement)
-        A = f.S[0][np.ix_(free, free)] / f.rho[0]  # the inlet's slice at zero position
+        if library.inlet_set == "projection":
+            free = np.ones_like(free)
+        A = f.S[0][np.ix_(free, free)] / f.rho[0]
         vals, vecs = np.linalg.eigh(A)
         u = rng.standard_normal((samples, int(free.sum())))
         u /= np.linalg.norm(u, axis=1, keepdims=True)
@@ -111,17 +120,32 @@ def verify_figures(library, samples: int) -> None:
           f"{worst:.3f}, {wall:.1f} s")
 
 
-def flight_figures(library, forests: int, winds) -> None:
+def flight_figures(library, forests: int, winds, density=None, horizon=None,
+                   preview=None) -> None:
+    """Flights with the library's stored settings, or with the density, horizon
+    or preview given instead."""
+    import dataclasses
+
     forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
+    if density is not None:
+        forest_settings = dataclasses.replace(forest_settings, density_per_m2=density)
+    changes = {k: v for k, v in (("horizon", horizon), ("preview", preview)) if v is not None}
+    flight_settings = dataclasses.replace(flight_settings, **changes)
+    print(f"  density {forest_settings.density_per_m2:g} obstacles/m^2, horizon "
+          f"{flight_settings.horizon}, preview {flight_settings.preview}")
     axis = model_for_library(library).progress_axis
+    geometry = FunnelGeometry(library)  # derived once, shared by every flight
     for wind in winds:
         for planner in ("funnel", "nominal"):
-            outcomes, replan = [], []
+            outcomes, replan, guaranteed, replans = [], [], 0, 0
             for seed in range(forests):
                 forest = generate_forest(forest_settings, seed, axis)
-                log = Flight(library, forest, flight_settings, planner, wind, seed).run()
+                log = Flight(library, forest, flight_settings, planner, wind, seed,
+                             geometry=geometry).run()
                 outcomes.append(log.outcome)
                 replan.extend(log.replan_ms)
+                guaranteed += log.plans_guaranteed
+                replans += log.replans
             n = len(outcomes)
             goal = outcomes.count("goal") / n
             crash = sum(o in CRASHES for o in outcomes) / n
@@ -129,7 +153,8 @@ def flight_figures(library, forests: int, winds) -> None:
             ms = np.asarray(replan)
             print(f"  wind {wind:<11s} {planner:<7s}: goal {100 * goal:5.1f}%, crash "
                   f"{100 * crash:5.1f}%, no_safe_plan {100 * refused:5.1f}% of {n}; replan "
-                  f"{np.median(ms):.2f} ms median, {np.percentile(ms, 99):.2f} ms p99")
+                  f"{np.median(ms):.2f} ms median, {np.percentile(ms, 99):.2f} ms p99; "
+                  f"guaranteed plans {guaranteed} of {replans} replans")
 
 
 def main() -> int:
@@ -138,13 +163,19 @@ def main() -> int:
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--forests", type=int, default=10)
     parser.add_argument("--wind", default="random,right,adversarial")
+    parser.add_argument("--density", type=float, default=None, help="instead of the stored one")
+    parser.add_argument("--horizon", type=int, default=None, help="instead of the stored one")
+    parser.add_argument("--preview", type=int, default=None, help="instead of the stored one")
+    parser.add_argument("--flights-only", action="store_true")
     args = parser.parse_args()
     library = read_library(args.library)
-    library_figures(library)
-    tightness_figures(library)
-    verify_figures(library, args.samples)
+    if not args.flights_only:
+        library_figures(library)
+        tightness_figures(library)
+        verify_figures(library, args.samples)
     print(f"flights: {args.forests} forests (seeds 0..{args.forests - 1}), both planners")
-    flight_figures(library, args.forests, args.wind.split(","))
+    flight_figures(library, args.forests, args.wind.split(","), args.density, args.horizon,
+                   args.preview)
     return 0
 
 

@@ -51,6 +51,7 @@ def compare_libraries(shipped_path, rebuilt_path) -> float:
 
 def refly(results_csv, count: int) -> tuple[int, int]:
     from funnelkit.libio import read_library
+    from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.simulation.simulate import Flight
     from funnelkit.online.world.forest import generate_forest
@@ -60,12 +61,13 @@ def refly(results_csv, count: int) -> tuple[int, int]:
     picks = [rows[i] for i in rng.choice(len(rows), size=min(count, len(rows)), replace=False)]
     library = read_library(ROOT / "libraries/plane2d.h5")
     forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
+    geometry = FunnelGeometry(library)
     same = 0
     for r in picks:
         settings = dataclasses.replace(forest_settings, density_per_m2=float(r["density"]))
         forest = generate_forest(settings, int(r["forest_seed"]))
         log = Flight(library, forest, flight_settings, r["planner"], r["wind"],
-                     int(r["wind_seed"])).run()
+                     int(r["wind_seed"]), geometry=geometry).run()
         match = log.outcome == r["outcome"] and abs(log.time - float(r["sim_time_s"])) < 1e-6
         same += match
         print(f"  {r['planner']:7s} {r['wind']:11s} density {r['density']:5s} forest "

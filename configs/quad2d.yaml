@@ -31,17 +31,22 @@ trajectories:
   # At least the cruise time (4 m at 3 m/s): level flight is then exactly the trim.
   duration_bounds: [1.3333333333, 3.0]
   defect_tol: 1.0e-6
-  # Level flight, and climbs and descents of 0.5 and 0.8 m over 4 m (7 and 11 deg).
+  # Level flight, climbs of 0.5 and 0.8 m and descents of 0.5 and 0.65 m over
+  # 4 m (7 to 11 deg).  A descent of 0.8 m was certified too, but its outlet
+  # fits only the level funnel's inlet (21 of 25 pairs composed with it).
   library:
-    - {name: level,  end: [4.0,  0.0, 0.0, 3.0, 0.0, 0.0]}
-    - {name: up05,   end: [4.0,  0.5, 0.0, 3.0, 0.0, 0.0]}
-    - {name: down05, end: [4.0, -0.5, 0.0, 3.0, 0.0, 0.0]}
-    - {name: up08,   end: [4.0,  0.8, 0.0, 3.0, 0.0, 0.0]}
-    - {name: down08, end: [4.0, -0.8, 0.0, 3.0, 0.0, 0.0]}
+    - {name: level,   end: [4.0,  0.0,  0.0, 3.0, 0.0, 0.0]}
+    - {name: up05,    end: [4.0,  0.5,  0.0, 3.0, 0.0, 0.0]}
+    - {name: down05,  end: [4.0, -0.5,  0.0, 3.0, 0.0, 0.0]}
+    - {name: up08,    end: [4.0,  0.8,  0.0, 3.0, 0.0, 0.0]}
+    - {name: down065, end: [4.0, -0.65, 0.0, 3.0, 0.0, 0.0]}
 
 controller:              # H-infinity (generalized Riccati equation)
   Q: [10.0, 10.0, 3.0, 3.0, 3.0, 0.3]
-  R: [2.0, 2.0]
+  # On the rotor thrusts: collective thrust (1, 1)/sqrt 2 costs 2, differential
+  # thrust (1, -1)/sqrt 2 costs 10.  A gentler pitch loop keeps the outlets'
+  # velocity and pitch-rate errors inside the next inlet (condition (4)).
+  R: [[6.0, -4.0], [-4.0, 6.0]]
   gamma: 5.0
   S_T: steady
 
@@ -53,7 +58,9 @@ funnel:
   inlet_scale: 4.0
   certificate: interval  # certified on every whole interval between samples
   shape: free
-  shape_weights: [10.0, 10.0, 1.0, 1.0, 1.0, 0.1]
+  # Half-widths weighed in the sweep's objective; the heavy pitch-rate weight
+  # keeps that coordinate, which the next inlet constrains most, small.
+  shape_weights: [10.0, 10.0, 1.0, 1.0, 1.0, 50.0]
   max_step_change: 0.15
   input_limits: true     # u0 - K xbar within [0, 4] N on the whole funnel
   mirror: false          # gravity: a climb is not the mirror image of a descent
@@ -65,6 +72,10 @@ funnel:
 
 composability:
   placement: shift-xy    # translation in x-z only
+  # Condition (4): an outlet must fit the next inlet's projection, and a first
+  # funnel is placed at the translation that minimises V there.  All 25
+  # ordered pairs compose (condition (5), the slice, composes none).
+  inlet_set: projection
 
 # The field flights go through: obstacles between a floor (z = -4) and a
 # ceiling (z = 4), over 40 m of forward flight.
@@ -76,14 +87,11 @@ forest:
   tree_radius_m: [0.3, 0.8]
   vertices: [4, 8]
 
-# No pair of these funnels passes condition (5) (see the README), so a plan
-# is one funnel, checked exactly where it is flown, and the flight replans
-# from the actual state when it ends.  Three preview levels, chained at the
-# nominal ends (each funnel's inlet holds every nominal end), rank the plans
-# so that the first funnel does not lead into a dead end.
+# Plans of two composable funnels: the first checked exactly where it is
+# flown, the second for every start the first one's outlet allows (guaranteed
+# plans are preferred), and one preview level that only ranks plans.
 flight:
-  horizon: 1
-  preview: 3
-  preview_chain: nominal
-  sensor_range_m: 16.0   # sees as far as the plan and its preview reach (4 x 4 m)
+  horizon: 2
+  preview: 1
+  sensor_range_m: 16.0   # sees as far as the plan and its preview reach (3 x 4 m, and the widths)
   max_time_s: 25.0

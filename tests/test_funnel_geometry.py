@@ -52,11 +52,22 @@ QUAD = Path(__file__).resolve().parents[1] / "libraries" / "quad2d.h5"
 
 @pytest.fixture(scope="module")
 def quad():
-    """The shipped quadrotor library under condition (4), whose relation is mixed."""
+    """The shipped quadrotor library under condition (4)."""
     if not QUAD.exists():
         pytest.skip("libraries/quad2d.h5 not built")
     library = projected(read_library(QUAD))
     return library, FunnelGeometry(library)
+
+
+def shrunk(library, factors):
+    """``library`` with each funnel's inlet level scaled by ``factors`` (smaller
+    inlets: some pairs stop composing), the relation recomputed."""
+    funnels = []
+    for f, k in zip(library.funnels, factors):
+        rho = f.rho.copy()
+        rho[0] *= k
+        funnels.append(dataclasses.replace(f, rho=rho))
+    return projected(dataclasses.replace(library, funnels=tuple(funnels)))
 
 
 def near_inlet(rng, funnel, scale=1.5):
@@ -109,12 +120,18 @@ def outlet_boundary(rng, funnel, count):
     return funnel.x0[-1] + z @ L.T
 
 
-def test_condition_4_is_exact_on_the_relation(quad):
+@pytest.mark.parametrize("inlets", ["shipped", "shrunk"])
+def test_condition_4_is_exact_on_the_relation(quad, inlets):
     """Composable pairs: every outlet state is in the successor placed for it.
-    Refused pairs: some outlet state is not (the worst direction, found by search)."""
+    Refused pairs: some outlet state is not (the worst direction, found by search).
+    The shipped library composes in every pair; with some inlets shrunk, some
+    pairs are refused."""
     plane, geometry = quad
+    if inlets == "shrunk":
+        plane = shrunk(plane, [1.0, 0.5, 0.6, 0.7, 0.8][: len(plane.funnels)])
+        geometry = FunnelGeometry(plane)
+        assert plane.composable.any() and not plane.composable.all()
     rng = np.random.default_rng(1)
-    assert plane.composable.any() and not plane.composable.all()
     for i, fi in enumerate(plane.funnels):
         states = outlet_boundary(rng, fi, 3000)
         values = np.array([geometry.inlet(x) for x in states])  # (3000, F)

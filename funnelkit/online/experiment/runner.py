@@ -81,16 +81,20 @@ class LoadedLibrary:
     library: object  # FunnelLibrary
     sha256: str
     flight_settings: object  # FlightSettings
+    #: Its FunnelGeometry, derived once per process (the plane's takes about a
+    #: second: 132 check rows), shared by every flight of the worker.
+    geometry: object = None
 
 
 @functools.lru_cache(maxsize=8)
 def _load(path: str, size: int, mtime_ns: int) -> LoadedLibrary:
     from funnelkit.libio import file_sha256, read_library
+    from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.settings import settings_from_config_text
 
     library = read_library(path)
     _, flight_settings = settings_from_config_text(library.config_yaml)
-    return LoadedLibrary(library, file_sha256(path), flight_settings)
+    return LoadedLibrary(library, file_sha256(path), flight_settings, FunnelGeometry(library))
 
 
 def load_library(path) -> LoadedLibrary:
@@ -102,11 +106,13 @@ def load_library(path) -> LoadedLibrary:
     return _load(str(path), stat.st_size, stat.st_mtime_ns)
 
 
-def simulate_flight(library, forest, flight_settings, planner: str, wind: str, seed: int):
-    """Fly once; return ``(log, error)``: a crash keeps its log with outcome ``error``."""
+def simulate_flight(library, forest, flight_settings, planner: str, wind: str, seed: int,
+                    geometry=None):
+    """Fly once; return ``(log, error)``: a crash keeps its log with outcome ``error``.
+    ``geometry``: the library's FunnelGeometry, if the caller has one."""
     from funnelkit.online.simulation.simulate import Flight
 
-    flight = Flight(library, forest, flight_settings, planner, wind, seed)
+    flight = Flight(library, forest, flight_settings, planner, wind, seed, geometry=geometry)
     try:
         return flight.run(), None
     except Exception as exc:  # one crashed flight must not end a batch of hundreds
@@ -132,7 +138,7 @@ def fly_once(job: FlightJob) -> dict:
     axis = MODELS[loaded.library.model].progress_axis
     forest = generate_forest(job.forest_settings, job.forest_seed, axis)
     log, error = simulate_flight(loaded.library, forest, loaded.flight_settings, job.planner,
-                                 job.wind, job.wind_seed)
+                                 job.wind, job.wind_seed, loaded.geometry)
     metrics = flight_metrics(log, forest=f"seed{job.forest_seed}", library_sha256=loaded.sha256,
                              trees_total=len(forest))
     plan = metrics["plan_time_ms"]

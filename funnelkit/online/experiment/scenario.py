@@ -126,12 +126,14 @@ def scenario_settings(base, overrides: dict):
 def fly_scenario(scenario: Scenario, library, base_settings) -> FlownScenario:
     """Fly every flight of ``scenario`` (crashes are kept, outcome ``error``)."""
     from funnelkit.online.experiment.runner import simulate_flight
+    from funnelkit.online.planning.funnels import FunnelGeometry
 
     settings = scenario_settings(base_settings, scenario.flight_settings)
+    geometry = FunnelGeometry(library)
     logs, errors = {}, {}
     for flight in scenario.flights:
         log, error = simulate_flight(library, scenario.forest, settings, flight.planner,
-                                     flight.wind, flight.seed)
+                                     flight.wind, flight.seed, geometry)
         logs[flight.label], errors[flight.label] = log, error or ""
     return FlownScenario(scenario, logs, errors)
 
