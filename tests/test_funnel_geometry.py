@@ -88,6 +88,9 @@ def test_the_inlet_test_is_the_least_V_over_translations(plane, geometry, seed):
         placement = geometry.place(f, x)
         value = geometry.inlet(x)[f]
         assert np.isclose(value, value_at(funnel, placement, x), rtol=1e-9, atol=1e-12)
+        if value <= 1.0:  # the planner's tree filter counts on this bound
+            offset = placement.to_world(funnel.x0[0])[:2] - x[:2]
+            assert np.linalg.norm(offset) <= geometry.start_offset + 1e-12
 
         def shifted(d):
             p = placement

@@ -113,6 +113,13 @@ class FunnelGeometry:
             A = np.where((free[:, None] & free[None, :])[None], A, 0.0)
             A[:, :, free] -= np.einsum("fcm,fcn->fmn", A_cc @ self.offset, self.offset)[:, :, free]
         self.A0 = A
+        #: How far (m) a first funnel's start may lie from the state: the largest
+        #: position deviation inside any inlet (0 when placed at the state).
+        self.start_offset = 0.0
+        if self.projection:
+            pos = list(model.position)
+            shadows = [f.rho[0] * np.linalg.inv(f.S[0])[np.ix_(pos, pos)] for f in funnels]
+            self.start_offset = max(float(np.sqrt(np.linalg.eigvalsh(W)[-1])) for W in shadows)
         # Nominal start offset of j after i: c* of j at i's nominal end.
         ends = np.array([f.x0[-1] for f in funnels])
         self.chain_offset = np.einsum("jcn,ijn->ijc", self.offset, self._deviation(ends))

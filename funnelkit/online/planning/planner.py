@@ -181,7 +181,9 @@ class FunnelPlanner:
         for _ in range(horizon - 1):
             paths = comp @ paths
         self._paths = paths.astype(int)
-        self.reach = sequence_reach(sections, horizon + preview)
+        # From the state: the sequence's reach from its first start, and how far
+        # that start may lie from the state.
+        self.reach = sequence_reach(sections, horizon + preview) + geometry.start_offset
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)
