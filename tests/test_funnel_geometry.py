@@ -173,7 +173,7 @@ def test_look_ahead_start_errors_cover_every_outlet_state(which, request):
             at_end = geometry.place(j, first.to_world(fi.x0[-1]))
             start_j = plane.funnels[j].x0[0][:2]
             assert np.allclose(at_end.to_world(start_j)[:2], nominal[:2], atol=1e-9)
-            Sigma = geometry._start_error(i, j)[:2, :2]
+            Sigma = geometry.start_error(i, j)[:2, :2]
             worst = 0.0
             for x in outlet_boundary(rng, fi, 400):
                 start = geometry.place(j, first.to_world(x)).to_world(start_j)[:2]

@@ -123,7 +123,7 @@ class FunnelGeometry:
         # Nominal start offset of j after i: c* of j at i's nominal end.
         ends = np.array([f.x0[-1] for f in funnels])
         self.chain_offset = np.einsum("jcn,ijn->ijc", self.offset, self._deviation(ends))
-        start_error = self._start_error if self.projection else None
+        start_error = self.start_error if self.projection else None
         self.sections = library_sections(library, tol, tol_look_ahead, start_error)
         self.composable = library.composable
 
@@ -192,7 +192,7 @@ class FunnelGeometry:
             return self.composable
         return np.array([self.admits(f.x0[-1]) for f in self.library.funnels])
 
-    def _start_error(self, i: int, j: int) -> np.ndarray:
+    def start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed
         for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
         f = self.library.funnels[i]
