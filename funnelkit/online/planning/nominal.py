@@ -7,8 +7,8 @@ end poses) is acceptable when it misses every known tree and stays inside
 the forest's walls.  Preference, lexicographic: the deepest level whose path
 is clear (preview included), then the plan's clearance (the least distance
 from its path to the known trees and walls, capped at ``clearance_cap``
-metres), then progress in +y at that depth.  It shows what ignoring the
-uncertainty costs.
+metres), then progress along the model's progress axis at that depth.  It
+shows what ignoring the uncertainty costs.
 """
 
 from __future__ import annotations

@@ -35,8 +35,8 @@ and only rank sequences (a sequence whose continuation is clear deeper is
 less likely to lead into a dead end); they are not part of the plan.
 
 Preference, lexicographic: guaranteed (``prefer-outlet``), then the deepest
-clear level (preview), then ``progress`` (nominal advance in +y at that level,
-the paper's ordering) or, with objective ``margin``, the largest ``min
+clear level (preview), then ``progress`` (nominal advance along the model's
+progress axis at that level, the paper's ordering) or, with objective ``margin``, the largest ``min
 V*/rho`` over the plan (capped at ``margin_cap``) before progress.  The
 preview is evaluated lazily, best candidates first, and stops as soon as no
 remaining candidate can beat the best found (:meth:`FunnelPlanner.replan`).
