@@ -87,21 +87,24 @@ def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
         x[:, free] += u @ ((vecs / np.sqrt(vals)) @ vecs.T)
         steps = int(np.ceil(f.duration / dt))
         h = f.duration / steps
+        times = np.arange(steps + 1) * h  # the funnel, interpolated once per funnel
+        x0s, u0s, Ks, Ss, rhos = (f.interpolate_at(key, times)
+                                  for key in ("x0", "u0", "K", "S", "rho"))
         held = random_extreme_uncertainty(model.uncertainty, samples, rng)
         third = samples // 3
-        worst = 0.0
-        for k in range(steps):
-            t = k * h
-            x0, u0, K = (f.interpolate_at(key, np.array([t]))[0] for key in ("x0", "u0", "K"))
-            S = f.interpolate_at("S", np.array([t]))[0]
-            rho = f.interpolate_at("rho", np.array([t]))[0]
-            xbar = x - x0
-            worst = max(worst, float(np.max(np.einsum("ni,ij,nj->n", xbar, S, xbar) / rho)))
+        worst = 0.0  # the largest V/rho after the start (where it is 1 by construction)
+        for k in range(steps + 1):
+            xbar = x - x0s[k]
+            if k > 0:
+                worst = max(worst, float(np.max(
+                    np.einsum("ni,ij,nj->n", xbar, Ss[k], xbar) / rhos[k])))
+            if k == steps:
+                break
             theta = held.copy()
-            theta[:third] = worst_case_uncertainty(model, x[:third], 2.0 * xbar[:third] @ S)
+            theta[:third] = worst_case_uncertainty(model, x[:third], 2.0 * xbar[:third] @ Ss[k])
             if k % max(1, int(0.1 / h)) == 0:
                 held[third:2 * third] = random_extreme_uncertainty(model.uncertainty, third, rng)
-            demand = u0 - xbar @ K.T
+            demand = u0s[k] - xbar @ Ks[k].T
             x = x + h * model.dynamics_array(x, model.saturate(demand), theta)
         reached = np.max(np.abs(x - f.x0[-1]), axis=0)
         outlet = f.half_widths(len(f.t) - 1)
@@ -135,11 +138,11 @@ def flight_figures(library, forests: int, winds, density=None, horizon=None,
           f"{flight_settings.horizon}, preview {flight_settings.preview}")
     axis = model_for_library(library).progress_axis
     geometry = FunnelGeometry(library)  # derived once, shared by every flight
+    woods = [generate_forest(forest_settings, seed, axis) for seed in range(forests)]
     for wind in winds:
         for planner in ("funnel", "nominal"):
             outcomes, replan, guaranteed, replans = [], [], 0, 0
-            for seed in range(forests):
-                forest = generate_forest(forest_settings, seed, axis)
+            for seed, forest in enumerate(woods):
                 log = Flight(library, forest, flight_settings, planner, wind, seed,
                              geometry=geometry).run()
                 outcomes.append(log.outcome)

@@ -49,17 +49,25 @@ def compare_libraries(shipped_path, rebuilt_path) -> float:
     return worst if same else np.inf
 
 
-def refly(results_csv, count: int) -> tuple[int, int]:
-    from funnelkit.libio import read_library
+def refly(results_csv, count: int, library_path) -> tuple[int, int]:
+    """Fly again ``count`` flights of ``results_csv`` that flew the very file
+    ``library_path`` (matched by its SHA-256, not by name)."""
+    from funnelkit.libio import file_sha256, read_library
     from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.simulation.simulate import Flight
     from funnelkit.online.world.forest import generate_forest
 
-    rows = [r for r in csv.DictReader(open(results_csv)) if r["library"] == "plane2d"]
+    if not Path(results_csv).exists():
+        raise SystemExit(f"error: {results_csv} not found: run the issue-8 evaluation first "
+                         "(README, 'What the guarantee costs and buys')")
+    sha = file_sha256(library_path)
+    rows = [r for r in csv.DictReader(open(results_csv)) if r["library_sha256"] == sha]
+    if not rows:
+        raise SystemExit(f"error: no flight of {results_csv} flew {library_path} (sha256 {sha})")
     rng = np.random.default_rng(0)
     picks = [rows[i] for i in rng.choice(len(rows), size=min(count, len(rows)), replace=False)]
-    library = read_library(ROOT / "libraries/plane2d.h5")
+    library = read_library(library_path)
     forest_settings, flight_settings = settings_from_config_text(library.config_yaml)
     geometry = FunnelGeometry(library)
     same = 0
@@ -95,7 +103,7 @@ def main() -> int:
     worst = compare_libraries(args.shipped, rebuilt)
     print(f"   largest difference {worst:.2e} (target <= 1e-6)")
     print("2. flights of runs/issue8 flown again")
-    same, total = refly(ROOT / "runs/issue8/results.csv", args.flights)
+    same, total = refly(ROOT / "runs/issue8/results.csv", args.flights, args.shipped)
     print(f"   {same} of {total} flights give the same outcome and flight time")
     return 0 if worst <= 1e-6 and same == total else 1
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +25,6 @@ from funnelkit.models import MODELS as MODEL_CLASSES
 MODELS = tuple(MODEL_CLASSES)
 #: Collocation samples per trajectory, and extra tail samples per funnel, at most.
 MAX_TRAJECTORY_SAMPLES = 1000
-#: Vertices of the polygon that stands for the wind disc, at most.
-MAX_DISC_VERTICES = 64
-WIND_SETS = ("x-interval", "disc")
 
 UNCERTAINTY_METHODS = ("vertices", "s-procedure")
 CERTIFICATES = ("interval", "samples")
@@ -94,11 +91,10 @@ class FunnelConfig:
     mirror: bool = True  # compute one side of a mirror-symmetric library, mirror the other
     chain_margin: float = 0.0  # > 0: non-cyclic extent <= inlet, tapering to this fraction at T
     #: "box": the inlet is x0_des; "invariant": the robust invariant ellipsoid of the
-    #: linearised closed loop at the start, times inlet_scale, on the coordinates the
-    #: placement does not shift (x0_des keeps the shifted ones' half-widths).
+    #: linearised closed loop at the start, times inlet_scale, in every coordinate
+    #: (it replaces x0_des; :func:`funnelkit.offline.inlet.invariant_inlet`).
     inlet: str = "box"
     inlet_scale: float = 2.0
-    placement: str = "shift-xy-heading"  # the library's (composability.placement)
 
 
 @dataclass(frozen=True)
@@ -304,8 +300,9 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
             raise ConfigError(sb.key(str(name)), f"expected one of the {model} model's states "
                               f"({', '.join(cls.state_names)})")
         state_bounds[name] = sb.number(name, positive=True)
-    if "psidot" in cls.state_names and "psidot" not in state_bounds:  # the plane's own key
-        state_bounds["psidot"] = tr.number("psidot_bound", 3.0, positive=True)
+    for name, key in cls.state_bound_keys.items():  # the model's own keys, e.g. psidot_bound
+        if name not in state_bounds:
+            state_bounds[name] = tr.number(key, defaults["state_bounds"][name], positive=True)
     trajectories = TrajectoryConfig(
         start=tr.vector("start", n, list(defaults["start"])),
         samples=tr.integer("samples", 41, minimum=3, maximum=MAX_TRAJECTORY_SAMPLES),
@@ -392,7 +389,6 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     placement = comp.choice("placement", cls.placements, cls.placements[0])
     inlet_set = comp.choice("inlet_set", INLET_SETS, INLET_SETS[0])
     comp.finish()
-    funnel = replace(funnel, placement=placement)
     if inlet_set == "projection" and placement == "shift-xy-heading":
         raise ConfigError(
             "composability.inlet_set",

@@ -136,6 +136,11 @@ class Funnel:
         """Half-widths of the ellipsoid at sample ``index`` along each coordinate."""
         return np.sqrt(self.rho[index] * np.diag(np.linalg.inv(self.S[index])))
 
+    def _input_spread(self) -> np.ndarray:
+        """``(N, m)``: ``K_r S^-1 K_r'`` at each sample, for each input ``r``."""
+        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))  # (N, n, m)
+        return np.maximum(np.einsum("irk,ikr->ir", self.K, S_inv_Kt), 0.0)
+
     def input_demand(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lower, upper)``, each ``(N, m)``: the extremes of the control
         ``u0_i - K_i xbar`` over the section ``xbar' S_i xbar <= rho_i`` at each sample.
@@ -143,34 +148,19 @@ class Funnel:
         Row ``r`` of ``K_i xbar`` ranges over ``+-sqrt(rho_i K_r S_i^-1 K_r')`` on
         the ellipsoid (Cauchy-Schwarz in the ``S_i`` inner product).
         """
-        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))  # (N, n, m)
-        spread = np.einsum("irk,ikr->ir", self.K, S_inv_Kt)  # K_r S^-1 K_r'
-        radius = np.sqrt(self.rho[:, None] * np.maximum(spread, 0.0))
+        radius = np.sqrt(self.rho[:, None] * self._input_spread())
         return self.u0 - radius, self.u0 + radius
 
-    def max_input_demand(self) -> np.ndarray:
-        """``(m,)``: the largest ``|u|`` the controller may demand inside the funnel,
-        at the samples and between them.
+    def input_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lo, hi)`` (m,) on ``u0 - K xbar`` over the whole funnel, at the
+        samples and between them.
 
         On an interval ``u0`` is linear, ``K S^-1 K'`` is jointly convex in the
         linearly interpolated ``(K, S)`` and so at most its larger end value,
-        and ``rho`` is at most its larger end: per interval, the bound is
-        ``max |u0| + sqrt(max rho * max K S^-1 K')`` over the two ends.
+        and ``rho`` is at most its larger end: per interval, the control lies in
+        the range of ``u0`` there widened by ``sqrt(max rho * max K S^-1 K')``.
         """
-        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))
-        spread = np.maximum(np.einsum("irk,ikr->ir", self.K, S_inv_Kt), 0.0)  # (N, m)
-        if len(self.t) == 1:
-            return np.abs(self.u0[0]) + np.sqrt(self.rho[0] * spread[0])
-        u = np.maximum(np.abs(self.u0[:-1]), np.abs(self.u0[1:]))
-        rho = np.maximum(self.rho[:-1], self.rho[1:])[:, None]
-        radius = np.sqrt(rho * np.maximum(spread[:-1], spread[1:]))
-        return np.max(u + radius, axis=0)
-
-    def input_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds ``(lo, hi)`` (m,) on ``u0 - K xbar`` over the whole funnel,
-        between samples too (same interval bound as :meth:`max_input_demand`)."""
-        S_inv_Kt = np.linalg.solve(self.S, np.swapaxes(self.K, 1, 2))
-        spread = np.maximum(np.einsum("irk,ikr->ir", self.K, S_inv_Kt), 0.0)  # (N, m)
+        spread = self._input_spread()
         if len(self.t) == 1:
             radius = np.sqrt(self.rho[0] * spread[0])
             return self.u0[0] - radius, self.u0[0] + radius
@@ -179,6 +169,12 @@ class Funnel:
         lo = np.minimum(self.u0[:-1], self.u0[1:]) - radius
         hi = np.maximum(self.u0[:-1], self.u0[1:]) + radius
         return np.min(lo, axis=0), np.max(hi, axis=0)
+
+    def max_input_demand(self) -> np.ndarray:
+        """``(m,)``: the largest ``|u|`` the controller may demand inside the funnel,
+        at the samples and between them (:meth:`input_range`)."""
+        lo, hi = self.input_range()
+        return np.maximum(-lo, hi)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ MAX_FLIGHTS = 100_000
 MAX_VERIFY_SAMPLES = 100_000
 #: Funnels in one library, and samples in one funnel (the datasets' length).
 MAX_FUNNELS = 1_000
+#: Vertices of the polygon that stands for a disturbance disc, at most.
+MAX_DISC_VERTICES = 64
 MAX_FUNNEL_SAMPLES = 100_000
 #: ``--jobs``: worker processes of ``build`` and ``evaluate``.
 MAX_JOBS = 64

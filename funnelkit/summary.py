@@ -39,6 +39,7 @@ def summary_rows(library: FunnelLibrary) -> list[FunnelRow]:
     angle = _angle_index(library)
     for i, f in enumerate(library.funnels):
         hw = f.half_widths(len(f.t) - 1)
+        lo, hi = f.input_range()  # max_input_demand is max(-lo, hi)
         rows.append(
             FunnelRow(
                 name=f.name,
@@ -51,8 +52,8 @@ def summary_rows(library: FunnelLibrary) -> list[FunnelRow]:
                 verified=f.verified,
                 successors=len(library.successors(i)),
                 seconds=float(f.diagnostics.get("seconds", np.nan)),
-                max_input=tuple(float(v) for v in f.max_input_demand()),
-                input_range=tuple(zip(*(map(float, side) for side in f.input_range()))),
+                max_input=tuple(float(v) for v in np.maximum(-lo, hi)),
+                input_range=tuple(zip(map(float, lo), map(float, hi))),
                 input_min=library.input_min,
                 input_max=library.input_max,
             )

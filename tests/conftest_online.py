@@ -20,6 +20,9 @@ from funnelkit.libio import write_library
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 
+#: The plane's heading coordinate, which placements of its funnels turn.
+PLANE_HEADING = Plane2D.heading_index
+
 START = np.array([0.0, 0.0, math.pi / 2, 0.0])
 Q = np.diag([10.0, 0.5, 10.0, 1.0])
 R = np.array([[0.1]])

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest_online import PLANE_HEADING
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.models import model_for_library
@@ -51,9 +52,11 @@ def worst_ratio(f_i, f_j, mode, rng, fixed=False) -> float:
     at each state's pose (or, ``fixed``, once at i's nominal end pose)."""
     states = outlet_boundary(f_i, rng)
     if fixed:
-        own = place(f_j.x0[0], pose_of(f_i.x0[-1]), mode).to_own(states)
+        pose = pose_of(f_i.x0[-1], PLANE_HEADING)
+        own = place(f_j.x0[0], pose, mode, PLANE_HEADING).to_own(states)
     else:
-        own = np.array([place(f_j.x0[0], pose_of(x), mode).to_own(x) for x in states])
+        own = np.array([place(f_j.x0[0], pose_of(x, PLANE_HEADING), mode, PLANE_HEADING).to_own(x)
+                        for x in states])
     xbar = own - f_j.x0[0]
     xbar = np.where(f_j.angular, wrap_angle(xbar), xbar)  # as Funnel.deviation
     values = np.einsum("ki,ij,kj->k", xbar, f_j.S[0], xbar)
@@ -147,7 +150,7 @@ def test_heading_rotation_is_the_placements_linear_part():
     for _ in range(10):
         start = np.array([*rng.normal(size=2), rng.uniform(-math.pi, math.pi), rng.normal()])
         pose = (*rng.normal(size=2) * 10, rng.uniform(-math.pi, math.pi))
-        placement = place(start, pose, "shift-xy-heading")
+        placement = place(start, pose, "shift-xy-heading", PLANE_HEADING)
         dx = rng.normal(size=4)
         moved = placement.to_world(start + dx) - placement.to_world(start)
         np.testing.assert_allclose(moved, heading_rotation(placement.turn) @ dx, atol=1e-12)

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from conftest_online import make_library
 from scipy.optimize import minimize
+from test_composability_relation import outlet_boundary
 
 from funnelkit.libio import read_library
 from funnelkit.models import model_for_library
@@ -47,15 +48,22 @@ def geometry(plane):
     return FunnelGeometry(plane)
 
 
+@pytest.fixture(scope="module")
+def slice_geometry(plane):
+    """The same funnels under condition (5)."""
+    return FunnelGeometry(dataclasses.replace(plane, inlet_set="slice"))
+
+
 QUAD = Path(__file__).resolve().parents[1] / "libraries" / "quad2d.h5"
 
 
 @pytest.fixture(scope="module")
 def quad():
-    """The shipped quadrotor library under condition (4)."""
-    if not QUAD.exists():
-        pytest.skip("libraries/quad2d.h5 not built")
-    library = projected(read_library(QUAD))
+    """The shipped quadrotor library (tracked in git: a missing file fails), whose
+    stored relation is condition (4), as recomputed here."""
+    library = read_library(QUAD)
+    assert library.inlet_set == "projection"
+    np.testing.assert_array_equal(library.composable, projected(library).composable)
     return library, FunnelGeometry(library)
 
 
@@ -106,21 +114,11 @@ def test_the_inlet_test_is_the_least_V_over_translations(plane, geometry, seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_the_projection_holds_every_state_the_slice_holds(seed):
+def test_the_projection_holds_every_state_the_slice_holds(plane, geometry, slice_geometry, seed):
     rng = np.random.default_rng(seed)
-    library = make_library(placement="shift-xy", rho_scale=3.0)
-    slice_ = FunnelGeometry(library)
-    projection = FunnelGeometry(projected(library))
     for _ in range(50):
-        x = near_inlet(rng, library.funnels[0], 2.0)
-        assert np.all(projection.inlet(x) <= slice_.inlet(x) * (1 + 1e-12) + 1e-12)
-
-
-def outlet_boundary(rng, funnel, count):
-    L = np.linalg.cholesky(np.linalg.inv(funnel.S[-1]) * funnel.rho[-1])
-    z = rng.normal(size=(count, len(funnel.x0[-1])))
-    z /= np.linalg.norm(z, axis=1, keepdims=True)
-    return funnel.x0[-1] + z @ L.T
+        x = near_inlet(rng, plane.funnels[0], 2.0)
+        assert np.all(geometry.inlet(x) <= slice_geometry.inlet(x) * (1 + 1e-12) + 1e-12)
 
 
 @pytest.mark.parametrize("inlets", ["shipped", "shrunk"])
@@ -130,13 +128,15 @@ def test_condition_4_is_exact_on_the_relation(quad, inlets):
     The shipped library composes in every pair; with some inlets shrunk, some
     pairs are refused."""
     plane, geometry = quad
+    if inlets == "shipped":
+        assert plane.composable.all()  # the README's 25 of 25
     if inlets == "shrunk":
         plane = shrunk(plane, [1.0, 0.5, 0.6, 0.7, 0.8][: len(plane.funnels)])
         geometry = FunnelGeometry(plane)
         assert plane.composable.any() and not plane.composable.all()
     rng = np.random.default_rng(1)
     for i, fi in enumerate(plane.funnels):
-        states = outlet_boundary(rng, fi, 3000)
+        states = outlet_boundary(fi, rng, 3000)
         values = np.array([geometry.inlet(x) for x in states])  # (3000, F)
         for j in range(len(plane.funnels)):
             if plane.composable[i, j]:
@@ -175,7 +175,7 @@ def test_look_ahead_start_errors_cover_every_outlet_state(which, request):
             assert np.allclose(at_end.to_world(start_j)[:2], nominal[:2], atol=1e-9)
             Sigma = geometry.start_error(i, j)[:2, :2]
             worst = 0.0
-            for x in outlet_boundary(rng, fi, 400):
+            for x in outlet_boundary(fi, rng, 400):
                 start = geometry.place(j, first.to_world(x)).to_world(start_j)[:2]
                 e = start - nominal[:2]
                 worst = max(worst, float(e @ np.linalg.solve(Sigma, e)))
@@ -183,16 +183,6 @@ def test_look_ahead_start_errors_cover_every_outlet_state(which, request):
             assert 0.8 <= worst <= 1.0 + 1e-9, (i, j, worst)
             assert np.sqrt(np.linalg.eigvalsh(Sigma)[-1]) <= geometry.sections.outlet_shift[i] \
                 + 1e-12
-
-
-def test_the_slice_geometry_places_at_the_state():
-    library = make_library()
-    geometry = FunnelGeometry(library)
-    x = library.funnels[1].x0[0] + np.array([4.0, -1.0, 0.2, 0.01])
-    for f, funnel in enumerate(library.funnels):
-        placement = geometry.place(f, x)
-        assert np.allclose(placement.to_world(funnel.x0[0])[[0, 1, 2]], x[[0, 1, 2]])
-        assert np.isclose(geometry.inlet(x)[f], value_at(funnel, placement, x), rtol=1e-9)
 
 
 def test_the_config_refuses_projection_with_a_turning_placement():

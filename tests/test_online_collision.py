@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest_online import PLANE_HEADING
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -168,7 +169,7 @@ def scene(rng, lib, trees=3, spread=1.2):
     f = int(rng.integers(len(lib.funnels)))
     funnel = lib.funnels[f]
     pose = (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-math.pi, math.pi))
-    placement = place(funnel.x0[0], pose, lib.placement)
+    placement = place(funnel.x0[0], pose, lib.placement, PLANE_HEADING)
     polygons = []
     for _ in range(trees):
         t = rng.uniform(funnel.t[0], funnel.t[-1])
@@ -231,7 +232,8 @@ def test_verdicts_do_not_depend_on_tree_order_or_a_common_rigid_motion(lib, sect
     moved_pose_xy = R @ np.array(placement.position) + b
     # Rotating the world counter-clockwise by a turns headings clockwise by -a.
     moved = place(
-        funnel.x0[0], (*moved_pose_xy, funnel.x0[0, 2] + placement.turn - a), lib.placement
+        funnel.x0[0], (*moved_pose_xy, funnel.x0[0, 2] + placement.turn - a), lib.placement,
+        PLANE_HEADING,
     )
     moved_polygons = [v @ R.T + b for v in polygons]
     assert shuffled[0] == base[0] and math.isclose(shuffled[1], base[1], rel_tol=1e-9)
@@ -243,7 +245,7 @@ def test_verdicts_do_not_depend_on_tree_order_or_a_common_rigid_motion(lib, sect
 def test_the_remaining_part_only_is_checked_from_an_interval_on(lib, sections):
     f = 0
     funnel = lib.funnels[f]
-    placement = place(funnel.x0[0], (0.0, 0.0, math.pi / 2), lib.placement)
+    placement = place(funnel.x0[0], (0.0, 0.0, math.pi / 2), lib.placement, PLANE_HEADING)
     tree = random_polygon(np.random.default_rng(1), np.array([0.0, 1.0]), 0.2, 5)  # near the start
     trees = TreeSet.of(Forest(0, OPEN, [tree]))
     checker = CollisionChecker(sections)
@@ -261,9 +263,9 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
     F = len(lib.funnels)
     i, j = int(rng.integers(F)), int(rng.integers(F))
     fi, fj = lib.funnels[i], lib.funnels[j]
-    first = place(fi.x0[0], (0.0, 0.0, math.pi / 2), lib.placement)
+    first = place(fi.x0[0], (0.0, 0.0, math.pi / 2), lib.placement, PLANE_HEADING)
     end = first.to_world(fi.x0[-1])
-    nominal = place(fj.x0[0], end[:3], lib.placement)
+    nominal = place(fj.x0[0], end[:3], lib.placement, PLANE_HEADING)
     t = rng.uniform(fj.t[0], fj.t[-1])
     centre = nominal.to_world(fj.interpolate("x0", t)[:2]) + rng.normal(size=2) * 3.0
     tree = random_polygon(rng, centre, rng.uniform(0.2, 1.0))
@@ -272,7 +274,7 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
     result = CollisionChecker(sections).check([PlacedFunnel(row, nominal)], trees)[0]
     if not result.clear:
         return
-    Sigma = outlet_pose_shape(fi)
+    Sigma = outlet_pose_shape(fi, PLANE_HEADING)
     L = np.linalg.cholesky(Sigma)
     for _ in range(6):
         u = rng.normal(size=3)
@@ -280,7 +282,7 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
         actual_own = fi.x0[-1].copy()
         actual_own[:3] += e
         actual = first.to_world(actual_own)
-        placed = place(fj.x0[0], actual[:3], lib.placement)
+        placed = place(fj.x0[0], actual[:3], lib.placement, PLANE_HEADING)
         assert funnel_min_ratio(fj, placed, tree) >= 1.0
 
 

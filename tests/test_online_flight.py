@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, make_library
+from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
 
 from funnelkit.libio import read_library
 from funnelkit.models import model_for_library
@@ -98,7 +98,7 @@ def test_the_fast_track_agrees_with_the_library_funnel(library):
 
     rng = np.random.default_rng(1)
     for funnel in library.funnels[::3]:
-        placement = place(funnel.x0[0], (1.0, -2.0, 2.2), library.placement)
+        placement = place(funnel.x0[0], (1.0, -2.0, 2.2), library.placement, PLANE_HEADING)
         track = PlacedTrack(funnel, placement)
         for tau in rng.uniform(-0.1, funnel.duration + 0.1, 10):
             own = funnel.interpolate("x0", tau) + rng.normal(size=4) * 0.1
@@ -143,7 +143,7 @@ def test_the_adversary_pushes_hardest(library):
 
     model = model_for_library(library)
     funnel = library.funnels[3]
-    placement = place(funnel.x0[0], (2.0, 5.0, 1.9), library.placement)
+    placement = place(funnel.x0[0], (2.0, 5.0, 1.9), library.placement, PLANE_HEADING)
     wind = Wind("adversarial", model, 0)
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -165,16 +165,18 @@ def test_the_adversary_pushes_hardest(library):
 
 
 def test_the_adversary_does_not_push_where_v_is_flat(library):
-    """On the funnel's centre (dV/dx = 0) no push makes V grow: the adversarial
-    wind is zero there, as it always was (a regression of the model refactor
-    pushed at full radius along x, and changed every adversarial flight)."""
+    """Exactly on the funnel's centre (dV/dx = 0 in floating point, as at a
+    flight's start) no push makes V grow: the adversarial wind is zero there, as
+    before the model refactor (a regression pushed at full radius along x, and
+    changed every adversarial flight).  Anywhere else the gradient, however
+    small, picks the maximiser at full radius."""
     from funnelkit.models import model_for_library
     from funnelkit.online.planning.placement import place
     from funnelkit.online.planning.tracking import PlacedTrack
 
     model = model_for_library(library)
     funnel = library.funnels[0]
-    placement = place(funnel.x0[0], (0.0, 0.0, funnel.x0[0][2]), library.placement)
+    placement = place(funnel.x0[0], (0.0, 0.0, funnel.x0[0][2]), library.placement, PLANE_HEADING)
     theta = Wind("adversarial", model, 0).theta(
         0.0, placement.to_world(funnel.x0[0]), (PlacedTrack(funnel, placement), 0.0)
     )

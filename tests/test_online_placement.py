@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from conftest_online import PLANE_HEADING
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -46,7 +47,7 @@ def test_a_placed_trajectory_is_a_trajectory_of_the_true_dynamics(pose, amplitud
     """Fly the same input from an own-frame start and from its placed image; the
     world run must be the placed own-frame run (with the wind turned along)."""
     start = np.array([0.0, 0.0, math.pi / 2, 0.1])
-    placement = place(start, pose, "shift-xy-heading")
+    placement = place(start, pose, "shift-xy-heading", PLANE_HEADING)
 
     def u_of(t):
         return amplitude * math.sin(3.0 * t)
@@ -66,7 +67,7 @@ def test_a_placed_trajectory_is_a_trajectory_of_the_true_dynamics(pose, amplitud
 
 def test_turning_the_heading_turns_the_velocity_clockwise():
     start = np.array([0.0, 0.0, math.pi / 2, 0.0])
-    placement = place(start, (0.0, 0.0, math.pi / 2 + 0.3), "shift-xy-heading")
+    placement = place(start, (0.0, 0.0, math.pi / 2 + 0.3), "shift-xy-heading", PLANE_HEADING)
     ahead = placement.to_world(np.array([0.0, 1.0]))  # one metre along +y in the own frame
     # Clockwise by 0.3 rad from +y: towards +x.
     assert np.allclose(ahead, [math.sin(0.3), math.cos(0.3)])
@@ -76,7 +77,7 @@ def test_turning_the_heading_turns_the_velocity_clockwise():
 
 def test_translation_only_placement_keeps_the_heading():
     start = np.array([0.0, 0.0, math.pi / 2, 0.0])
-    placement = place(start, (3.0, 4.0, 2.0), "shift-xy")
+    placement = place(start, (3.0, 4.0, 2.0), "shift-xy", PLANE_HEADING)
     assert placement.turn == 0.0
     assert np.allclose(placement.to_world(np.array([1.0, 2.0, 1.5, 0.2])), [4.0, 6.0, 1.5, 0.2])
 
@@ -85,7 +86,7 @@ def test_translation_only_placement_keeps_the_heading():
 @settings(max_examples=40, deadline=None)
 def test_round_trips_half_planes_and_batched_placement_agree(pose, points):
     start = np.array([0.5, -1.0, 1.2, 0.0])
-    placement = place(start, pose, "shift-xy-heading")
+    placement = place(start, pose, "shift-xy-heading", PLANE_HEADING)
     p = np.array(points)
     assert np.allclose(placement.to_own(placement.to_world(p)), p, atol=1e-9)
     normals = np.array([[1.0, 0.0], [0.0, 1.0], [-0.6, 0.8]])
@@ -98,6 +99,7 @@ def test_round_trips_half_planes_and_batched_placement_agree(pose, points):
         start = np.array([[0.5, -1.0, 1.2, 0.0]])
         end = np.array([[2.0, 8.0, 1.5, 0.0]])
 
-    turn, st_, position, end = place_batch(Sections, True, np.array([pose]), np.array([0]))
+    turn, st_, position, end = place_batch(Sections, True, np.array([pose]), np.array([0]),
+                                           PLANE_HEADING)
     assert math.isclose(turn[0], placement.turn, abs_tol=1e-12)
     assert np.allclose(end[0, :2], placement.to_world(Sections.end[0])[:2])

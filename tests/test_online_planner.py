@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, make_library
+from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_online_collision import funnel_min_ratio, random_polygon
@@ -77,13 +77,13 @@ def test_a_returned_plan_misses_every_known_tree_and_composes(
     if not plan.guaranteed:
         return
     # Guaranteed: the second funnel misses the trees wherever in the outlet the plane arrives.
-    L = np.linalg.cholesky(outlet_pose_shape(f1))
+    L = np.linalg.cholesky(outlet_pose_shape(f1, PLANE_HEADING))
     for _ in range(4):
         u = rng.normal(size=3)
         end = f1.x0[-1].copy()
         end[:3] += L @ (u / np.linalg.norm(u))
         actual = first.placement.to_world(end)
-        placed = place(f2.x0[0], actual[:3], lib.placement)
+        placed = place(f2.x0[0], actual[:3], lib.placement, PLANE_HEADING)
         for v in forest.obstacles:
             assert funnel_min_ratio(f2, placed, v) >= 1.0
 
@@ -102,11 +102,11 @@ def brute_force_keys(lib, sections, checker, x, trees, cap, look_ahead, preview,
 
     def after(step_funnel, placement, j):
         end = placement.to_world(lib.funnels[step_funnel].x0[-1])
-        return place(lib.funnels[j].x0[0], end[:3], lib.placement)
+        return place(lib.funnels[j].x0[0], end[:3], lib.placement, PLANE_HEADING)
 
     keys = {}
     for i in range(len(lib.funnels)):
-        p1 = place(lib.funnels[i].x0[0], tuple(x[:3]), lib.placement)
+        p1 = place(lib.funnels[i].x0[0], tuple(x[:3]), lib.placement, PLANE_HEADING)
         if lib.funnels[i].value(p1.to_own(x), 0.0) > lib.funnels[i].rho[0]:
             continue
         c1 = check(i, p1)
@@ -263,5 +263,5 @@ def test_the_inlet_test_is_the_funnel_placed_at_the_state(lib, geometry, seed):
     x = random_state(rng) + np.array([0.0, 0.0, 0.0, rng.normal(scale=0.3)])
     values = geometry.inlet(x)
     for f, value in zip(lib.funnels, values):
-        placement = place(f.x0[0], tuple(x[:3]), lib.placement)
+        placement = place(f.x0[0], tuple(x[:3]), lib.placement, PLANE_HEADING)
         assert np.isclose(value, f.value(placement.to_own(x), 0.0) / f.rho[0], rtol=1e-9)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, make_library
+from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -77,7 +77,7 @@ def wall_scene(rng, lib, near=1.2):
     f = int(rng.integers(len(lib.funnels)))
     funnel = lib.funnels[f]
     pose = (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-math.pi, math.pi))
-    placement = place(funnel.x0[0], pose, lib.placement)
+    placement = place(funnel.x0[0], pose, lib.placement, PLANE_HEADING)
     x = placement.to_world(funnel.x0[:, :2])[:, 0]
     lo, hi = x.min() - rng.uniform(-0.3, near), x.max() + rng.uniform(-0.3, near)
     if rng.random() < 0.3:
@@ -150,9 +150,9 @@ def test_look_ahead_rows_keep_every_outlet_placement_off_the_walls(lib, sections
     F = len(lib.funnels)
     i, j = int(rng.integers(F)), int(rng.integers(F))
     fi, fj = lib.funnels[i], lib.funnels[j]
-    first = place(fi.x0[0], (0.0, 0.0, math.pi / 2), lib.placement)
+    first = place(fi.x0[0], (0.0, 0.0, math.pi / 2), lib.placement, PLANE_HEADING)
     end = first.to_world(fi.x0[-1])
-    nominal = place(fj.x0[0], end[:3], lib.placement)
+    nominal = place(fj.x0[0], end[:3], lib.placement, PLANE_HEADING)
     p = nominal.to_world(fj.interpolate("x0", rng.uniform(fj.t[0], fj.t[-1]))[:2])
     lo, hi = rng.uniform(0.0, 4.0, size=2)
     bounds = (p[0] - lo, p[0] + hi, -FAR, FAR)
@@ -161,18 +161,18 @@ def test_look_ahead_rows_keep_every_outlet_placement_off_the_walls(lib, sections
         0
     ].clear:
         return
-    L = np.linalg.cholesky(outlet_pose_shape(fi))
+    L = np.linalg.cholesky(outlet_pose_shape(fi, PLANE_HEADING))
     for _ in range(6):
         u = rng.normal(size=3)
         actual_own = fi.x0[-1].copy()
         actual_own[:3] += L @ (u / np.linalg.norm(u)) * rng.uniform(0.5, 1.0) ** (1 / 3)
-        placed = place(fj.x0[0], first.to_world(actual_own)[:3], lib.placement)
+        placed = place(fj.x0[0], first.to_world(actual_own)[:3], lib.placement, PLANE_HEADING)
         assert funnel_min_wall_ratio(fj, placed, bounds) >= 1.0
 
 
 def test_walls_and_trees_are_checked_together(lib, sections):
     funnel = lib.funnels[0]
-    placement = place(funnel.x0[0], (0.0, 0.0, math.pi / 2), lib.placement)
+    placement = place(funnel.x0[0], (0.0, 0.0, math.pi / 2), lib.placement, PLANE_HEADING)
     checker = CollisionChecker(sections)
     tree = np.array([[-0.2, 4.0], [0.2, 4.0], [0.2, 4.4], [-0.2, 4.4]])
     narrow = Forest(10.0, (-0.05, 5.0, 0.0, 10.0), (tree,))

@@ -22,7 +22,7 @@ from funnelkit.online.world.forest import generate_forest
 
 LIBRARY = Path(__file__).resolve().parents[1] / "libraries" / "quad2d.h5"
 
-pytestmark = pytest.mark.skipif(not LIBRARY.exists(), reason="libraries/quad2d.h5 not built")
+# The library is tracked in git, so a missing file is a broken checkout: no skip.
 
 
 @pytest.fixture(scope="module")

@@ -69,7 +69,8 @@ def test_remainder_bound_is_at_most_the_reference_upper_bound():
 def one_step(index=3, margin=1e-7):
     data, traj, ctrl = reference_case("trim_tuned_case")
     model = Plane2D(X_INTERVAL)
-    vdot = scaled_vdot(model, traj.x[index], ctrl.K[index], ctrl.S[index], ctrl.Sdot[index], 0.3, 3)
+    vdot = scaled_vdot(model, traj.x[index], ctrl.K[index], ctrl.S[index], ctrl.Sdot[index], 0.3, 3,
+                       traj.u[index])
     polys = [vdot.at(theta) for theta in model.theta_vertices(0.0)]
     program = build_step(step_structure(4, 2, 2), polys, traj.t[1] - traj.t[0], margin)
     return program, polys, solve_step(program)
@@ -113,7 +114,7 @@ def test_remainder_bound_covers_the_true_dynamics():
     for i in (0, 20, 39):
         rho = 3.0
         eps = model.remainder_bound(ctrl.S[i], rho, 3)
-        vdot = scaled_vdot(model, traj.x[i], ctrl.K[i], ctrl.S[i], ctrl.Sdot[i], rho, 3)
+        vdot = scaled_vdot(model, traj.x[i], ctrl.K[i], ctrl.S[i], ctrl.Sdot[i], rho, 3, traj.u[i])
         z = rng.normal(size=(400, 4))
         z /= np.linalg.norm(z, axis=1, keepdims=True)
         xbar = z @ vdot.T.T

@@ -86,6 +86,9 @@ class Model(ABC):
     #: Defaults of the build config's model-shaped entries: ``start``, ``Q``, ``S_T``,
     #: ``x0_des`` (half-widths) and ``shape_weights``.
     config_defaults: dict = {}
+    #: ``trajectories:`` keys that bound one state each, by state name (the plane's
+    #: ``psidot_bound``); their defaults are ``config_defaults["state_bounds"]``.
+    state_bound_keys: dict = {}
 
     def __init__(self, input_min=None, input_max=None):
         """``input_min``/``input_max``: the plant's input limits, one entry per

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funnelkit.limits import MAX_DISC_VERTICES
 from funnelkit.models.base import Mirror, Model, TaylorParts
-from funnelkit.models.uncertainty import UncertaintySet
+from funnelkit.models.uncertainty import DISTURBANCE_SETS, UncertaintySet
 from funnelkit.polynomial import Polynomial, trig_taylor
 
 
@@ -75,7 +76,9 @@ class Plane2D(Model):
         "S_T": (100.0, 0.5, 100.0, 300.0),
         "x0_des": (0.02, 0.02, 0.02, 0.4),
         "shape_weights": (1.0, 1.0, 100.0, 1.0),
+        "state_bounds": {"psidot": 3.0},
     }
+    state_bound_keys = {"psidot": "psidot_bound"}
     parameter_kinds = {
         "v_nominal": "real", "v_min": "real", "v_max": "real",
         "wind_min": "real", "wind_max": "real", "wind_set": "text",
@@ -104,7 +107,7 @@ class Plane2D(Model):
         if not p["wind_min"] <= 0.0 <= p["wind_max"]:
             raise ValueError(f"wind_min: expected wind_min <= 0 <= wind_max, found "
                              f"{p['wind_min']:g}, {p['wind_max']:g}")
-        if p["wind_set"] not in ("x-interval", "disc"):
+        if p["wind_set"] not in DISTURBANCE_SETS:
             raise ValueError(f"wind_set: expected 'x-interval' or 'disc', found {p['wind_set']!r}")
         bounds = UncertaintyBounds(**{k: p[k] for k in cls.parameter_kinds},
                                    disc_polygon_vertices=int(p.get("disc_polygon_vertices", 8)))
@@ -119,9 +122,9 @@ class Plane2D(Model):
             "v_max": unc.number("v_max", 10.5, positive=True),
             "wind_min": unc.number("wind_min", -0.3),
             "wind_max": unc.number("wind_max", 0.3),
-            "wind_set": unc.choice("wind_set", ("x-interval", "disc"), "disc"),
+            "wind_set": unc.choice("wind_set", DISTURBANCE_SETS, "disc"),
             "disc_polygon_vertices": unc.integer("disc_polygon_vertices", 8, minimum=3,
-                                                 maximum=64),
+                                                 maximum=MAX_DISC_VERTICES),
         }
         if not out["v_min"] <= out["v_nominal"] <= out["v_max"]:
             raise ValueError("v_nominal: expected v_min <= v_nominal <= v_max")

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from funnelkit.limits import MAX_DISC_VERTICES
 from funnelkit.models.base import Model, TaylorParts
 from funnelkit.models.uncertainty import UncertaintySet
 from funnelkit.polynomial import Polynomial, trig_taylor
@@ -89,7 +90,7 @@ class Quad2D(Model):
         out["disturbance_radius"] = uncertainty.number(
             "disturbance_radius", DEFAULTS["disturbance_radius"], nonnegative=True)
         out["disc_polygon_vertices"] = uncertainty.integer("disc_polygon_vertices", 8,
-                                                           minimum=3, maximum=64)
+                                                           minimum=3, maximum=MAX_DISC_VERTICES)
         return out
 
     # -- dynamics -------------------------------------------------------------------

@@ -169,12 +169,8 @@ class UncertaintySet:
             out[:, k], out[:, k + 1] = self.radius * np.cos(angle), self.radius * np.sin(angle)
         return out
 
-    def signal_count(self) -> int:
-        """Signals :meth:`from_signals` reads: one per scalar and two for ``d``."""
-        return self.n_scalars + 2
-
     def from_signals(self, s, push=None, bias: float = 0.6) -> np.ndarray:
-        """A member from signals ``s`` in ``[-1, 1]`` (``signal_count`` of them).
+        """A member from ``dim`` signals ``s`` in ``[-1, 1]`` (one per scalar, two for ``d``).
 
         Without ``push``: scalars across their intervals, ``d`` over the set.
         With a unit 2-vector ``push``: ``d`` biased along ``push``, its component

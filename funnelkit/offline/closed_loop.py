@@ -82,18 +82,19 @@ def scaled_vdot(
     Sdot: np.ndarray,
     rho: float,
     order: int,
+    u0: np.ndarray,
     offset: np.ndarray | None = None,
-    u0: np.ndarray | None = None,
 ) -> ScaledVdot:
     """The parts of ``Vdot / rho`` in scaled coordinates at one time sample.
 
     ``offset`` is ``f(x0, u0, theta0) - x0dot`` when the centre moves with a
     velocity ``x0dot`` other than the nominal dynamics (the slope of the
-    linearly interpolated trajectory); it enters as a constant drift.
+    linearly interpolated trajectory); it enters as a constant drift.  ``u0``
+    is the nominal input there (``B(x) u0`` changes with the state for a model
+    whose input matrix does).
     """
     n = model.n_states
     T = scaling_matrix(S, rho)
-    u0 = np.zeros(model.n_inputs) if u0 is None else u0
     parts = model.taylor_parts(x0, order)
     F, G = parts.F, parts.G
     theta0 = model.nominal_theta()

@@ -68,12 +68,16 @@ def ellipsoid_contains(A_outer, c_outer, A_inner, c_inner) -> tuple[bool, float]
     return margin >= -CONTAINMENT_TOL, margin
 
 
+def _projection(funnel: Funnel, k: int, keep) -> tuple[np.ndarray, np.ndarray]:
+    """Shape ``A`` and centre of sample ``k``'s ellipsoid projected onto ``keep``."""
+    keep = np.asarray(keep, bool)
+    S_inv = np.linalg.inv(funnel.S[k])
+    return np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[k], funnel.x0[k][keep]
+
+
 def outlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape ``A`` and centre of the outlet projected onto coordinates ``keep``."""
-    keep = np.asarray(keep, bool)
-    S_inv = np.linalg.inv(funnel.S[-1])
-    A = np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[-1]
-    return A, funnel.x0[-1][keep]
+    return _projection(funnel, -1, keep)
 
 
 def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
@@ -86,10 +90,7 @@ def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
 def inlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape and centre of the inlet projected onto coordinates ``keep``: the
     Schur complement of the shifted block, ``min`` of ``V(x, 0)`` over the others."""
-    keep = np.asarray(keep, bool)
-    S_inv = np.linalg.inv(funnel.S[0])
-    A = np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[0]
-    return A, funnel.x0[0][keep]
+    return _projection(funnel, 0, keep)
 
 
 def composable_pair(f_i: Funnel, f_j: Funnel, placement: str, model,
@@ -114,7 +115,7 @@ def composable_projection(f_i: Funnel, f_j: Funnel, placement: str, model) -> tu
 RULES = {"slice": composable_pair, "projection": composable_projection}
 
 
-def heading_rotation(delta: float, n: int = 4, heading: int = 2, position=(0, 1)) -> np.ndarray:
+def heading_rotation(delta: float, n: int = 4, position=(0, 1)) -> np.ndarray:
     """Deviation map of a placement that turns the heading (state ``heading``) by
     ``delta``: the position plane turns with it.
 
@@ -134,7 +135,7 @@ def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[b
     h = model.heading_index
     n = len(cyclic)
     if h is not None and cyclic[h]:
-        R = heading_rotation(float(f_i.x0[-1][h] - f_j.x0[0][h]), n, h, model.position)
+        R = heading_rotation(float(f_i.x0[-1][h] - f_j.x0[0][h]), n, model.position)
     else:
         R = np.eye(n)
     S_in = R @ f_j.S[0] @ R.T / f_j.rho[0]

@@ -113,12 +113,15 @@ def fit_funnel_intervals(
     input_min = np.asarray(model.input_min, float) if config.input_limits else None
     input_max = np.asarray(model.input_max, float) if config.input_limits else None
     x0_des = np.asarray(config.x0_des, float)
-    invariant = None
+    invariant_target = None
     if config.inlet == "invariant":
         x0_des, invariant = invariant_inlet(
             model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
             config.inlet_scale, where=where,
         )
+        # Half-widths measured along the invariant ellipsoid's axes: the funnel
+        # is kept near the shape that the closed loop can hold.
+        invariant_target = np.linalg.inv(invariant)
     if config.shape == "free":
         M = [x0_des]
         rho0 = 1.0
@@ -171,10 +174,8 @@ def fit_funnel_intervals(
         room = np.concatenate([room, taper * chain_room])
         if config.shape != "free":
             target = nominal.riccati_shape(t_b)
-        elif invariant is not None:
-            # Half-widths measured along the invariant ellipsoid's axes: the funnel
-            # is kept near the shape that the closed loop can hold.
-            target = np.linalg.inv(invariant)
+        elif invariant_target is not None:
+            target = invariant_target
         else:
             target = model.path_weight(b.x0, np.diag(config.shape_weights))
         program = build_interval(

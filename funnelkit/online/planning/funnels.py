@@ -57,7 +57,7 @@ INLET_TOL = 0.0
 
 
 def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
-                heading: int | None = 2):
+                heading: int | None):
     """Placements of ``funnel (n,)`` with their starts at world poses ``pose (n, 3)``
     (position and heading value, :func:`placement.pose_of`): arrays ``turn (n,)``,
     own ``start (n, 2)``, world ``position (n, 2)``, and the nominal world end

@@ -39,7 +39,7 @@ class Placement:
     turn: float
     start: tuple[float, float]
     position: tuple[float, float]
-    heading: int | None = 2
+    heading: int | None
 
     @property
     def to_world_rotation(self) -> np.ndarray:
@@ -71,7 +71,7 @@ class Placement:
         return np.asarray(v, dtype=float) @ rotation(self.turn).T
 
 
-def place(start: np.ndarray, pose, mode: str, heading: int | None = 2) -> Placement:
+def place(start: np.ndarray, pose, mode: str, heading: int | None) -> Placement:
     """The placement putting a funnel that starts at own-frame state ``start``
     at the world pose ``pose = (x, y, heading value)`` (:func:`pose_of`)."""
     if mode not in PLACEMENTS:
@@ -86,7 +86,7 @@ def place(start: np.ndarray, pose, mode: str, heading: int | None = 2) -> Placem
     )
 
 
-def pose_of(x: np.ndarray, heading: int | None = 2) -> tuple[float, float, float]:
+def pose_of(x: np.ndarray, heading: int | None) -> tuple[float, float, float]:
     """``(position, heading value)`` of a state (heading 0 for a model without one)."""
     return float(x[0]), float(x[1]), float(x[heading]) if heading is not None else 0.0
 

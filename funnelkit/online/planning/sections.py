@@ -277,7 +277,7 @@ def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
     return out
 
 
-def outlet_pose_shape(funnel: Funnel, heading: int | None = 2) -> np.ndarray:
+def outlet_pose_shape(funnel: Funnel, heading: int | None) -> np.ndarray:
     """``Sigma (3, 3)``: the outlet's pose errors ``(dx, dy, dpsi)`` (own frame) fill
     ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the position and the
     heading ``heading``; without a heading, the third row and column are zero)."""
@@ -380,16 +380,16 @@ def library_sections(
     shift = np.empty(F)
     turn = np.empty(F)
     for i, fi in enumerate(funnels):
-        Sigma = outlet_pose_shape(fi, heading if rotate else None)
         S_inv = np.linalg.inv(fi.S[-1])
-        shift[i] = np.sqrt(fi.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
         turn[i] = np.sqrt(fi.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
-        if start_error is not None:
-            shift[i] = 0.0
-        for j, fj in enumerate(funnels):
-            if start_error is not None:
-                Sigma = start_error(i, j)
-                shift[i] = max(shift[i], float(np.sqrt(np.linalg.eigvalsh(Sigma[:2, :2])[-1])))
+        if start_error is None:  # every successor starts at the actual end pose
+            outlet = outlet_pose_shape(fi, heading if rotate else None)
+            sigmas = [outlet] * F
+            shift[i] = np.sqrt(fi.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
+        else:
+            sigmas = [start_error(i, j) for j in range(F)]
+            shift[i] = max(float(np.sqrt(np.linalg.eigvalsh(Sg[:2, :2])[-1])) for Sg in sigmas)
+        for j, (fj, Sigma) in enumerate(zip(funnels, sigmas)):
             phi = float(wrap_angle(fi.x0[-1, heading] - fj.x0[0, heading])) if rotate else 0.0
             grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
             per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))

@@ -188,11 +188,9 @@ class Flight:
 
     def _fallback(self, x, step: PlanStep):
         """The planned next funnel, placed for the actual state and checked exactly."""
-        funnel = self.library.funnels[step.funnel]
-        placement = self.geometry.place(step.funnel, x)
-        exact = PlanStep(step.funnel, placement)
-        if funnel.value(placement.to_own(x), funnel.t[0]) > funnel.rho[0]:
+        if not self.geometry.admits(x)[step.funnel]:
             return None
+        exact = PlanStep(step.funnel, self.geometry.place(step.funnel, x))
         if not self.planner.check_plan([exact], self._trees())[0]:
             return None
         return exact
@@ -382,10 +380,12 @@ class Flight:
             self.log.flown[-1][3] = t
 
     def _record(self, t, x, u, demand, theta, step, tau, ratio):
+        # The funnel's start pose in the world: the placement's position, and the
+        # start's heading turned by the placement.
         p = step.placement
-        start_pose = p.to_world(self.sections.start[step.funnel])
         heading = self.model.heading_index
-        pose = (start_pose[0], start_pose[1]) + (() if heading is None else (start_pose[heading],))
+        turned = () if heading is None else (self.sections.start[step.funnel][heading] + p.turn,)
+        pose = (*p.position, *turned)
         self.log.rows.append(
             (
                 t,

@@ -59,7 +59,7 @@ class Wind:
         self.set = model.uncertainty
         self.bias = bias
         rng = np.random.default_rng(seed)
-        self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.signal_count())]
+        self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.dim)]
         side = right_of(model.progress_axis)
         self.push = side if mode == "right" else -side if mode == "left" else None
 
