@@ -27,7 +27,7 @@ MODELS = tuple(MODEL_CLASSES)
 MAX_TRAJECTORY_SAMPLES = 1000
 
 UNCERTAINTY_METHODS = ("vertices", "s-procedure")
-CERTIFICATES = ("interval", "samples")
+CERTIFICATES = ("interval", "samples", "quadratic")
 SHAPES = ("free", "riccati")
 
 

@@ -104,6 +104,10 @@ def build_one(job: FunnelJob) -> FunnelResult:
     start = time.perf_counter()
     if config.funnel.certificate == "interval":
         funnel = fit_funnel_intervals(model, trajectory, controller, config.funnel, name=spec.name)
+    elif config.funnel.certificate == "quadratic":
+        from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
+
+        funnel = fit_funnel_quadratic(model, trajectory, controller, config.funnel, name=spec.name)
     else:
         funnel = fit_funnel(model, trajectory, controller, config.funnel, name=spec.name)
     seconds["funnel"] = time.perf_counter() - start

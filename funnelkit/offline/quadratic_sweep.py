@@ -1,0 +1,208 @@
+"""The forward sweep with quadratic certificates (:mod:`quadratic`).
+
+The same sweep as :func:`funnelkit.offline.sweep.fit_funnel_intervals` (the
+inlet, the adaptive steps, the input-limit and chain rows, the objective, the
+stored ``S = M``, ``rho = 1``), with each interval certified by
+:func:`~funnelkit.offline.quadratic.build_quadratic_interval` and re-checked
+by :func:`~funnelkit.offline.quadratic.check_quadratic_interval` from the data
+as stored.  Its cost does not grow with the degree of a Gram basis: one
+interval is three LMIs of size ``1 + 2n + p``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from funnelkit.errors import NumericalError
+from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.offline.inlet import invariant_inlet, solve_inlet
+from funnelkit.offline.quadratic import (
+    build_quadratic_interval,
+    check_quadratic_interval,
+    solve_quadratic_interval,
+)
+from funnelkit.offline.remainder import RemainderError
+from funnelkit.offline.sweep import (
+    MIN_STEP_FRACTION,
+    STEP_GROWTH,
+    STEP_SHRINK,
+    UNLIMITED,
+    T_inv_sandwich,
+    _Nominal,
+    input_half_width,
+    input_room,
+)
+
+
+def shell_radii(max_step_change: float) -> tuple[float, float]:
+    """``(r_in, r_out)`` of the shell that holds every level set of an interval."""
+    return 1.0 / (1.0 + max_step_change) ** 2, (1.0 + max_step_change) ** 2
+
+
+def fit_funnel_quadratic(
+    model,
+    trajectory: Trajectory,
+    controller: Controller,
+    config,
+    name: str | None = None,
+    progress=None,
+) -> Funnel:
+    """The funnel of one trajectory, certified on every interval by the
+    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`.
+    Raises NumericalError when an interval cannot be certified even at the
+    smallest step, or when the model is outside the route (a disturbance
+    that is not additive through a constant matrix, scalar parameters)."""
+    name = name or trajectory.name
+    where = f"funnel '{name}'"
+    start_clock = time.perf_counter()
+    nominal = _Nominal(model, trajectory, controller)
+    knots = trajectory.t
+    n = model.n_states
+    r_in, r_out = shell_radii(config.max_step_change)
+    limited = config.input_limits
+    input_min = np.asarray(model.input_min, float) if limited else None
+    input_max = np.asarray(model.input_max, float) if limited else None
+    x0_des = np.asarray(config.x0_des, float)
+    invariant_target = None
+    if config.inlet == "invariant":
+        x0_des, invariant = invariant_inlet(
+            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
+            config.inlet_scale, where=where,
+        )
+        invariant_target = np.linalg.inv(invariant)
+    if config.shape == "free":
+        M, rho0 = [x0_des], 1.0
+    else:
+        rho0 = solve_inlet(controller.S[0], x0_des, where).rho0
+        M = [controller.S[0] / rho0]
+    non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
+    if not config.chain_margin > 0.0:
+        non_cyclic = non_cyclic[:0]
+    chain_rows = np.eye(n)[non_cyclic]
+    chain_room = 1.0 / np.sqrt(np.diag(M[0])[non_cyclic])
+    times, ends = [float(knots[0])], [nominal.end(knots[0])]
+    diag = {k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
+    statuses, multipliers = [], []
+    knot_step = float(np.max(np.diff(knots)))
+    h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
+    h_next = float(knots[1] - knots[0]) / 8.0
+    attempts = 0
+    while times[-1] < knots[-1] - 1e-12:
+        t_a = times[-1]
+        following = knots[knots > t_a + 1e-12][0]
+        h = min(h_next, following - t_a)
+        if following - (t_a + h) < 0.25 * h:
+            h = following - t_a
+        t_b = t_a + h
+        a, b = ends[-1], nominal.end(t_b)
+        if input_max is not None:
+            room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
+            room = np.where(np.isfinite(room), room, UNLIMITED)
+            if np.any(room <= 0.0) or np.any(input_half_width(a.K, M[-1]) > room + 1e-9):
+                raise NumericalError(
+                    where, f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
+                    hint="widen the input limits, raise trajectories.input_margin, or lower the "
+                    "controller's gains",
+                )
+        else:
+            room = np.full(model.n_inputs, UNLIMITED)
+        taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
+        rows = np.vstack([b.K, chain_rows])
+        room = np.concatenate([room, taper * chain_room])
+        if config.shape != "free":
+            target = nominal.riccati_shape(t_b)
+        elif invariant_target is not None:
+            target = invariant_target
+        else:
+            target = model.path_weight(b.x0, np.diag(config.shape_weights))
+        try:
+            program = build_quadratic_interval(
+                model, a, b, M[-1], h, r_in=r_in, r_out=r_out, margin=config.gram_margin,
+                target=target, limit_rows=rows, limit_room=room, shape=config.shape,
+            )
+        except (RemainderError, ZeroDivisionError, ValueError) as exc:
+            raise NumericalError(where, f"no remainder bound on [{t_a:.4f}, {t_b:.4f}] s: {exc}",
+                                 hint="use funnel.certificate: interval for this model") from None
+        solution = solve_quadratic_interval(program, config.shape)
+        attempts += 1
+        check = None
+        if solution.found:
+            M_b = T_inv_sandwich(program.T, solution.Y)
+            check = check_quadratic_interval(model, a, b, M[-1], M_b, h, solution.multipliers,
+                                             r_in=r_in, r_out=r_out)
+        if check is None or not check.verified:
+            if STEP_SHRINK * h < h_min:
+                raise NumericalError(
+                    where, f"no quadratic certificate on [{t_a:.4f}, {t_b:.4f}] s even at the "
+                    f"smallest step ({solution.status})",
+                    hint="raise funnel.max_step_change, relax the inlet, or use "
+                    "funnel.certificate: interval",
+                )
+            h_next = STEP_SHRINK * h
+            continue
+        M.append(M_b)
+        multipliers.append(solution.multipliers)
+        times.append(t_b)
+        ends.append(b)
+        statuses.append(solution.status)
+        for key, value in (("solve_time_s", solution.solve_time_s),
+                           ("gram_min_eig", check.min_eig), ("residual", check.tolerance),
+                           ("remainder", check.remainder), ("slack", check.slack)):
+            diag[key].append(value)
+        h_next = min(STEP_GROWTH * h, knot_step)
+        if progress is not None:
+            progress(float(t_b / knots[-1]))
+    t, M = np.array(times), np.array(M)
+    S, rho = M, np.ones(len(t))
+    slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
+    Sdot = np.concatenate([slopes, slopes[-1:]])
+    Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
+    x0 = np.array([e.x0 for e in ends])
+    u0 = np.array([e.u0 for e in ends])
+    K = np.array([e.K for e in ends])
+    within = True
+    if input_max is not None:
+        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
+        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
+    diagnostics = {k: np.array(v) for k, v in diag.items()}
+    diagnostics.update(
+        solve_status=statuses, seconds=time.perf_counter() - start_clock, remainder_bound=True,
+        uncertainty_method=config.uncertainty_method, taylor_order=1, certificate="quadratic",
+        shape=config.shape, max_step_change=float(config.max_step_change),
+        sdp_attempts=int(attempts), inlet_rho0=float(rho0),
+        certificates=np.array(multipliers),
+    )
+    verified = bool(np.all(diagnostics["slack"] >= 0)) and within
+    return Funnel(
+        name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified,
+        min_gram_eig=float(np.min(diagnostics["gram_min_eig"])),
+        max_residual=float(np.max(diagnostics["residual"])),
+        angular=model.angular, diagnostics=diagnostics,
+    )
+
+
+def recheck_funnel_quadratic(model, funnel: Funnel, multipliers, max_step_change: float,
+                             input_limits: bool = True) -> bool:
+    """Re-prove a stored funnel interval by interval from its own data and the
+    multipliers of each interval (e.g. a mirrored funnel's, which keeps them)."""
+    from funnelkit.offline.interval import EndPoint
+
+    if np.any(funnel.rho != funnel.rho[0]):
+        return False  # the certificate is for M = S / rho linear in t: rho must be constant
+    r_in, r_out = shell_radii(max_step_change)
+    M = funnel.S / funnel.rho[:, None, None]
+    for i in range(len(funnel.t) - 1):
+        a = EndPoint(funnel.x0[i], funnel.u0[i], funnel.K[i])
+        b = EndPoint(funnel.x0[i + 1], funnel.u0[i + 1], funnel.K[i + 1])
+        h = float(funnel.t[i + 1] - funnel.t[i])
+        check = check_quadratic_interval(model, a, b, M[i], M[i + 1], h, multipliers[i],
+                                         r_in=r_in, r_out=r_out)
+        if not check.verified:
+            return False
+    if input_limits:
+        lo, hi = funnel.input_range()
+        if np.any(lo < model.input_min - 1e-9) or np.any(hi > model.input_max + 1e-9):
+            return False
+    return True
