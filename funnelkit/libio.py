@@ -105,7 +105,10 @@ def write_library(library: FunnelLibrary, path) -> None:
 
             for key, kind in MODELS[library.model].parameter_kinds.items():
                 value = library.parameters[key]
-                model.attrs[key] = str(value) if kind == "text" else float(value)
+                if kind == "reals":
+                    model.attrs[key] = np.array(value, dtype=float)
+                else:
+                    model.attrs[key] = str(value) if kind == "text" else float(value)
             model.attrs["state_names"] = np.array(library.state_names, dtype=h5py.string_dtype())
             model.attrs["input_min"] = np.array(library.input_min, dtype=float)
             model.attrs["input_max"] = np.array(library.input_max, dtype=float)

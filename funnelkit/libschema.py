@@ -223,7 +223,10 @@ def _model_fields(f: _Fields, root: RawGroup) -> dict:
     parameters = {}
     for key, kind in cls.parameter_kinds.items():
         value, name = f.attr(group, key, "/model")
-        parameters[key] = f.text(value, name) if kind == "text" else f.real(value, name)
+        if kind == "reals":  # a vector, read as a tuple of floats
+            parameters[key] = tuple(float(v) for v in f.reals(value, name, (None,)))
+        else:
+            parameters[key] = f.text(value, name) if kind == "text" else f.real(value, name)
     out["parameters"] = parameters
     out["state_names"] = tuple(f.strings(*f.attr(group, "state_names", "/model")))
     limits = []

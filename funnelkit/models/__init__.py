@@ -8,9 +8,10 @@ from __future__ import annotations
 from funnelkit.models.base import Model
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.models.quad2d import Quad2D
+from funnelkit.models.quad3d import Quad3D
 from funnelkit.models.uncertainty import UncertaintySet
 
-MODELS = {"plane2d": Plane2D, "quad2d": Quad2D}
+MODELS = {"plane2d": Plane2D, "quad2d": Quad2D, "quad3d": Quad3D}
 
 
 def model_for_library(library) -> Model:
@@ -19,5 +20,5 @@ def model_for_library(library) -> Model:
     )
 
 
-__all__ = ["Model", "UncertaintyBounds", "UncertaintySet", "Plane2D", "Quad2D",
+__all__ = ["Model", "UncertaintyBounds", "UncertaintySet", "Plane2D", "Quad2D", "Quad3D",
            "model_for_library", "MODELS"]

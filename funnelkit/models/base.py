@@ -16,9 +16,9 @@ A model declares:
   :meth:`Model.interval_disturbance`);
 - its uncertainty set as an object (:class:`funnelkit.models.uncertainty.UncertaintySet`);
 - its geometry: which coordinates are cyclic (a funnel may be moved along
-  them) and angular, which two are the position in the plane of the
-  obstacles, which one (if any) is a heading that placements may turn, and
-  the direction in which a flight progresses;
+  them) and angular, which two (or, in 3-D, three) are the position, which
+  position axis (in 3-D) is vertical, which coordinate (if any) is a heading
+  that placements may turn, and the direction in which a flight progresses;
 - its parameters by name, which the library file stores (``/model``);
 - its mirror symmetry, if any.
 """
@@ -67,21 +67,32 @@ class Model(ABC):
     cyclic: tuple[bool, ...]
     #: True for angle coordinates whose differences are wrapped to (-pi, pi].
     angular: tuple[bool, ...]
-    #: The two state coordinates that are the position in the obstacles' plane.  The
-    #: online stage reads positions as the first two states, so this must be (0, 1).
-    position: tuple[int, int] = (0, 1)
-    #: Axis labels of that plane, for pictures.
-    position_labels: tuple[str, str] = ("x [m]", "y [m]")
+    #: The state coordinates that are the position: two in a 2-D world (the
+    #: obstacles' plane), three in a 3-D one.  The online stage reads positions as
+    #: the first states, so this is (0, 1) or (0, 1, 2); its 2-D code reads (0, 1).
+    position: tuple[int, ...] = (0, 1)
+    #: Axis labels of the position space (one per position axis), for pictures.
+    position_labels: tuple[str, ...] = ("x [m]", "y [m]")
+    #: In a 3-D world, the position axis (an index into ``position``) that points
+    #: up, against gravity: placements turn about it.  None in a 2-D world, which
+    #: has no vertical axis (the plane's obstacle plane is horizontal, the planar
+    #: quadrotor's vertical, and neither turns out of itself).
+    vertical_axis: int | None = None
     #: The heading coordinate that a ``shift-xy-heading`` placement turns (the
-    #: position plane turning with it), or None when only translations are allowed.
+    #: position plane, or in 3-D the space about ``vertical_axis``, turning with
+    #: it), or None when only translations are allowed.
     heading_index: int | None = None
-    #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.
+    #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.  In
+    #: 3-D, ``shift-xy`` translates along every position axis (x, y and z) and
+    #: ``shift-xy-heading`` also turns about ``vertical_axis``.
     placements: tuple[str, ...] = ("shift-xy",)
-    #: The position axis (0 or 1) along which a flight progresses (to the goal).
+    #: The position axis along which a flight progresses (to the goal).
     progress_axis: int = 1
-    #: Names of the two disturbance components of ``theta`` (after its scalars).
-    disturbance_names: tuple[str, str] = ("d_x", "d_y")
-    #: The model's named parameters as stored in ``/model``: name -> "real" or "text".
+    #: Names of the disturbance components of ``theta`` (after its scalars), one per
+    #: component of ``d`` (``uncertainty.disturbance_dim``: two, or three in 3-D).
+    disturbance_names: tuple[str, ...] = ("d_x", "d_y")
+    #: The model's named parameters as stored in ``/model``: name -> "real" (a
+    #: number), "reals" (a vector of numbers, such as an inertia diagonal) or "text".
     parameter_kinds: dict = {}
     #: Defaults of the build config's model-shaped entries: ``start``, ``Q``, ``S_T``,
     #: ``x0_des`` (half-widths) and ``shape_weights``.
@@ -202,13 +213,13 @@ class Model(ABC):
     # -- geometry -------------------------------------------------------------------
 
     def sensor_direction(self, x: np.ndarray) -> np.ndarray:
-        """The unit vector in the position plane that the sensor faces at state ``x``."""
-        out = np.zeros(2)
+        """The unit vector in the position space that the sensor faces at state ``x``."""
+        out = np.zeros(len(self.position))
         out[self.progress_axis] = 1.0
         return out
 
     def speed_bound(self, x: np.ndarray) -> float:
-        """A bound (m/s) on the speed in the position plane near state ``x`` over
+        """A bound (m/s) on the speed in the position space near state ``x`` over
         the next fraction of a second (the flight's clearance filter)."""
         raise NotImplementedError
 
@@ -255,7 +266,18 @@ class Model(ABC):
     def remainder_bound(self, S: np.ndarray, rho: float, order: int, K=None, u0=None) -> float:
         """Bound on the additive disturbance (a radius in the disturbance plane of
         ``theta``) that the Taylor remainder causes on the sublevel set
-        ``xbar' S xbar <= rho``, with the controller ``u = u0 - K xbar``."""
+        ``xbar' S xbar <= rho``, with the controller ``u = u0 - K xbar``.  Models
+        whose remainder the disturbance cannot cover raise NotImplementedError
+        (and offer :meth:`taylor_error_bound`)."""
+
+    def taylor_error_bound(self, x0, u0, K, half_widths, order: int) -> np.ndarray:
+        """Per-row bound (n,) on ``|f(x0 + xbar, u0 - K xbar, theta) - (F_T + B_T (u0 -
+        K xbar) + G_T theta)|`` over the box ``|xbar_i| <= half_widths[i]``, with the
+        Taylor parts of degree ``order`` about ``x0``.  For models whose remainder
+        falls on states the disturbance does not reach (the 12-state quadrotor),
+        where :meth:`remainder_bound` cannot be a radius.  Optional: models without
+        it raise."""
+        raise NotImplementedError(f"{self.name} has no per-row Taylor error bound")
 
     def interval_disturbance(self, M_a, r_out: float, a, b, order: int) -> float:
         """Bound on the additive disturbance that makes the deviation dynamics
