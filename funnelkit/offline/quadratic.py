@@ -19,8 +19,9 @@ for all ``|d~| <= 1``, ``|w~_i| <= 1`` follows (S-procedure) from
     F_j = -Q_j - l_in S_in - l_out S_out - mu S_d - sum_i nu_i S_wi >= 0,
 
 with scalar multipliers ``l_in, l_out, mu, nu_i >= 0`` and ``v' S v >= 0``
-the constraints.  ``F_j`` is ``(1 + 2n + p)``-square: 28 for the 12-state
-quadrotor.  The level sets of the whole interval lie in the shell when
+the constraints.  ``F_j`` is ``(1 + n + p + k)``-square, ``k`` the rows
+with a remainder: 22 for the 12-state quadrotor (its 6 kinematic rows are
+exact).  The level sets of the whole interval lie in the shell when
 ``1/r_out <= Y <= 1/r_in``, which the program imposes, so the remainder's
 region is known before the solve and nothing needs iterating.
 
@@ -49,9 +50,10 @@ SHELL_SAFETY = 1e-6
 #: the eigenvalue computation and of the data (n eps ||F|| << 1e-10 ||F||).
 CHECK_TOL = 1e-10
 N_BERNSTEIN = 3
-#: The solver keeps every F_j at least this far inside the PSD cone (the
-#: entries of F are O(h) ~ 1e-2; 1e-6 left Clarabel's answers short of it).
-MIN_MARGIN = 1e-5
+#: The solver keeps every F_j at least ``MARGIN_RATE * h`` inside the PSD cone
+#: (F is h times the condition; 1e-6 absolute left Clarabel's answers short of
+#: it at h = 0.03 s, and a fixed margin dominated the shortest steps).
+MARGIN_RATE = 3e-4  # 1/s
 #: Clarabel's equilibration made these small LMIs "almost solved" (the ratio of
 #: the shell terms to the h-scaled dynamics); without it they solve cleanly.
 CLARABEL_SETTINGS = ({"equilibrate_enable": False}, {})
@@ -72,7 +74,7 @@ class QuadraticProgram:
     hc_a: np.ndarray  # h T^-1 c_a
     hc_b: np.ndarray
     hE: np.ndarray  # h T^-1 E radius
-    hW: np.ndarray  # h T^-1 diag(w_bound)
+    hW: np.ndarray  # h T^-1 diag(w_bound), the columns of remainder_rows
     linear: IntervalLinearModel
     margin: float
     target: np.ndarray  # free: C with T W T = C C'; riccati: T S_b T
@@ -94,8 +96,14 @@ def scaled_data(linear: IntervalLinearModel, T: np.ndarray, h: float):
         h * T_inv @ linear.c_a,
         h * T_inv @ linear.c_b,
         h * linear.radius * T_inv @ linear.E,
-        h * T_inv @ np.diag(linear.w_bound),
+        h * T_inv[:, remainder_rows(linear)] * linear.w_bound[remainder_rows(linear)],
     )
+
+
+def remainder_rows(linear: IntervalLinearModel) -> np.ndarray:
+    """The rows whose remainder bound is not exactly zero: only they need a
+    multiplier (the quadrotor's kinematic rows are exact)."""
+    return np.flatnonzero(linear.w_bound > 0.0)
 
 
 def region(M_a: np.ndarray, r_out: float, T: np.ndarray | None = None) -> np.ndarray:
@@ -133,7 +141,7 @@ def build_quadratic_interval(
     return QuadraticProgram(
         n=n, p=linear.E.shape[1], r_in=float(r_in), r_out=float(r_out), T=T, h=float(h),
         hA_a=hA_a, hA_b=hA_b, hc_a=hc_a, hc_b=hc_b, hE=hE, hW=hW, linear=linear,
-        margin=max(float(margin), MIN_MARGIN), target=target,
+        margin=MARGIN_RATE * float(h), target=target,
         limit_rows=np.asarray(limit_rows, float) @ T,
         limit_room=np.asarray(limit_room, float),
     )
@@ -141,7 +149,8 @@ def build_quadratic_interval(
 
 @dataclass(frozen=True)
 class QuadraticSolution:
-    """A solve's shape and multipliers: ``multipliers[j] = (l_in, l_out, mu, nu_1..nu_n)``."""
+    """A solve's shape and multipliers: ``multipliers[j] = (l_in, l_out, mu, nu_1..nu_k)``
+    (``nu`` for the :func:`remainder_rows`)."""
 
     status: str
     Y: np.ndarray
@@ -175,10 +184,12 @@ def bernstein_forms(Y_a, Y_b, hA_a, hA_b, hc_a, hc_b, hE, hW) -> list[tuple]:
 def certificate_matrix(form, multipliers, r_in: float, r_out: float) -> np.ndarray:
     """``F = -Q - l_in S_in - l_out S_out - mu S_d - sum nu_i S_wi`` (numpy)."""
     zz, z1, zd, zw = form
-    n, p = zz.shape[0], zd.shape[1]
+    n, p, k = zz.shape[0], zd.shape[1], zw.shape[1]
     l_in, l_out, mu = multipliers[:3]
     nu = np.asarray(multipliers[3:], float)
-    N = 1 + n + p + n
+    if nu.shape != (k,):
+        raise ValueError(f"expected {k} remainder multipliers, found {nu.shape}")
+    N = 1 + n + p + k
     F = np.zeros((N, N))
     z, d, w = slice(1, 1 + n), slice(1 + n, 1 + n + p), slice(1 + n + p, N)
     F[0, 0] = l_in * r_in - l_out * r_out - mu - nu.sum()
@@ -194,15 +205,16 @@ def certificate_matrix(form, multipliers, r_in: float, r_out: float) -> np.ndarr
 class QuadraticSolver:
     """cvxpy + Clarabel adapter; every number that changes is a Parameter."""
 
-    def __init__(self, n: int, p: int, n_rows: int, r_in: float, r_out: float, shape: str):
+    def __init__(self, n: int, p: int, k: int, n_rows: int, r_in: float, r_out: float,
+                 shape: str):
         import cvxpy as cp
 
         self.shape = shape
         self.Y = cp.Variable((n, n), symmetric=True)
-        self.mult = cp.Variable((N_BERNSTEIN, 3 + n), nonneg=True)
+        self.mult = cp.Variable((N_BERNSTEIN, 3 + k), nonneg=True)
         par = {name: cp.Parameter(dims) for name, dims in (
             ("hA_a", (n, n)), ("hA_b", (n, n)), ("hc_a", (n, 1)), ("hc_b", (n, 1)),
-            ("hE", (n, p)), ("hW", (n, n)))}
+            ("hE", (n, p)), ("hW", (n, k)))}
         self.par = par
         self.margin = cp.Parameter(nonneg=True)
         self.rows = cp.Parameter((n_rows, n))
@@ -222,17 +234,17 @@ class QuadraticSolver:
         ]
         lo, hi = (1.0 + SHELL_SAFETY) / r_out, (1.0 - SHELL_SAFETY) / r_in
         constraints = [Y >> lo * eye, Y << hi * eye]
-        N = 1 + 2 * n + p
+        N = 1 + n + p + k
         for j, (zz, z1, zd, zw) in enumerate(forms):
             l_in, l_out, mu, nu = (self.mult[j, 0], self.mult[j, 1], self.mult[j, 2],
                                    self.mult[j, 3:])
             corner = cp.reshape(l_in * r_in - l_out * r_out - mu - cp.sum(nu), (1, 1),
                                 order="C")
             F = cp.bmat([
-                [corner, -z1.T, np.zeros((1, p)), np.zeros((1, n))],
+                [corner, -z1.T, np.zeros((1, p)), np.zeros((1, k))],
                 [-z1, -zz - (l_in - l_out) * eye, -zd, -zw],
-                [np.zeros((p, 1)), -zd.T, mu * np.eye(p), np.zeros((p, n))],
-                [np.zeros((n, 1)), -zw.T, np.zeros((n, p)), cp.diag(nu)],
+                [np.zeros((p, 1)), -zd.T, mu * np.eye(p), np.zeros((p, k))],
+                [np.zeros((k, 1)), -zw.T, np.zeros((k, p)), cp.diag(nu)],
             ])
             constraints.append(sym(F) - self.margin * np.eye(N) >> 0)
         for r in range(n_rows):
@@ -279,7 +291,8 @@ _SOLVERS: dict[tuple, QuadraticSolver] = {}
 
 
 def solve_quadratic_interval(program: QuadraticProgram, shape: str) -> QuadraticSolution:
-    key = (program.n, program.p, program.limit_rows.shape[0], program.r_in, program.r_out, shape)
+    key = (program.n, program.p, program.hW.shape[1], program.limit_rows.shape[0], program.r_in,
+           program.r_out, shape)
     if key not in _SOLVERS:
         _SOLVERS[key] = QuadraticSolver(*key)
     return _SOLVERS[key].solve(program)
@@ -307,7 +320,6 @@ def check_quadratic_interval(
     forms from the stored ``M_b`` (``Y_b = T M_b T``, ``Y_a = T M_a T``).
     """
     multipliers = np.asarray(multipliers, float)
-    n = model.n_states
     T = scaling_matrix(M_a, 1.0)
     Y_a, Y_b = T @ M_a @ T, T @ M_b @ T
     shell_ok = True
@@ -316,7 +328,8 @@ def check_quadratic_interval(
         shell_ok &= bool(eig[0] >= 1.0 / r_out and eig[-1] <= 1.0 / r_in)
     linear = interval_linear_model(model, a, b, h, region(M_a, r_out, T))
     data = scaled_data(linear, T, h)
-    if multipliers.shape != (N_BERNSTEIN, 3 + n) or np.any(multipliers < 0.0):
+    k = len(remainder_rows(linear))
+    if multipliers.shape != (N_BERNSTEIN, 3 + k) or np.any(multipliers < 0.0):
         return QuadraticCheck(np.nan, np.nan, -np.inf, shell_ok, float(np.max(linear.w_bound)),
                               False)
     min_eig, tol_max, slack = np.inf, 0.0, np.inf

@@ -6,7 +6,7 @@ stored ``S = M``, ``rho = 1``), with each interval certified by
 :func:`~funnelkit.offline.quadratic.build_quadratic_interval` and re-checked
 by :func:`~funnelkit.offline.quadratic.check_quadratic_interval` from the data
 as stored.  Its cost does not grow with the degree of a Gram basis: one
-interval is three LMIs of size ``1 + 2n + p``.
+interval is three LMIs of size ``1 + n + p + k`` (``k`` rows with a remainder).
 """
 
 from __future__ import annotations
