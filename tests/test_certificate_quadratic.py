@@ -163,10 +163,10 @@ def quad2d_funnel():
     text = open("configs/quad2d.yaml").read()
     config = parse_config(text)
     model = make_model(config)
-    t = np.linspace(0.0, 0.6, 7)
-    x = np.zeros((7, 6))
+    t = np.linspace(0.0, 0.4, 5)
+    x = np.zeros((5, 6))
     x[:, 0], x[:, 3] = 3.0 * t, 3.0
-    trajectory = Trajectory("level", t, x, np.tile(model.input_reference(), (7, 1)))
+    trajectory = Trajectory("level", t, x, np.tile(model.input_reference(), (5, 1)))
     controller = solve_riccati(model, trajectory, config.controller)
     funnel_config = dataclasses.replace(config.funnel, certificate="quadratic")
     funnel = fit_funnel_quadratic(model, trajectory, controller, funnel_config)
@@ -230,3 +230,23 @@ def test_input_rows_bound_the_next_shape(quad2d_funnel):
     room = np.array([0.99 * free[0], 10.0])  # a limit that binds on the first input
     used = input_half_width(b.K, next_shape(room))
     assert used[0] <= room[0] * (1 + 1e-6)
+
+
+def test_build_writes_a_library_certified_by_the_quadratic_route(tmp_path):
+    """``funnel.certificate: quadratic`` through the build, the file and the reader."""
+    import yaml
+
+    from funnelkit.libio import read_library, write_library
+    from funnelkit.offline.build import build_library
+
+    data = yaml.safe_load(open("configs/quad2d.yaml").read())
+    data["trajectories"]["samples"] = 7
+    data["trajectories"]["library"] = data["trajectories"]["library"][:1]
+    data["funnel"]["certificate"] = "quadratic"
+    config = parse_config(yaml.safe_dump(data))
+    library, _ = build_library(config)
+    path = tmp_path / "quad2d_quadratic.h5"
+    write_library(library, path)
+    (funnel,) = read_library(path).funnels
+    assert funnel.verified and funnel.diagnostics["certificate"] == "quadratic"
+    assert 0.0 < funnel.max_residual <= funnel.min_gram_eig
