@@ -47,6 +47,7 @@ from funnelkit.models.base import TaylorParts  # noqa: E402
 from funnelkit.models.uncertainty import UncertaintySet  # noqa: E402
 from funnelkit.offline.interval import (  # noqa: E402
     EndPoint,
+    IntervalSolution,
     build_interval,
     check_interval,
     interval_structure,
@@ -146,9 +147,9 @@ def run_quadratic(system, rows) -> tuple[float, float, bool, str]:
         system, a, b, M_a, H, r_in=r_in, r_out=r_out, margin=0.0, target=np.eye(system.n_states),
         limit_rows=rows, limit_room=np.array([LIMIT_ROOM]), shape="free")
     solve_quadratic_interval(program, "free")  # compile once
-    start = time.perf_counter()
+    start = time.process_time()
     solution = solve_quadratic_interval(program, "free")
-    seconds = time.perf_counter() - start
+    seconds = time.process_time() - start
     if not solution.found:
         return seconds, np.nan, False, solution.status
     M_b = T_inv_sandwich(program.T, solution.Y)
@@ -161,27 +162,27 @@ def run_sos(system, rows, cone: str) -> tuple[float, float, bool, str, float]:
     a, b, M_a = synthetic_interval(system)
     n = system.n_states
     r_in, r_out = shell_radii(STEP_CHANGE)
-    start = time.perf_counter()
+    start = time.process_time()
     st = interval_structure(n, r_in, r_out)
     program = build_interval(system, a, b, M_a, H, order=3, remainder=True, structure=st,
                              margin=1e-6, target=np.eye(n), limit_rows=rows,
                              limit_room=np.array([LIMIT_ROOM]), shape="free")
-    assembly = time.perf_counter() - start
+    assembly = time.process_time() - start
     if cone == "psd":
         solve_interval(program, "free")  # compile once
-        start = time.perf_counter()
+        start = time.process_time()
         solution = solve_interval(program, "free")
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         if not solution.found:
             return seconds, np.nan, False, solution.status, assembly
         M_b = T_inv_sandwich(program.T, solution.Y)
         check = check_interval(system, a, b, M_a, M_b, H, solution, order=3, remainder=True,
                                structure=st, T=program.T)
         return seconds, float(np.max(half_widths(M_b))), check.verified, solution.status, assembly
-    return (*solve_dsos(program), assembly)
+    return (*solve_dsos(program, system, a, b, M_a), assembly)
 
 
-def solve_dsos(program) -> tuple[float, float, bool, str]:
+def solve_dsos(program, system, a, b, M_a) -> tuple[float, float, bool, str]:
     """The interval program with each drift Gram matrix diagonally dominant (an
     LP cone; the small disturbance Gram blocks and shell multipliers stay PSD).
     A DD matrix is PSD, so a solution is a valid (more conservative) certificate."""
@@ -194,6 +195,7 @@ def solve_dsos(program) -> tuple[float, float, bool, str]:
     y = cp.vec(Y, order="C")
     lam = cp.Variable((3, st.split_embed.shape[1]))
     constraints = [Y >> (1 + 1e-6) / st.r_out * np.eye(n), Y << (1 - 1e-6) / st.r_in * np.eye(n)]
+    blocks = [[None] * program.L.shape[1] for _ in range(3)]
     for j in range(3):
         for k in range(program.L.shape[1]):
             kind = st.kinds[program.kinds[k]]
@@ -207,6 +209,7 @@ def solve_dsos(program) -> tuple[float, float, bool, str]:
             else:
                 G = cp.Variable((mg, mg), PSD=True)
             s_in, s_out = cp.Variable((ms, ms), PSD=True), cp.Variable((ms, ms), PSD=True)
+            blocks[j][k] = (G, s_in, s_out)
             B = program.L[j, k][rows] @ y + program.c[j, k][rows]
             if program.signs[k]:
                 B = B + float(program.signs[k]) * (st.split_embed[rows] @ lam[j])
@@ -217,24 +220,32 @@ def solve_dsos(program) -> tuple[float, float, bool, str]:
     Z = cp.Variable((n, n), symmetric=True)
     constraints.append(cp.bmat([[Y, program.target], [program.target.T, Z]]) >> 0)
     problem = cp.Problem(cp.Minimize(cp.trace(Z)), constraints)
-    start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
+            problem.solve(solver=cp.CLARABEL)  # compile (and solve) once
+            start = time.process_time()
             problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
-            return time.perf_counter() - start, np.nan, False, "solver_error"
-    seconds = time.perf_counter() - start
+            return np.nan, np.nan, False, "solver_error"
+    seconds = time.process_time() - start
     if Y.value is None:
         return seconds, np.nan, False, str(problem.status)
     M_b = T_inv_sandwich(program.T, 0.5 * (Y.value + Y.value.T))
-    return seconds, float(np.max(half_widths(M_b))), False, str(problem.status)
+    solution = IntervalSolution(str(problem.status), 0.5 * (Y.value + Y.value.T),
+                                tuple(tuple(tuple(v.value for v in block) for block in row)
+                                      for row in blocks), np.array(lam.value), seconds)
+    check = check_interval(system, a, b, M_a, M_b, H, solution, order=3, remainder=True,
+                           structure=st, T=program.T)
+    return seconds, float(np.max(half_widths(M_b))), check.verified, str(problem.status)
 
 
 def synthetic_figures(sizes, routes, seed: int) -> None:
     print(f"synthetic cubic systems, one interval from |xbar| <= {RADIUS} (h = {H} s, shells "
-          f"{STEP_CHANGE:.0%}); half-width = the largest of the next sample's")
-    print(f"  {'n':>3s} {'p':>2s}  {'route':<10s} {'LMI / Gram':<22s} {'solve s':>9s} "
+          f"{STEP_CHANGE:.0%}); half-width = the largest of the next sample's; seconds are\n"
+          "CPU seconds of this process (all threads) for a re-solve after one compile, and for\n"
+          "the SOS routes' numpy assembly of the program")
+    print(f"  {'n':>3s} {'p':>2s}  {'route':<10s} {'LMI / Gram':<22s} {'solve cpu':>9s} "
           f"{'assembly s':>10s} {'half-width':>10s}  re-checked  status")
     for n in sizes:
         rng = np.random.default_rng(seed + n)
@@ -288,11 +299,81 @@ def quad2d_figures(rebuild_sos: bool) -> None:
               + " ".join(f"{w:.3f}" for w in f.half_widths(len(f.t) - 1)))
 
 
-def quad3d_figures() -> None:
-    from funnelkit.offline.quad3d_straight import build_straight_funnel
+def trim_trajectory(model, speed: float, duration: float, samples: int):
+    """Level flight along +x at ``speed`` (m/s), hover-trimmed (exact: no drag)."""
+    from funnelkit.library import Trajectory
 
-    result = build_straight_funnel(ROOT / "configs" / "quad3d_straight.yaml")
-    print(result.report())
+    t = np.linspace(0.0, duration, samples)
+    x = np.zeros((samples, model.n_states))
+    x[:, 0], x[:, 6] = speed * t, speed
+    u = np.tile(model.input_reference(), (samples, 1))
+    return Trajectory("straight", t, x, u, cost=0.0, max_defect=0.0)
+
+
+def regular_invariant_inlet(model, x0, u0, K, weights, scale: float, floor: float):
+    """:func:`funnelkit.offline.inlet.invariant_inlet` with ``floor * I`` added to the
+    disturbance directions: the quadrotor's yaw is not reached by ``d``, so the
+    plain invariant ellipsoid is flat there."""
+    import cvxpy as cp
+
+    from funnelkit.offline.inlet import INVARIANT_ALPHAS, disturbance_matrix
+
+    n = model.n_states
+    A, B, _ = model.linearize(x0, u0)
+    Acl = A - B @ K
+    E = np.hstack([disturbance_matrix(model, x0), floor * np.eye(n)])
+    W, best = np.diag(weights), None
+    for alpha in INVARIANT_ALPHAS:
+        X = cp.Variable((n, n), symmetric=True)
+        lmi = Acl @ X + X @ Acl.T + alpha * X + E @ E.T / alpha
+        problem = cp.Problem(cp.Minimize(cp.trace(W @ X)), [X >> 1e-9 * np.eye(n), lmi << 0])
+        try:
+            problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            continue
+        if problem.status == "optimal" and (best is None or problem.value < best[0]):
+            best = (problem.value, 0.5 * (X.value + X.value.T))
+    P = np.linalg.inv(scale**2 * best[1])
+    return 0.5 * (P + P.T)
+
+
+def quad3d_figures(samples: int) -> None:
+    import dataclasses
+
+    from funnelkit.config import make_model, parse_config
+    from funnelkit.montecarlo import verify_funnel
+    from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
+    from funnelkit.offline.riccati import solve_riccati
+
+    config = parse_config((ROOT / "configs" / "quad3d_straight.yaml").read_text())
+    model = make_model(config)
+    trajectory = trim_trajectory(model, 2.0, 2.0, 21)
+    start = time.perf_counter()
+    controller = solve_riccati(model, trajectory, config.controller)
+    P = regular_invariant_inlet(model, trajectory.x[0], trajectory.u[0], controller.K[0],
+                                config.funnel.shape_weights, 1.5, 0.003)
+    funnel_config = dataclasses.replace(config.funnel, x0_des=P, inlet="box")
+    cpu = time.process_time()
+    funnel = fit_funnel_quadratic(model, trajectory, controller, funnel_config)
+    cpu = time.process_time() - cpu
+    wall = time.perf_counter() - start
+    d = funnel.diagnostics
+    print(f"quad3d (12 states, p = 3, |d| <= {model.disturbance_radius} m/s^2), straight 2 m/s, "
+          f"hover-trimmed, {trajectory.t[-1]:.1f} s: verified {funnel.verified}, "
+          f"{len(funnel.t) - 1} intervals, {d['sdp_attempts']} SDPs")
+    print(f"  build {wall:.0f} s wall (controller and inlet included), funnel {cpu:.0f} s CPU; "
+          f"per interval {np.mean(d['solve_time_s']):.2f} s wall; largest remainder bound "
+          f"{np.max(d['remainder']):.3f}")
+    for label, k in (("inlet ", 0), ("outlet", len(funnel.t) - 1)):
+        print(f"  {label} half-widths " + " ".join(
+            f"{name} {w:.3f}" for name, w in zip(model.state_names, funnel.half_widths(k))))
+    lo, hi = funnel.input_range()
+    print(f"  inputs inside the funnel in [{lo.min():.3f}, {hi.max():.3f}] "
+          f"(limits [{model.input_min.min():.1f}, {model.input_max.max():.1f}])")
+    check = verify_funnel(funnel, model, samples=samples, seed=0)
+    print(f"  Monte Carlo, true dynamics, inputs clipped: {check.samples} samples, "
+          f"{check.escapes} escapes, max V/rho {check.max_ratio:.3f}, "
+          f"{check.saturated_steps} saturated steps")
 
 
 def main() -> None:
@@ -302,6 +383,7 @@ def main() -> None:
     parser.add_argument("--rebuild-sos", action="store_true")
     parser.add_argument("--skip-quad2d", action="store_true")
     parser.add_argument("--quad3d", action="store_true")
+    parser.add_argument("--samples", type=int, default=100, help="quad3d Monte Carlo samples")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -309,7 +391,7 @@ def main() -> None:
         quad2d_figures(args.rebuild_sos)
     synthetic_figures([int(s) for s in args.sizes.split(",")], args.routes.split(","), args.seed)
     if args.quad3d:
-        quad3d_figures()
+        quad3d_figures(args.samples)
 
 
 if __name__ == "__main__":

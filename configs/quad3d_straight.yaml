@@ -1,6 +1,10 @@
 # A first certified funnel for Drake's 12-state quadrotor (funnelkit/models/quad3d.py):
 # a straight, level flight at 2 m/s along +x, hover-trimmed, certified on every
 # interval by the quadratic route (funnel.certificate: quadratic).
+# `python benchmarks/bench_certificate_routes.py --quad3d` builds it: the
+# trajectory optimiser does not take 3-D positions yet, so the benchmark writes the
+# trim itself, and the inlet is the trim's robust invariant ellipsoid (with a small
+# floor in every direction, as the yaw is not reached by d) times 1.5.
 #
 # Units: metres, seconds, radians.  State [x, y, z, roll, pitch, yaw, xdot, ydot,
 # zdot, rolldot, pitchdot, yawdot]; inputs the four rotor commands in [0, 3.8]
@@ -8,7 +12,12 @@
 model: quad3d
 
 uncertainty:
-  disturbance_radius: 0.4   # m/s^2, a world-frame ball
+  # m/s^2, a world-frame ball.  0.1 is certified.  At 0.2 the sweep certifies the
+  # first 0.15 s, then the remainder bound runs away as the funnel grows; at the
+  # model's default 0.4 the first interval is infeasible: the remainder of the
+  # attitude kinematics (roll x pitch torque) reaches about 2 rad/s^2 on the yaw
+  # acceleration over the invariant ellipsoid.
+  disturbance_radius: 0.1
 
 trajectories:
   start: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -250,3 +250,17 @@ def test_build_writes_a_library_certified_by_the_quadratic_route(tmp_path):
     (funnel,) = read_library(path).funnels
     assert funnel.verified and funnel.diagnostics["certificate"] == "quadratic"
     assert 0.0 < funnel.max_residual <= funnel.min_gram_eig
+
+
+def test_mirrored_funnel_rechecks_with_the_same_multipliers(quad2d_funnel):
+    """The planar quadrotor's mirror x -> -x (pitch and its rate flip, the rotors
+    swap): the image of a certified funnel is proved by the original's scalar
+    multipliers, re-derived from the image's own data."""
+    model, funnel, config, _ = quad2d_funnel
+    D = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])
+    swap = np.array([[0.0, 1.0], [1.0, 0.0]])
+    image = dataclasses.replace(
+        funnel, x0=funnel.x0 * D, u0=funnel.u0 @ swap.T, K=swap @ funnel.K * D,
+        S=funnel.S * D[:, None] * D[None, :], Sdot=funnel.Sdot * D[:, None] * D[None, :])
+    assert recheck_funnel_quadratic(model, image, funnel.diagnostics["certificates"],
+                                    config.max_step_change)
