@@ -20,6 +20,7 @@ import numpy as np
 from funnelkit.models.base import Model
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds, plane_uncertainty_description
 from funnelkit.models.quad2d import Quad2D
+from funnelkit.models.quad3d import Quad3D
 from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
 from funnelkit.online.planning.placement import place, pose_of
 
@@ -73,6 +74,14 @@ class ModelCase:
     input_centre_at: np.ndarray | None = None
     #: Typical size of a feedback gain's entries (random ``K`` for the remainder checks).
     gain_scale: float = 1.0
+    #: Half-range of the uniform draw of each angular coordinate (pi where None):
+    #: smaller for a pitch that must stay away from gimbal lock.
+    angle_range: np.ndarray | None = None
+    #: RK4 steps and input amplitude of the open-loop runs (the suite's defaults
+    #: where None): shorter and gentler for a plant whose open-loop runs soon
+    #: reach a singularity (the quadrotor's pitch of pi/2).
+    run_steps: int | None = None
+    run_input_scale: np.ndarray | None = None
 
     @property
     def input_centre(self) -> np.ndarray:
@@ -223,6 +232,80 @@ def quad_case(label: str, disturbance_radius: float, input_scale: float,
     )
 
 
+# -- quad3d ----------------------------------------------------------------------
+
+#: Disturbances just outside the ball.
+QUAD3D_OUTSIDE = 1e-3
+
+
+def _quad3d_frame_at(mode: str, start: np.ndarray, x: np.ndarray) -> Frame:
+    """Translation in x, y and z taking ``start``'s position to ``x``'s (written
+    here, not taken from placement.py, which is 2-D); ``d`` goes along unchanged."""
+    if mode != "shift-xy":
+        raise ValueError(f"quad3d is placed by translation only, not {mode!r}")
+    shift = np.zeros(12)
+    shift[:3] = np.asarray(x, float)[:3] - np.asarray(start, float)[:3]
+
+    def identity(theta):
+        return np.asarray(theta, dtype=float)
+
+    return Frame(to_world=lambda y: np.asarray(y, float) + shift,
+                 to_own=lambda y: np.asarray(y, float) - shift, theta_to_world=identity)
+
+
+def quad3d_case(label: str, disturbance_radius: float, input_scale: float,
+                gain_scale: float, deviation_factor: float = 1.0) -> ModelCase:
+    """Drake's quadrotor: theta = d, a disturbance acceleration in the ball of radius
+    ``disturbance_radius``; random commands about hover, spread by ``input_scale``,
+    random gains of entries ``gain_scale``, and funnels ``deviation_factor`` times
+    the typical size."""
+    model = Quad3D(disturbance_radius=disturbance_radius)
+    radius = disturbance_radius
+
+    def sphere(rng, k, r):
+        z = rng.normal(size=(k, 3))
+        return np.asarray(r)[:, None] * z / np.linalg.norm(z, axis=1, keepdims=True)
+
+    def members(rng, k):
+        return sphere(rng, k, radius * rng.uniform(0.0, 1.0, k) ** (1.0 / 3.0))
+
+    def extremes(rng, k):
+        return sphere(rng, k, radius * np.ones(k))
+
+    def outsiders(rng, k):
+        return sphere(rng, k, (radius + QUAD3D_OUTSIDE) * np.ones(k))
+
+    # The icosahedron's vertices are 1.258 times its inscribed ball's radius away.
+    golden = (1.0 + math.sqrt(5.0)) / 2.0
+    vertex_ratio = math.sqrt(1.0 + golden**2) / (golden**2 / math.sqrt(3.0))
+    return ModelCase(
+        label=label,
+        model=model,
+        state_scale=np.array([20.0] * 3 + [1.0] * 3 + [2.0] * 3 + [1.0] * 3),
+        deviation_scale=deviation_factor * np.array([0.5] * 3 + [0.35] * 3 + [0.5] * 3
+                                                    + [1.0] * 3),
+        # Commands about hover (m g / 4 = 1.9 per rotor).
+        input_scale=np.full(4, input_scale),
+        input_centre_at=model.input_reference(),
+        gain_scale=gain_scale,
+        # Roll and yaw anywhere; pitch away from +-pi/2, where the rpy rates are singular.
+        angle_range=np.array([0.0] * 3 + [math.pi, 1.0, math.pi] + [0.0] * 6),
+        # 0.3 s of open loop with differential commands of 0.01 (1 rad/s^2 about x).
+        run_steps=30,
+        run_input_scale=np.full(4, 0.01),
+        members=members,
+        extremes=extremes,
+        outsiders=outsiders,
+        contains=model.uncertainty.contains,
+        vertex_excess=radius * (vertex_ratio - 1.0),
+        disturbance_columns=(0, 1, 2),
+        placement_modes=("shift-xy",),
+        frame_at=_quad3d_frame_at,
+        worst_case=lambda x, grad: worst_case_uncertainty(model, x, grad),
+        random_extremes=lambda rng, k: random_extreme_uncertainty(model.uncertainty, k, rng),
+    )
+
+
 #: Each registered model's cases.  The zero-radius disc leaves the remainder
 #: alone in the disturbance polygon, so its bound is checked with no wind to hide it.
 CASES: dict[str, list[ModelCase]] = {
@@ -238,5 +321,15 @@ CASES: dict[str, list[ModelCase]] = {
     "quad2d": [
         quad_case("quad2d-disc", 0.5, input_scale=2.5, gain_scale=1.0),
         quad_case("quad2d-calm-disc", 0.0, input_scale=0.5, gain_scale=0.05),
+    ],
+    # Its remainder falls on the angular accelerations too, which no radius of d
+    # covers: it has the per-row bound (taylor_error_bound) instead.  The bound adds
+    # each trig factor's Lagrange remainder at its worst point, so it is tight
+    # where those points meet: small funnels with nearly steady thrust (the calm
+    # case, where samples reach 90% of it at order 1).
+    "quad3d": [
+        quad3d_case("quad3d-ball", 0.4, input_scale=0.5, gain_scale=0.3),
+        quad3d_case("quad3d-calm-ball", 0.0, input_scale=0.2, gain_scale=0.05,
+                    deviation_factor=0.5),
     ],
 }

@@ -30,6 +30,7 @@ from scipy.optimize import nnls
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.models import MODELS
+from funnelkit.models.base import Model
 from funnelkit.offline.interval import EndPoint
 
 ALL_CASES = [case for name in MODELS for case in CASES.get(name, [])]
@@ -89,7 +90,11 @@ def f(model, x, u, theta) -> np.ndarray:
 def random_state(case, rng) -> np.ndarray:
     x = rng.normal(size=case.model.n_states) * case.state_scale
     angular = np.asarray(case.model.angular)
-    x[angular] = rng.uniform(-math.pi, math.pi, angular.sum())
+    if case.angle_range is None:
+        x[angular] = rng.uniform(-math.pi, math.pi, angular.sum())
+    else:
+        half = np.asarray(case.angle_range, float)[angular]
+        x[angular] = rng.uniform(-half, half)
     return x
 
 
@@ -176,7 +181,8 @@ def minkowski_sum(parts) -> np.ndarray:
 
 
 def smooth_input(case, rng):
-    a = rng.normal(size=case.model.n_inputs) * case.input_scale
+    scale = case.input_scale if case.run_input_scale is None else case.run_input_scale
+    a = rng.normal(size=case.model.n_inputs) * scale
     omega, phase = rng.uniform(1.0, 4.0), rng.uniform(0.0, 2.0 * math.pi)
     return lambda t: a * math.sin(omega * t + phase)
 
@@ -193,11 +199,15 @@ def smooth_theta(case, rng):
     return theta
 
 
-def rk4(model, x, u_of, theta_of) -> np.ndarray:
+def run_steps(case) -> int:
+    return STEPS if case.run_steps is None else case.run_steps
+
+
+def rk4(model, x, u_of, theta_of, steps: int = STEPS) -> np.ndarray:
     """The true plant by fixed-step RK4 (written here, not taken from simulate.py)."""
     x = np.asarray(x, dtype=float)
     out = [x]
-    for k in range(STEPS):
+    for k in range(steps):
         t = k * STEP
         u_a, u_m, u_b = u_of(t), u_of(t + 0.5 * STEP), u_of(t + STEP)
         th_a, th_m, th_b = theta_of(t), theta_of(t + 0.5 * STEP), theta_of(t + STEP)
@@ -245,23 +255,35 @@ def test_declarations_have_consistent_sizes(case):
 
 @pytest.mark.parametrize("case", ALL_CASES, ids=case_ids)
 def test_geometry_declarations_are_what_the_online_stage_reads(case):
-    """Positions are the first two states (cyclic, not angular); a heading, if
-    declared, is a cyclic angle; the placements are known ones; progress is
-    along a position axis; the sensor faces a unit direction; the stored
-    parameters rebuild the same model."""
+    """Positions are the first two (or, in 3-D, three) states (cyclic, not
+    angular), with a vertical axis in 3-D only; a heading, if declared, is a
+    cyclic angle; the placements are known ones; progress is along a position
+    axis; the disturbance has a component per position axis; the sensor faces
+    a unit direction of the position space; the stored parameters rebuild the
+    same model."""
     from funnelkit.choices import PLACEMENTS
 
     model = case.model
-    assert tuple(model.position) == (0, 1)
+    dim = len(model.position)
+    assert tuple(model.position) in ((0, 1), (0, 1, 2))
     assert all(model.cyclic[k] and not model.angular[k] for k in model.position)
+    if dim == 3:
+        assert model.vertical_axis in range(dim)
+    else:
+        assert model.vertical_axis is None
     if model.heading_index is not None:
         assert model.cyclic[model.heading_index] and model.angular[model.heading_index]
     else:
         assert "shift-xy-heading" not in model.placements
+    if model.position_vectors:  # the 2-D placements do not turn them
+        assert "shift-xy-heading" not in model.placements
+        assert all(len(v) == dim for v in model.position_vectors)
     assert set(model.placements) <= set(PLACEMENTS)
-    assert model.progress_axis in (0, 1)
-    assert len(model.position_labels) == len(model.disturbance_names) == 2
+    assert model.progress_axis in range(dim)
+    assert len(model.position_labels) == dim
+    assert len(model.disturbance_names) == model.uncertainty.disturbance_dim == dim
     x = random_state(case, np.random.default_rng(1))
+    assert model.sensor_direction(x).shape == (dim,)
     assert np.linalg.norm(model.sensor_direction(x)) == pytest.approx(1.0)
     assert model.speed_bound(x) > 0.0
     again = type(model).from_parameters(model.parameters(), model.input_min, model.input_max)
@@ -421,7 +443,11 @@ def remainder_excess(case, order) -> np.ndarray:
         x0, S = random_state(case, rng), random_shape(case, rng)
         u0, K = random_input(case, rng), random_gain(case, rng)
         rho = rng.uniform(0.5, 1.5)
-        eps = model.remainder_bound(S, rho, order, K, u0)
+        try:
+            eps = model.remainder_bound(S, rho, order, K, u0)
+        except NotImplementedError:
+            assert per_row_bound(model), f"{model.name} bounds its remainder in no way"
+            pytest.skip(f"{model.name}'s remainder is no radius of d (per-row bound instead)")
         assert eps >= 0.0
         polytopes = [model.theta_vertices(eps), model.theta_vertices(TIGHT_FRACTION * eps)]
         parts = model.taylor_parts(x0, order)
@@ -448,6 +474,66 @@ def test_a_smaller_remainder_bound_misses_some_sampled_error(name, order):
     """The samples reach the bound on some case of every model, so the check
     above can fail."""
     assert max(remainder_excess(case, order)[1] for case in CASES[name]) > MISSED_BY
+
+
+def per_row_bound(model) -> bool:
+    """Does the model offer :meth:`Model.taylor_error_bound`?"""
+    return type(model).taylor_error_bound is not Model.taylor_error_bound
+
+
+PER_ROW = [case for case in ALL_CASES if per_row_bound(case.model)]
+
+
+def box_points(half_widths, rng, count) -> np.ndarray:
+    """Points of the box ``|xbar_i| <= h_i``: corners, faces and the interior."""
+    h = np.asarray(half_widths, float)
+    corners = rng.choice([-1.0, 1.0], size=(count, len(h)))
+    faces = rng.uniform(-1.0, 1.0, (count, len(h)))
+    faces[np.arange(count), rng.integers(len(h), size=count)] = rng.choice([-1.0, 1.0], count)
+    inside = rng.uniform(-1.0, 1.0, (count, len(h)))
+    return np.concatenate([corners, faces, inside]) * h
+
+
+def per_row_excess(case, order) -> tuple[float, float]:
+    """``(largest sampled error minus the bound, largest sampled error over the
+    bound)`` across rows, boxes (bounding boxes of random funnels), states and
+    disturbances, for :meth:`Model.taylor_error_bound`."""
+    key = ("per-row", case.label, order)
+    if key in _EXCESS:
+        return _EXCESS[key]
+    model = case.model
+    rng = np.random.default_rng(18)
+    excess, ratio = -np.inf, 0.0
+    for _ in range(REMAINDER_TRIALS):
+        x0, S = random_state(case, rng), random_shape(case, rng)
+        u0, K = random_input(case, rng), random_gain(case, rng)
+        h = np.sqrt(rng.uniform(0.5, 1.5) * np.diag(np.linalg.inv(S)))
+        bound = model.taylor_error_bound(x0, u0, K, h, order)
+        assert bound.shape == (model.n_states,) and np.all(bound >= 0.0)
+        parts = model.taylor_parts(x0, order)
+        for xbar in box_points(h, rng, 40):
+            u = u0 - K @ xbar
+            Fv, Bv, Gv = evaluate_taylor(parts, xbar)
+            for theta in case.extremes(rng, 2):
+                error = np.abs(f(model, x0 + xbar, u, theta) - (Fv + Bv @ u + Gv @ theta))
+                excess = max(excess, float(np.max(error - bound)))
+                live = bound > 0.0
+                ratio = max(ratio, float(np.max(error[live] / bound[live], initial=0.0)))
+    _EXCESS[key] = (excess, ratio)
+    return _EXCESS[key]
+
+
+@pytest.mark.parametrize("order", TAYLOR_ORDERS)
+@pytest.mark.parametrize("case", PER_ROW, ids=case_ids)
+def test_per_row_taylor_error_bound_covers_sampled_true_errors(case, order):
+    assert per_row_excess(case, order)[0] <= HULL_TOL
+
+
+@pytest.mark.parametrize("order", TAYLOR_ORDERS)
+@pytest.mark.parametrize("name", sorted({c.model.name for c in PER_ROW}))
+def test_a_smaller_per_row_bound_misses_some_sampled_error(name, order):
+    """Some row of some case reaches TIGHT_FRACTION of its bound."""
+    assert max(per_row_excess(case, order)[1] for case in CASES[name]) > TIGHT_FRACTION
 
 
 def interval_excess(case, order) -> np.ndarray:
@@ -526,21 +612,24 @@ def test_placement_maps_true_trajectories_to_true_trajectories(item):
         frame = case.frame_at(mode, start, x)
         own_start = start + rng.normal(size=model.n_states) * case.deviation_scale
         u_of, theta_of = smooth_input(case, rng), smooth_theta(case, rng)
-        own = rk4(model, own_start, u_of, theta_of)
+        steps = run_steps(case)
+        own = rk4(model, own_start, u_of, theta_of, steps)
+        assert np.all(np.isfinite(own)), "the run left the model's domain: shorten run_steps"
         world = rk4(
-            model, frame.to_world(own_start), u_of, lambda t: frame.theta_to_world(theta_of(t))
+            model, frame.to_world(own_start), u_of, lambda t: frame.theta_to_world(theta_of(t)),
+            steps,
         )
         back = np.array([frame.to_own(w) for w in world])
         assert np.max(np.abs(state_difference(model, back, own))) < TRAJECTORY_TOL
         # The placed disturbance is still one the funnels were certified for.
-        for t in np.linspace(0.0, STEPS * STEP, 7):
+        for t in np.linspace(0.0, steps * STEP, 7):
             assert case.contains(frame.theta_to_world(theta_of(t)))
         # The check sees the disturbance: left unplaced, it leads elsewhere.
         moved = max(
             np.max(np.abs(frame.theta_to_world(theta_of(t)) - theta_of(t))) for t in (0.0, 0.5)
         )
         if moved > SENSITIVE:
-            unplaced = rk4(model, frame.to_world(own_start), u_of, theta_of)
+            unplaced = rk4(model, frame.to_world(own_start), u_of, theta_of, steps)
             back = np.array([frame.to_own(w) for w in unplaced])
             assert np.max(np.abs(state_difference(model, back, own))) > SENSITIVE
 
@@ -668,12 +757,14 @@ def test_mirrored_true_trajectory_is_a_true_trajectory(case):
     for _ in range(3):
         x0 = random_state(case, rng)
         u_of, theta_of = smooth_input(case, rng), smooth_theta(case, rng)
-        run = rk4(model, x0, u_of, theta_of)
+        steps = run_steps(case)
+        run = rk4(model, x0, u_of, theta_of, steps)
         image = rk4(
             model,
             mirror.state(x0),
             lambda t: mirror.input_scale * u_of(t),
             lambda t: mirror.theta_scale * theta_of(t),
+            steps,
         )
         mirrored = np.array([mirror.state(x) for x in run])
         assert np.max(np.abs(state_difference(model, image, mirrored))) < TRAJECTORY_TOL

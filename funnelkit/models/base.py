@@ -82,6 +82,12 @@ class Model(ABC):
     #: position plane, or in 3-D the space about ``vertical_axis``, turning with
     #: it), or None when only translations are allowed.
     heading_index: int | None = None
+    #: State coordinates that are vectors of the position space besides the position
+    #: itself (a velocity), one tuple per vector, components in position-axis order:
+    #: a placement that turns about ``vertical_axis`` must turn them too (the 2-D
+    #: placements turn only the position and the heading, so a model with such
+    #: vectors does not allow ``shift-xy-heading`` until they do).
+    position_vectors: tuple[tuple[int, ...], ...] = ()
     #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.  In
     #: 3-D, ``shift-xy`` translates along every position axis (x, y and z) and
     #: ``shift-xy-heading`` also turns about ``vertical_axis``.

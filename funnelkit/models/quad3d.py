@@ -71,7 +71,12 @@ class Quad3D(Model):
     position_labels = ("x [m]", "y [m]", "z [m]")
     vertical_axis = 2
     heading_index = 5
-    placements = ("shift-xy-heading", "shift-xy")
+    #: The velocity turns with the yaw: the dynamics are invariant to turns about z
+    #: (tests/test_quad3d_model.py), but the existing placements turn only the
+    #: position and the heading, so only translations are declared until a 3-D
+    #: placement turns ``position_vectors`` too.
+    position_vectors = ((6, 7, 8),)
+    placements = ("shift-xy",)
     progress_axis = 0
     disturbance_names = ("d_x", "d_y", "d_z")
     #: Defaults of the build config's model-shaped entries (level flight at 2 m/s along x).

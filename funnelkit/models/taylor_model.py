@@ -11,9 +11,9 @@ of the product), and moves everything it drops into ``rem``:
   <= ``order`` and bounds the rest, plus ``|e_a| max|p_b| + |e_b| max|p_a| +
   |e_a||e_b|``;
 - ``cos`` and ``sin`` of ``a0 + xbar_j``: the Lagrange remainder
-  ``|xbar_j|^(k+1) / (k+1)! * max |f^(k+1)|`` on ``|xbar_j| <= h_j``, with
-  ``max |f^(k+1)| <= min(1, |f^(k+1)(a0)| + h_j)`` (the derivative is a sine or
-  cosine, 1-Lipschitz);
+  ``|xbar_j|^(k+1) / (k+1)! * max |f^(k+1)|`` on ``|xbar_j| <= h_j``, where
+  ``f^(k+1)`` is a shifted cosine whose largest modulus on the interval is
+  found exactly (1 if the interval holds a multiple of pi, else at an end);
 - a reciprocal ``1 / (c0 (1 + q))`` with ``|q| <= q_max < 1`` on the box:
   ``sum_{j<=k} (-q)^j / c0`` and the geometric tail ``q_max^(k+1) / ((1 - q_max) |c0|)``.
 
@@ -34,6 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.polynomial import Polynomial
+
+
+def max_abs_cos(phase: float, h: float) -> float:
+    """``max |cos(phase + t)|`` over ``|t| <= h``: 1 where the interval holds a
+    multiple of pi, else the larger end (|cos| is monotone between them)."""
+    lo, hi = phase - h, phase + h
+    if math.ceil(lo / math.pi) * math.pi <= hi:
+        return 1.0
+    return max(abs(math.cos(lo)), abs(math.cos(hi)))
 
 
 @dataclass(frozen=True)
@@ -94,9 +103,9 @@ class TaylorArithmetic:
             return TaylorModel(cos_p, 0.0), TaylorModel(sin_p, 0.0)
         h = float(self.h[index])
         lagrange = h ** (k + 1) / math.factorial(k + 1)
-        shift = (k + 1) * math.pi / 2
-        rem_cos = lagrange * min(1.0, abs(math.cos(angle + shift)) + h)
-        rem_sin = lagrange * min(1.0, abs(math.sin(angle + shift)) + h)
+        shift = (k + 1) * math.pi / 2  # f^(k+1)(a0 + t) = cos(a0 + shift + t), sin = cos(. - pi/2)
+        rem_cos = lagrange * max_abs_cos(angle + shift, h)
+        rem_sin = lagrange * max_abs_cos(angle + shift - math.pi / 2, h)
         return TaylorModel(cos_p, rem_cos), TaylorModel(sin_p, rem_sin)
 
     # -- arithmetic ----------------------------------------------------------------
