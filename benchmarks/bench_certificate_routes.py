@@ -281,21 +281,31 @@ def quad2d_figures(rebuild_sos: bool) -> None:
     trajectory = funnel_time_grid(model, optimize_trajectory(model, spec, config.trajectories),
                                   config.funnel)
     controller = solve_riccati(model, trajectory, config.controller)
+    cpu = {}
+    start = time.process_time()
     funnels = {"quadratic": fit_funnel_quadratic(model, trajectory, controller, config.funnel,
                                                  name=spec.name)}
+    cpu["quadratic"] = time.process_time() - start
     if rebuild_sos:
+        start = time.process_time()
         funnels["sos"] = fit_funnel_intervals(model, trajectory, controller, config.funnel,
                                               name=spec.name)
+        cpu["sos"] = time.process_time() - start
     else:
         funnels["sos (stored)"] = read_library(ROOT / "libraries" / "quad2d.h5").funnel(spec.name)
     print(f"quad2d (6 states, p = 2), funnel '{spec.name}' of configs/quad2d.yaml, whole funnels")
-    print(f"  {'route':<13s} {'intervals':>9s} {'SDPs':>5s} {'s/interval':>10s} {'funnel s':>8s}"
-          f"  verified  outlet half-widths ({', '.join(model.state_names)})")
+    print("  (wall s per interval: the solves' mean; CPU s: the whole sweep over its SDPs, "
+          "where it was run here)")
+    print(f"  {'route':<13s} {'intervals':>9s} {'SDPs':>5s} {'wall s/int':>10s} "
+          f"{'cpu s/SDP':>9s} {'funnel s':>8s}  verified  outlet half-widths "
+          f"({', '.join(model.state_names)})")
     for route, f in funnels.items():
         d = f.diagnostics
         solves = np.asarray(d["solve_time_s"], float)
-        print(f"  {route:<13s} {len(f.t) - 1:9d} {int(d.get('sdp_attempts', 0)):5d} "
-              f"{np.mean(solves):10.3f} {float(d['seconds']):8.1f}  {str(f.verified):<8s}  "
+        sdps = int(d.get("sdp_attempts", 0))
+        per_sdp = cpu[route] / sdps if route in cpu else np.nan
+        print(f"  {route:<13s} {len(f.t) - 1:9d} {sdps:5d} {np.mean(solves):10.3f} "
+              f"{per_sdp:9.3f} {float(d['seconds']):8.1f}  {str(f.verified):<8s}  "
               + " ".join(f"{w:.3f}" for w in f.half_widths(len(f.t) - 1)))
 
 

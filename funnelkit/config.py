@@ -83,7 +83,7 @@ class FunnelConfig:
     derivatives: str = "interpolant"  # or "riccati" (the paper's and the reference's choice)
     tail_samples: int = 0  # extra samples, geometrically spaced, in the last tail_fraction of T
     tail_fraction: float = 0.1
-    certificate: str = "samples"  # the paper's condition at the time samples; or "interval"
+    certificate: str = "samples"  # the paper's condition at the samples; "interval"; "quadratic"
     shape: str = "riccati"  # M = S_riccati / rho; or "free" (needs certificate: interval)
     shape_weights: tuple[float, ...] = ()  # path frame, for tr(W M^-1) (model's default)
     max_step_change: float = 0.05  # shell half-thickness: M changes by at most this per step
