@@ -264,3 +264,15 @@ def test_mirrored_funnel_rechecks_with_the_same_multipliers(quad2d_funnel):
         S=funnel.S * D[:, None] * D[None, :], Sdot=funnel.Sdot * D[:, None] * D[None, :])
     assert recheck_funnel_quadratic(model, image, funnel.diagnostics["certificates"],
                                     config.max_step_change)
+
+
+def test_scalar_uncertain_parameters_are_refused():
+    """The plane's speed is a scalar parameter, not a disturbance ball: the route
+    says so instead of certifying something else."""
+    from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
+    from funnelkit.offline.remainder import RemainderError
+
+    model = Plane2D(UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, "disc"))
+    end = EndPoint(np.zeros(4), np.zeros(1), np.zeros((1, 4)))
+    with pytest.raises(RemainderError, match="scalar parameters"):
+        interval_linear_model(model, end, end, 0.1, np.eye(4) * 1e-4)
