@@ -27,7 +27,13 @@ Systems:
    ``quadratic`` intervals of a sweep (``--quad3d``).
 
     python benchmarks/bench_certificate_routes.py [--sizes 6,12,15] [--routes quadratic,sos,dsos]
-        [--rebuild-sos] [--quad3d] [--seed 0]
+        [--rebuild-sos] [--quad3d] [--samples 100] [--skip-quad2d] [--seed 0]
+
+Timings are CPU seconds of this process (all threads), so that a loaded
+machine does not inflate them.  The SOS routes at 12 and 15 states take tens
+of minutes (the program's assembly and cvxpy's compilation of the dense Gram
+operators before the timed re-solve); ``--routes quadratic`` is quick.  The
+README's table holds the figures of one run.
 """
 
 from __future__ import annotations
