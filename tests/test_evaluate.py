@@ -5,6 +5,7 @@ bad options as one line with exit code 2."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -13,9 +14,13 @@ from typer.testing import CliRunner
 
 from funnelkit.cli import evaluate as _evaluate  # noqa: F401  (register)
 from funnelkit.cli.common import app
+from funnelkit.libio import read_library
 from funnelkit.online.experiment.evaluate import make_plan, pending_jobs
 from funnelkit.online.experiment.results import RESULTS_NAME, read_results
 from funnelkit.online.experiment.runner import MEASURED_COLUMNS, RESULT_COLUMNS, flight_seeds
+from funnelkit.online.settings import settings_from_config_text
+from funnelkit.online.simulation.simulate import Flight
+from funnelkit.online.world.forest import generate_forest
 
 #: A 20 m corridor flown at a coarse (but allowed) integration step: ~0.1 s a flight.
 TINY = """
@@ -76,14 +81,29 @@ def test_rows_do_not_depend_on_jobs_and_summary_and_plots_are_written(library, t
     trees = {}
     for r in rows_one:
         trees.setdefault((r["density"], r["forest"]), set()).add(r["trees"])
-        assert r["outcome"] in ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
     assert all(len(v) == 1 for v in trees.values())
+    # Each row is the flight its seeds give when flown directly, without evaluate's
+    # workers and journal; the funnel planner keeps its promise on every one.
+    library_data = read_library(library)
+    forest_settings, flight_settings = settings_from_config_text(library_data.config_yaml)
+    for r in rows_one:
+        settings = dataclasses.replace(forest_settings, density_per_m2=float(r["density"]))
+        forest = generate_forest(settings, int(r["forest_seed"]))
+        log = Flight(library_data, forest, flight_settings, r["planner"], "random",
+                     int(r["wind_seed"])).run()
+        assert (r["outcome"], r["trees"]) == (log.outcome, len(forest))
+        assert abs(float(r["sim_time_s"]) - log.time) < 1e-9
+        if r["planner"] == "funnel":
+            assert r["outcome"] in ("goal", "no_safe_plan") and int(r["funnel_exits"]) == 0
     with open(one / "summary.csv") as handle:
         summary = list(csv.DictReader(handle))
     assert [(s["density"], s["planner"]) for s in summary] == [
         ("0.01", "funnel"), ("0.01", "nominal"), ("0.03", "funnel"), ("0.03", "nominal")]
     for s in summary:
         assert s["flights"] == "3"
+        goals = sum(r["outcome"] == "goal" for r in rows_one
+                    if (str(r["density"]), r["planner"]) == (s["density"], s["planner"]))
+        assert float(s["goal_rate"]) == goals / 3
         assert float(s["goal_lo95"]) <= float(s["goal_rate"]) <= float(s["goal_hi95"])
     for name in ("success_vs_density.png", "latency.png"):
         assert (one / name).read_bytes()[:8] == PNG_MAGIC

@@ -31,9 +31,18 @@ from hostile_helpers import (
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from funnelkit.cli.common import EXIT_BROKEN_PIPE
+from funnelkit.cli.offline import EXIT_ESCAPES
 from funnelkit.config import parse_config
-from funnelkit.errors import EXIT_INTERNAL, ConfigError, LibraryFormatError
+from funnelkit.errors import (
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_NUMERICAL,
+    ConfigError,
+    LibraryFormatError,
+)
 from funnelkit.online.settings import FlightSettings, ForestSettings, settings_from_config_text
+from funnelkit.online.simulation.report import EXIT_CODES
 from funnelkit.online.world.forestio import forest_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -292,7 +301,10 @@ def test_an_internal_error_has_its_own_code_one_line_and_a_debug_traceback(tiny,
     code, _, err = run_cli(capsys, *args)
     line = assert_refused(code, err, EXIT_INTERNAL, "internal error", "a bug in the flight",
                           "--debug")
-    assert EXIT_INTERNAL not in (1, 2, 3, 4, 5) and "Traceback" not in line
+    # 70 is the number ``fly --help`` documents; it must differ from every code an
+    # outcome or another refusal exits with, or a script could not tell them apart.
+    other_codes = {*EXIT_CODES.values(), EXIT_INPUT, EXIT_NUMERICAL, EXIT_ESCAPES, EXIT_BROKEN_PIPE}
+    assert code == 70 and code not in other_codes and "Traceback" not in line
     code, _, err = run_cli(capsys, "--debug", *args)
     assert code == EXIT_INTERNAL and "Traceback" in err and "a bug in the flight" in err
     assert not (tmp_path / "run").exists()

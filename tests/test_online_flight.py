@@ -22,6 +22,8 @@ SHORT_FOREST = ForestSettings(
     corridor_width_m=24.0, length_m=40.0, density_per_m2=0.01, clear_zone_m=10.0
 )
 SHORT_FLIGHT = FlightSettings(max_time_s=8.0)
+#: Demands recomputed from the library agree with the flight's to this (input units).
+CONTROL_TOL = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -47,12 +49,75 @@ def test_the_funnel_planner_never_collides_nor_leaves_its_funnels(library, wind,
     assert all(np.isfinite(np.array([r[1:9] for r in log.rows], dtype=float)).ravel())
 
 
+def _controller_demand(library, row, columns):
+    """``u0 - K (x - x0)`` of the funnel a flight.csv row was flown in, recomputed
+    from the library's arrays: the world state moved into the funnel's own frame
+    (the module docstring of ``placement``), the arrays interpolated linearly."""
+    col = {name: k for k, name in enumerate(columns)}
+    funnel = next(f for f in library.funnels if f.name == row[col["funnel"]])
+    n = funnel.x0.shape[1]
+    x = np.array(row[1 : 1 + n], dtype=float)
+    tau = row[col["funnel_time"]]
+    start = funnel.x0[0]
+    turn = math.remainder(row[col["placement_psi"]] - start[PLANE_HEADING], 2 * math.pi)
+    c, s = math.cos(turn), math.sin(turn)
+    d = x[:2] - (row[col["placement_x"]], row[col["placement_y"]])
+    own = x.copy()
+    own[:2] = (c * d[0] - s * d[1], s * d[0] + c * d[1]) + start[:2]
+    own[PLANE_HEADING] -= turn
+
+    def at(values):
+        flat = values.reshape(len(funnel.t), -1)
+        return np.array([np.interp(tau, funnel.t, v) for v in flat.T]).reshape(values.shape[1:])
+
+    error = own - at(funnel.x0)
+    error[PLANE_HEADING] = math.remainder(error[PLANE_HEADING], 2 * math.pi)
+    return at(funnel.u0) - at(funnel.K) @ error
+
+
+def _brute_clearance(forest, positions) -> float:
+    """The smallest distance from any of ``positions`` to any tree's edges (m),
+    negative when a position is inside a tree (convex polygons)."""
+    best = math.inf
+    for polygon in forest.obstacles:
+        a, b = polygon, np.roll(polygon, -1, axis=0)
+        edge = b - a
+        for p in positions:
+            w = p - a
+            s = np.clip(np.sum(w * edge, axis=1) / np.sum(edge * edge, axis=1), 0.0, 1.0)
+            d = float(np.min(np.hypot(*(w - s[:, None] * edge).T)))
+            cross = edge[:, 0] * w[:, 1] - edge[:, 1] * w[:, 0]
+            best = min(best, -d if np.all(cross >= 0) else d)
+    return best
+
+
 def test_the_nominal_baseline_flies_the_same_controllers(library):
+    """The nominal planner chooses differently, but flies the library's own
+    controllers: every logged demand is ``u0 - K (x - x0)`` of the funnel flown,
+    recomputed here, and the plant gets it clipped to the input limits.  This
+    sparse forest with a steady wind is flown to the goal without touching a tree
+    (checked against the trees themselves, not the flight's own clearance)."""
     forest = generate_forest(SHORT_FOREST, 1)
     log = Flight(library, forest, SHORT_FLIGHT, "nominal", "right", 1).run()
-    assert log.outcome in ("goal", "collision", "no_safe_plan")
-    assert log.replans >= 1 and log.funnels_flown
-    assert 0 <= log.uncertified <= len(log.funnels_flown)
+    assert log.outcome == "goal" and log.replans >= 1 and log.uncertified == 0
+    names = {f.name for f in library.funnels}
+    assert len(log.funnels_flown) >= 2 and set(log.funnels_flown) <= names
+    col = {name: k for k, name in enumerate(log.columns)}
+    n_inputs = len(library.input_min)
+    u_at = col[log.columns[1 + library.funnels[0].x0.shape[1]]]
+    demand_at = col[log.columns[-n_inputs]]
+    for row in log.rows:
+        demand = np.array(row[demand_at : demand_at + n_inputs], dtype=float)
+        applied = np.array(row[u_at : u_at + n_inputs], dtype=float)
+        np.testing.assert_allclose(demand, _controller_demand(library, row, log.columns),
+                                   rtol=0, atol=CONTROL_TOL)
+        assert np.array_equal(applied, np.clip(demand, library.input_min, library.input_max))
+    positions = np.array([row[1:3] for row in log.rows], dtype=float)
+    clearance = _brute_clearance(forest, positions)
+    assert clearance > 0.0 and clearance >= log.min_clearance - CONTROL_TOL
+    # The last row is one control step before the goal line is crossed.
+    speed = float(np.max(np.hypot(*np.diff(positions, axis=0).T))) * SHORT_FLIGHT.control_rate_hz
+    assert positions[-1, 1] < forest.goal_y <= positions[-1, 1] + speed / SHORT_FLIGHT.control_rate_hz
 
 
 def test_an_empty_forest_is_flown_straight_and_a_short_clock_times_out(library):
