@@ -30,6 +30,10 @@ BOUNDS = UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, "disc")
 SOLVER_REL_TOL = 1e-6
 #: Monte Carlo with clipped input vs scipy's solve_ivp of the clipped closed loop (relative).
 SOLVER_TOL = 1e-5
+#: A value printed to 3 significant figures is within this of the true one (relative).
+PRINTED_REL = 5e-3
+#: The printed input bound is at most this times the sampled largest demand.
+LOOSE_FACTOR = 1.05
 CONFIG = """
 trajectories:
   input_bound: 7.5
@@ -238,14 +242,47 @@ def test_fly_writes_the_saturation_metrics(tmp_path):
 # -- inspect ---------------------------------------------------------------------
 
 
+def _sampled_max_input(funnel, rng, times=400, directions=4000) -> np.ndarray:
+    """``(m,)``: the largest ``|u0 - K xbar|`` over points ``xbar`` on the boundary
+    ``xbar' S xbar = rho`` of the funnel at ``times`` instants (its samples and
+    between them, the arrays interpolated linearly), ``directions`` each."""
+    t = np.union1d(funnel.t, np.linspace(funnel.t[0], funnel.t[-1], times))
+    n = funnel.S.shape[1]
+    z = rng.standard_normal((directions, n))
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    best = np.zeros(funnel.u0.shape[1])
+    for tau in t:
+        i = min(max(np.searchsorted(funnel.t, tau, side="right") - 1, 0), len(funnel.t) - 2)
+        a = (tau - funnel.t[i]) / (funnel.t[i + 1] - funnel.t[i])
+
+        def at(values, i=i, a=a):
+            return (1 - a) * values[i] + a * values[i + 1]
+
+        # xbar = sqrt(rho) L^-T z with S = L L' puts every z on the boundary.
+        L = np.linalg.cholesky(at(funnel.S))
+        xbar = np.sqrt(at(funnel.rho)) * np.linalg.solve(L.T, z.T).T
+        u = at(funnel.u0) - xbar @ at(funnel.K).T
+        best = np.maximum(best, np.abs(u).max(axis=0))
+    return best
+
+
 def test_inspect_shows_the_demand_and_the_limit(tmp_path):
+    """The printed ``max |u|`` bounds every input the controller demands on the
+    funnel's boundary at its samples and between them (sampled here, not asked of
+    the library), and is not loose by more than a small factor."""
     path = tmp_path / "lib.h5"
     library = write_synthetic(path, input_bound=12.5)
     result = funnelkit("inspect", path)
     assert result.returncode == 0, result.stderr
     assert "max |u|" in result.stdout and "u limit" in result.stdout
     lines = result.stdout.splitlines()
+    (header,) = [line for line in lines if "max |u|" in line]
+    column = [c.strip() for c in header.split("┃")].index("max |u|")
+    rng = np.random.default_rng(3)
     for funnel in library.funnels:
         (line,) = [line for line in lines if f" {funnel.name} " in line]
-        assert f"{funnel.max_input_demand()[0]:.3g}" in line
+        printed = float(line.split("│")[column])
+        sampled = float(_sampled_max_input(funnel, rng)[0])
+        # Printed to 3 significant figures: at most half a unit of the third off.
+        assert printed >= sampled * (1 - PRINTED_REL) and printed <= LOOSE_FACTOR * sampled
         assert "±12.5" in line
