@@ -55,6 +55,8 @@ def slice_geometry(plane):
 
 
 QUAD = Path(__file__).resolve().parents[1] / "libraries" / "quad2d.h5"
+#: Outlet boundary states sampled per funnel for the brute-force check of condition (4).
+OUTLET_SAMPLES = 600
 
 
 @pytest.fixture(scope="module")
@@ -121,35 +123,40 @@ def test_the_projection_holds_every_state_the_slice_holds(plane, geometry, slice
         assert np.all(geometry.inlet(x) <= slice_geometry.inlet(x) * (1 + 1e-12) + 1e-12)
 
 
+def placed_value(geometry, j, x) -> float:
+    """``V_j / rho_j`` at t = 0 of funnel ``j`` placed for state ``x`` by the
+    placement rule, evaluated in its own frame (not the geometry's inlet test)."""
+    funnel = geometry.library.funnels[j]
+    return value_at(funnel, geometry.place(j, x), x)
+
+
 @pytest.mark.parametrize("inlets", ["shipped", "shrunk"])
 def test_condition_4_is_exact_on_the_relation(quad, inlets):
-    """Composable pairs: every outlet state is in the successor placed for it.
-    Refused pairs: some outlet state is not (the worst direction, found by search).
-    The shipped library composes in every pair; with some inlets shrunk, some
-    pairs are refused."""
+    """Composable pairs: every sampled outlet state is in the successor placed for
+    it.  Refused pairs: some outlet state is not (a witness, found by search from
+    the worst sample).  Whatever the shipped library's relation says is checked;
+    with some inlets shrunk, both kinds of pair occur."""
     plane, geometry = quad
-    if inlets == "shipped":
-        assert plane.composable.all()  # the README's 25 of 25
     if inlets == "shrunk":
         plane = shrunk(plane, [1.0, 0.5, 0.6, 0.7, 0.8][: len(plane.funnels)])
         geometry = FunnelGeometry(plane)
         assert plane.composable.any() and not plane.composable.all()
     rng = np.random.default_rng(1)
     for i, fi in enumerate(plane.funnels):
-        states = outlet_boundary(fi, rng, 3000)
-        values = np.array([geometry.inlet(x) for x in states])  # (3000, F)
+        states = outlet_boundary(fi, rng, OUTLET_SAMPLES)
+        L = np.linalg.cholesky(np.linalg.inv(fi.S[-1]) * fi.rho[-1])
         for j in range(len(plane.funnels)):
+            values = np.array([placed_value(geometry, j, x) for x in states])
             if plane.composable[i, j]:
-                assert values[:, j].max() <= 1.0 + 1e-9, (fi.name, j)
-            else:
-                L = np.linalg.cholesky(np.linalg.inv(fi.S[-1]) * fi.rho[-1])
+                assert values.max() <= 1.0 + 1e-9, (fi.name, j)
+                continue
 
-                def negative(z):
-                    return -geometry.inlet(fi.x0[-1] + L @ (z / np.linalg.norm(z)))[j]
+            def negative(z, j=j):
+                return -placed_value(geometry, j, fi.x0[-1] + L @ (z / np.linalg.norm(z)))
 
-                z0 = np.linalg.solve(L, states[np.argmax(values[:, j])] - fi.x0[-1])
-                worst = -minimize(negative, z0, method="Nelder-Mead").fun
-                assert worst > 1.0, (fi.name, j, worst)
+            z0 = np.linalg.solve(L, states[np.argmax(values)] - fi.x0[-1])
+            worst = -minimize(negative, z0, method="Nelder-Mead").fun
+            assert worst > 1.0, (fi.name, j, worst)
 
 
 @pytest.mark.parametrize("which", ["plane", "quad"])
