@@ -232,8 +232,10 @@ def test_fly_writes_the_saturation_metrics(tmp_path):
     out = tmp_path / "run"
     result = funnelkit("fly", "--library", path, "--forest", "seed1", "--wind", "adversarial",
                        "--out", out, "--no-plot")
-    assert result.returncode in (0, 1, 4, 5), result.stderr
     metrics = json.loads((out / "metrics.json").read_text())
+    # The exit code is the one ``fly --help`` documents for the outcome flown.
+    documented = {"goal": 0, "collision": 1, "left_forest": 1, "no_safe_plan": 4, "timeout": 5}
+    assert result.returncode == documented[metrics["outcome"]], result.stderr
     assert metrics["saturated_steps"] > 0
     assert metrics["max_abs_input"][0] > 1e-3
     assert metrics["input_min"] == [-1e-3] and metrics["input_max"] == [1e-3]
