@@ -34,6 +34,7 @@ import numpy as np
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.errors import ConfigError
+from funnelkit.integrate import rk4_step
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.models.base import Model
@@ -217,11 +218,7 @@ def verify_funnel(
         flips = np.flatnonzero(rng.random(n_switch) < switch_probability) + switching.start
         theta[flips] = random_extreme_uncertainty(model.uncertainty, len(flips), rng)
         saturated[:] = False
-        k1 = f(x, j, theta)
-        k2 = f(x + 0.5 * h * k1, j + 1, theta)
-        k3 = f(x + 0.5 * h * k2, j + 1, theta)
-        k4 = f(x + h * k3, j + 2, theta)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = rk4_step(lambda y, stage: f(y, j + stage, theta), x, h)
         saturated_steps += saturated
 
     escaped = max_ratio > 1.0 + ESCAPE_SLACK

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from funnelkit.integrate import rk4_step
 from funnelkit.library import FunnelLibrary
 from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
@@ -314,13 +315,7 @@ class Flight:
         and disturbance held."""
         f = self.model.dynamics
         x = [float(v) for v in x]
-        k1 = f(x, u, theta, ops=math)
-        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], u, theta, ops=math)
-        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], u, theta, ops=math)
-        k4 = f([a + h * b for a, b in zip(x, k3)], u, theta, ops=math)
-        return np.array(
-            [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
-        )
+        return np.array(rk4_step(lambda y, _stage: f(y, u, theta, ops=math), x, h))
 
     def _tree_filter(self):
         """``nearby(position, radius)``: the trees whose bounding disc is within
