@@ -103,20 +103,13 @@ def fly_figures(library_path, scenarios_dir, names=SCENARIOS) -> tuple[object, d
 
 def make_figures(out_dir, library_path, scenarios_dir) -> FiguresReport:
     """Write ``fig3.png``, ``fig4.png`` and ``fig5.png`` into ``out_dir``."""
-    from funnelkit.errors import OutputError
-    from funnelkit.outputs import remove_new_outputs
+    from funnelkit.outputs import output_folder
     from funnelkit.plots.library import plot_library
     from funnelkit.plots.scenario import plot_scenario
 
     out_dir = Path(out_dir)
     library, flown, facts = fly_figures(library_path, scenarios_dir)
-    created = not out_dir.exists()  # made only now, once every input has been read
-    before = set() if created else {p.name for p in out_dir.iterdir()}
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{out_dir}: cannot create the folder ({exc.strerror})") from None
-    try:
+    with output_folder(out_dir):  # made only now, once every input has been read
         paths = [plot_library(library, out_dir / "fig3.png")]
         for name in SCENARIOS:
             scenario = flown[name].scenario
@@ -124,7 +117,4 @@ def make_figures(out_dir, library_path, scenarios_dir) -> FiguresReport:
                       for k, f in enumerate(scenario.flights)}
             paths.append(plot_scenario(out_dir / f"{name}.png", library, flown[name], titles,
                                        suptitle=scenario.title))
-    except BaseException:
-        remove_new_outputs(out_dir, before, created)
-        raise
     return FiguresReport(tuple(paths), flown, facts)

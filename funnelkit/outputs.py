@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from funnelkit.errors import OutputError
@@ -131,17 +132,47 @@ def check_output_folder(path, kind: str, force: bool = False) -> Path:
     return path
 
 
-def remove_new_outputs(folder: Path, before: set, created: bool) -> None:
-    """Undo a command's partial outputs: the files in ``folder`` that were not in
-    ``before``, then the folder itself if the command ``created`` it and it is empty."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        return
-    for entry in folder.iterdir():
-        if entry.name not in before and entry.is_file():
-            entry.unlink(missing_ok=True)
-    if created:
+class OutputFolder:
+    """A command's output folder, made now if absent, remembering what it held so
+    that a failed command can take back the files it wrote (and the folder, if it
+    made it)."""
+
+    def __init__(self, folder):
+        self.path = Path(folder)
+        self.created = not self.path.exists()
+        self.before = set() if self.created else {p.name for p in self.path.iterdir()}
         try:
-            folder.rmdir()
-        except OSError:
-            pass
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot create the output folder "
+                              f"({exc.strerror})") from None
+
+    def remove_new_files(self, keep=frozenset()) -> None:
+        """Remove the files that were not in the folder before (except ``keep``)."""
+        if not self.path.is_dir():
+            return
+        for entry in self.path.iterdir():
+            if entry.name not in self.before and entry.name not in keep and entry.is_file():
+                entry.unlink(missing_ok=True)
+
+    def remove_if_created(self) -> None:
+        """Remove the folder if it was made here and is empty."""
+        if self.created:
+            try:
+                self.path.rmdir()
+            except OSError:
+                pass
+
+
+@contextmanager
+def output_folder(folder):
+    """``with output_folder(path) as folder:`` write into ``folder`` (made if
+    absent); if the block raises, the files it wrote there are removed, and the
+    folder too if it was made here."""
+    output = OutputFolder(folder)
+    try:
+        yield output.path
+    except BaseException:
+        output.remove_new_files()
+        output.remove_if_created()
+        raise

@@ -116,8 +116,8 @@ def test_the_nominal_baseline_flies_the_same_controllers(library):
     clearance = _brute_clearance(forest, positions)
     assert clearance > 0.0 and clearance >= log.min_clearance - CONTROL_TOL
     # The last row is one control step before the goal line is crossed.
-    speed = float(np.max(np.hypot(*np.diff(positions, axis=0).T))) * SHORT_FLIGHT.control_rate_hz
-    assert positions[-1, 1] < forest.goal_y <= positions[-1, 1] + speed / SHORT_FLIGHT.control_rate_hz
+    step = float(np.max(np.hypot(*np.diff(positions, axis=0).T)))  # the longest step's travel
+    assert positions[-1, 1] < forest.goal_y <= positions[-1, 1] + step
 
 
 def test_an_empty_forest_is_flown_straight_and_a_short_clock_times_out(library):

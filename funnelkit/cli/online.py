@@ -136,26 +136,16 @@ def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
 def _write_run(folder: Path, metrics: dict, log, picture) -> None:
     """metrics.json, flight.csv and (``picture = (library, forest)``) flight.png; on a
     failure, the files written here (and the folder, if made here) are removed."""
-    from funnelkit.errors import OutputError
     from funnelkit.online.simulation.report import write_flight_csv, write_metrics
-    from funnelkit.outputs import remove_new_outputs
+    from funnelkit.outputs import output_folder
 
-    created = not folder.exists()
-    before = set() if created else {p.name for p in folder.iterdir()}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
-    try:
+    with output_folder(folder):
         write_metrics(folder / "metrics.json", metrics)
         write_flight_csv(folder / "flight.csv", log)
         if picture is not None:
             from funnelkit.plots.flight import plot_flight
 
             plot_flight(folder / "flight.png", *picture, log)
-    except BaseException:
-        remove_new_outputs(folder, before, created)
-        raise
 
 
 @app.command("fly")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
+from funnelkit.errors import ConfigError, LibraryFormatError, shown
 from funnelkit.limits import MAX_FLIGHTS, MAX_SEED
 from funnelkit.online.experiment.results import (
     LOCK_NAME,
@@ -42,6 +42,7 @@ from funnelkit.online.experiment.runner import (
 )
 from funnelkit.online.experiment.stats import SummaryRow, summarize
 from funnelkit.online.settings import ForestSettings, check_forest_size
+from funnelkit.outputs import OutputFolder
 
 
 @dataclass(frozen=True)
@@ -201,29 +202,19 @@ def pending_jobs(plan: EvaluationPlan, rows) -> list[FlightJob]:
     return [job for job in plan.jobs() if job.key not in done]
 
 
-def _remove_empty(folder: Path) -> None:
-    try:
-        folder.rmdir()
-    except OSError:
-        pass
-
-
 class _Undo:
     """What an evaluation folder held before this run wrote to it, to put back if the
     run fails before its first flight (so a failed start leaves no partial output)."""
 
-    def __init__(self, folder: Path, created: bool):
-        self.folder = folder
-        self.before = set() if created else {p.name for p in folder.iterdir()}
-        self.saved = {name: (folder / name).read_bytes() for name in (MANIFEST_NAME,
-                      RESULTS_NAME, SUMMARY_NAME) if (folder / name).is_file()}
+    def __init__(self, output: OutputFolder):
+        self.output = output
+        self.saved = {name: (output.path / name).read_bytes() for name in (MANIFEST_NAME,
+                      RESULTS_NAME, SUMMARY_NAME) if (output.path / name).is_file()}
 
     def restore(self) -> None:
-        for entry in self.folder.iterdir():
-            if entry.name not in self.before and entry.is_file() and entry.name != LOCK_NAME:
-                entry.unlink(missing_ok=True)
+        self.output.remove_new_files(keep={LOCK_NAME})
         for name, data in self.saved.items():
-            path = self.folder / name
+            path = self.output.path / name
             if not path.is_file() or path.read_bytes() != data:
                 path.write_bytes(data)
 
@@ -244,15 +235,11 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
     if not resume and read_results(results_path):  # a header alone holds nothing to lose
         raise ConfigError("--resume", f"{results_path} exists: pass --resume to continue that "
                           "evaluation, or choose another -o folder")
-    created = not folder.exists()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    output = OutputFolder(folder)
     fresh = 0  # flights journaled by this run
     try:
         with folder_lock(folder):
-            undo = _Undo(folder, created)
+            undo = _Undo(output)
             try:
                 manifest = read_manifest(folder / MANIFEST_NAME) if resume else None
                 rows = read_results(results_path) if resume else []
@@ -275,8 +262,8 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
                     undo.restore()
                 raise
     except BaseException:
-        if created and not fresh:
-            _remove_empty(folder)
+        if not fresh:
+            output.remove_if_created()
         raise
     return EvaluationResult(tuple(all_rows), summary, len(todo),
                             len(plan.jobs()) - len(todo), time.perf_counter() - started)
