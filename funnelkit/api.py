@@ -30,6 +30,7 @@ the new first funnel is again placed at the actual pose.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -86,15 +87,48 @@ def build(
     (``force``: anything).  ``reporter``: an object with ``stage(name, total) ->
     advance(n=1)`` and ``log(message)`` for progress (default: silent).
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise ArgumentError("jobs", f"expected an integer in [1, {MAX_JOBS}], found {shown(jobs)}")
+    written = build_library_file(config, output, jobs=jobs, resume=resume,
+                                 allow_unverified=allow_unverified, force=force, reporter=reporter)
+    return load(written.path)
+
+
+@dataclass(frozen=True)
+class WrittenLibrary:
+    """What :func:`build_library_file` wrote: the library, its path, the stage
+    timings (s) and the funnels written unverified (``allow_unverified``)."""
+
+    library: FunnelLibrary
+    path: Path
+    timings: dict
+    unverified: tuple[str, ...]
+
+
+def build_library_file(
+    config_path,
+    output,
+    *,
+    jobs: int = 1,
+    resume: bool = False,
+    allow_unverified: bool = False,
+    force: bool = False,
+    reporter=None,
+    scheduler: str | None = None,
+    on_built=None,
+) -> WrittenLibrary:
+    """``funnelkit build`` and :func:`funnelkit.api.build`: read the YAML config,
+    check the output path, build (resuming from the checkpoint if asked), refuse
+    an unverified library unless ``allow_unverified``, write it and drop the
+    checkpoint.  ``on_built(library)`` is called once the library is built,
+    before it is judged (the CLI prints its table there)."""
     from funnelkit.config import load_config
     from funnelkit.libio import write_library
     from funnelkit.outputs import check_output_file
 
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
-        raise ArgumentError("jobs", f"expected an integer in [1, {MAX_JOBS}], found {shown(jobs)}")
-    cfg = load_config(config)
+    config = load_config(config_path)
     output = check_output_file(output, "library", force)
-    # The offline stage (CasADi, cvxpy) is imported here only.
+    # The offline stage (CasADi, cvxpy) is imported here only, once the inputs are good.
     from funnelkit.offline.build import (
         build_library,
         check_checkpoint_dir,
@@ -103,18 +137,21 @@ def build(
     )
 
     check_checkpoint_dir(output)
-    library, _ = build_library(cfg, jobs=jobs, output=output, resume=resume, reporter=reporter)
-    unverified = [f.name for f in library.funnels if not f.verified]
+    library, timings = build_library(config, jobs=jobs, output=output, resume=resume,
+                                     reporter=reporter, scheduler=scheduler)
+    if on_built is not None:
+        on_built(library)
+    unverified = tuple(f.name for f in library.funnels if not f.verified)
     if unverified and not allow_unverified:
         raise UnverifiedFunnelError(
             "build",
             f"funnel(s) {', '.join(unverified)} failed the certificate check; nothing written",
-            f"pass allow_unverified=True to write anyway; checkpoint kept in "
-            f"{checkpoint_dir(output)}",
+            f"allow unverified funnels to write anyway (--allow-unverified, or "
+            f"allow_unverified=True in Python); checkpoint kept in {checkpoint_dir(output)}",
         )
     write_library(library, output)
     remove_checkpoint(output)
-    return load(output)
+    return WrittenLibrary(library, output, timings, unverified)
 
 
 def _checked_time(t, duration: float) -> float:

@@ -8,7 +8,6 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, fail, guarded
-from funnelkit.errors import EXIT_NUMERICAL
 from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
 EXIT_ESCAPES = 1
@@ -21,6 +20,7 @@ class RichReporter:
         self.progress = progress
 
     def stage(self, name: str, total: int):
+        self.progress.start()  # shown from the first stage on (again: no effect)
         task = self.progress.add_task(name, total=total)
         return lambda advance=1: self.progress.advance(task, advance)
 
@@ -88,47 +88,36 @@ def build(
 ):
     """Build a verified funnel library from a YAML config."""
     with guarded():
-        from funnelkit.config import load_config
-        from funnelkit.libio import write_library
-        from funnelkit.offline.build import (
-            build_library,
-            check_checkpoint_dir,
-            checkpoint_dir,
-            remove_checkpoint,
-        )
-        from funnelkit.outputs import check_output_file
+        from funnelkit.api import build_library_file
 
-        cfg = load_config(config)
-        output = check_output_file(
-            output or Path("libraries") / f"{config.stem}.h5", "library", force
-        )
-        check_checkpoint_dir(output)
-        with _progress() as progress:
-            library, timings = build_library(
-                cfg,
+        output = output or Path("libraries") / f"{config.stem}.h5"
+        progress = _progress()  # started by the first stage, once the inputs are checked
+
+        def show(library):  # below the finished progress bars, before it is judged
+            progress.stop()
+            print_summary(library, f"{output}")
+
+        try:
+            written = build_library_file(
+                config,
+                output,
                 jobs=jobs,
-                output=output,
                 resume=resume,
+                allow_unverified=allow_unverified,
+                force=force,
                 reporter=RichReporter(progress),
                 scheduler=scheduler,
+                on_built=show,
             )
-        print_summary(library, f"{output}")
-        unverified = [f.name for f in library.funnels if not f.verified]
-        if unverified and not allow_unverified:
-            fail(
-                f"funnel(s) {', '.join(unverified)} failed the certificate check; "
-                f"nothing written (use --allow-unverified to write anyway; checkpoint kept in "
-                f"{checkpoint_dir(output)})",
-                EXIT_NUMERICAL,
-            )
-        write_library(library, output)
-        remove_checkpoint(output)
+        finally:
+            progress.stop()
+        timings = written.timings
         typer.echo(
-            f"wrote {output}  (funnels {timings['funnels_wall']:.1f} s wall, "
+            f"wrote {written.path}  (funnels {timings['funnels_wall']:.1f} s wall, "
             f"composability {timings['composability']:.2f} s)"
         )
-        if unverified:
-            typer.echo(f"warning: unverified funnel(s): {', '.join(unverified)}", err=True)
+        if written.unverified:
+            typer.echo(f"warning: unverified funnel(s): {', '.join(written.unverified)}", err=True)
 
 
 @app.command()
