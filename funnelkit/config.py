@@ -235,15 +235,41 @@ PASSTHROUGH_SECTIONS = ("forest", "flight")
 
 
 def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
+    """The build config in YAML ``text`` (``where`` names it in errors), every key
+    checked: one section after the other, then the choices that must agree."""
     from funnelkit.yamltext import load_yaml
 
     data = load_yaml(text, where)
     root = _Section(data, "")
     model = root.choice("model", MODELS, "plane2d")
     cls = MODEL_CLASSES[model]
-    n, m = len(cls.state_names), len(cls.input_names)
-    defaults = cls.config_defaults
+    parameters = _parse_parameters(root, cls)
+    trajectories = _parse_trajectories(root.sub("trajectories"), cls, model)
+    controller = _parse_controller(root.sub("controller", {}), cls)
+    funnel = _parse_funnel(root.sub("funnel", {}), cls)
+    comp = root.sub("composability", {})
+    placement = comp.choice("placement", cls.placements, cls.placements[0])
+    inlet_set = comp.choice("inlet_set", INLET_SETS, INLET_SETS[0])
+    comp.finish()
+    _check_choices_agree(cls, model, parameters, funnel, placement, inlet_set)
+    extra = _passthrough_sections(root)
+    root.finish()
+    _check_online_sections(data)
+    return BuildConfig(
+        model=model,
+        parameters=parameters,
+        trajectories=trajectories,
+        controller=controller,
+        funnel=funnel,
+        placement=placement,
+        inlet_set=inlet_set,
+        text=text,
+        extra_sections=extra,
+    )
 
+
+def _parse_parameters(root: _Section, cls) -> dict:
+    """The model's parameters from ``uncertainty:`` and ``parameters:``."""
     unc = root.sub("uncertainty", {})
     par = root.sub("parameters", {})
     try:
@@ -254,55 +280,18 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
         raise ConfigError(f"{section}.{key}", problem or str(exc)) from None
     unc.finish()
     par.finish()
+    return parameters
 
-    tr = root.sub("trajectories")
-    specs = []
-    library = tr.get("library")
-    if not isinstance(library, list) or not library:
-        raise ConfigError("trajectories.library", "expected a non-empty list of trajectories")
-    if len(library) > MAX_FUNNELS:
-        raise ConfigError(
-            "trajectories.library", f"expected at most {MAX_FUNNELS} trajectories, found "
-            f"{len(library)}"
-        )
-    names = set()
-    for k, item in enumerate(library):
-        s = _Section(item, f"trajectories.library[{k}]")
-        name = s.get("name")
-        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
-            raise ConfigError(
-                s.key("name"),
-                f"expected a simple name (letters, digits, - and _), found {shown(name)}",
-            )
-        if name in names:
-            raise ConfigError(s.key("name"), f"duplicate trajectory name {name!r}")
-        names.add(name)
-        specs.append(TrajectorySpec(name=name, end=s.vector("end", n)))
-        s.finish()
+
+def _parse_trajectories(tr: _Section, cls, model: str) -> TrajectoryConfig:
+    n, m = len(cls.state_names), len(cls.input_names)
+    defaults = cls.config_defaults
+    specs = _parse_trajectory_specs(tr, n)
     duration_bounds = tr.vector("duration_bounds", 2, [0.2, 5.0])
     if not 0 < duration_bounds[0] < duration_bounds[1]:
         raise ConfigError("trajectories.duration_bounds", "expected 0 < min < max")
-    if "input_bound" in tr.data or not ("input_min" in tr.data or "input_max" in tr.data):
-        bound = tr.number("input_bound", 20.0, positive=True)
-        input_min, input_max = (-bound,) * m, (bound,) * m
-    else:
-        input_min, input_max = tr.vector("input_min", m), tr.vector("input_max", m)
-        if not all(lo < hi for lo, hi in zip(input_min, input_max)):
-            raise ConfigError("trajectories.input_max", "expected input_min < input_max")
-    bounds_data = tr.get("state_bounds", {})
-    if not isinstance(bounds_data, dict):
-        raise ConfigError("trajectories.state_bounds", "expected a mapping of state names to "
-                          "bounds")
-    sb = _Section(bounds_data, "trajectories.state_bounds")
-    state_bounds = {}
-    for name in sorted(bounds_data, key=str):
-        if name not in cls.state_names:
-            raise ConfigError(sb.key(str(name)), f"expected one of the {model} model's states "
-                              f"({', '.join(cls.state_names)})")
-        state_bounds[name] = sb.number(name, positive=True)
-    for name, key in cls.state_bound_keys.items():  # the model's own keys, e.g. psidot_bound
-        if name not in state_bounds:
-            state_bounds[name] = tr.number(key, defaults["state_bounds"][name], positive=True)
+    input_min, input_max = _parse_input_limits(tr, m)
+    state_bounds = _parse_state_bounds(tr, cls, model)
     trajectories = TrajectoryConfig(
         start=tr.vector("start", n, list(defaults["start"])),
         samples=tr.integer("samples", 41, minimum=3, maximum=MAX_TRAJECTORY_SAMPLES),
@@ -318,8 +307,71 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     if not trajectories.input_margin < 0.5:
         raise ConfigError("trajectories.input_margin", "expected a fraction below 0.5")
     tr.finish()
+    return trajectories
 
-    co = root.sub("controller", {})
+
+def _parse_trajectory_specs(tr: _Section, n: int) -> list[TrajectorySpec]:
+    """``trajectories.library``: named trajectory ends, names simple and unique."""
+    library = tr.get("library")
+    if not isinstance(library, list) or not library:
+        raise ConfigError("trajectories.library", "expected a non-empty list of trajectories")
+    if len(library) > MAX_FUNNELS:
+        raise ConfigError(
+            "trajectories.library", f"expected at most {MAX_FUNNELS} trajectories, found "
+            f"{len(library)}"
+        )
+    specs, names = [], set()
+    for k, item in enumerate(library):
+        s = _Section(item, f"trajectories.library[{k}]")
+        name = s.get("name")
+        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(
+                s.key("name"),
+                f"expected a simple name (letters, digits, - and _), found {shown(name)}",
+            )
+        if name in names:
+            raise ConfigError(s.key("name"), f"duplicate trajectory name {name!r}")
+        names.add(name)
+        specs.append(TrajectorySpec(name=name, end=s.vector("end", n)))
+        s.finish()
+    return specs
+
+
+def _parse_input_limits(tr: _Section, m: int) -> tuple[list, list]:
+    """``input_bound`` (symmetric, the default) or ``input_min`` and ``input_max``."""
+    if "input_bound" in tr.data or not ("input_min" in tr.data or "input_max" in tr.data):
+        bound = tr.number("input_bound", 20.0, positive=True)
+        return (-bound,) * m, (bound,) * m
+    input_min, input_max = tr.vector("input_min", m), tr.vector("input_max", m)
+    if not all(lo < hi for lo, hi in zip(input_min, input_max)):
+        raise ConfigError("trajectories.input_max", "expected input_min < input_max")
+    return input_min, input_max
+
+
+def _parse_state_bounds(tr: _Section, cls, model: str) -> dict:
+    """``trajectories.state_bounds`` by state name, then the model's own keys
+    (e.g. ``psidot_bound``) for the states it bounds and the mapping does not."""
+    bounds_data = tr.get("state_bounds", {})
+    if not isinstance(bounds_data, dict):
+        raise ConfigError("trajectories.state_bounds", "expected a mapping of state names to "
+                          "bounds")
+    sb = _Section(bounds_data, "trajectories.state_bounds")
+    state_bounds = {}
+    for name in sorted(bounds_data, key=str):
+        if name not in cls.state_names:
+            raise ConfigError(sb.key(str(name)), f"expected one of the {model} model's states "
+                              f"({', '.join(cls.state_names)})")
+        state_bounds[name] = sb.number(name, positive=True)
+    for name, key in cls.state_bound_keys.items():
+        if name not in state_bounds:
+            state_bounds[name] = tr.number(key, cls.config_defaults["state_bounds"][name],
+                                           positive=True)
+    return state_bounds
+
+
+def _parse_controller(co: _Section, cls) -> ControllerConfig:
+    n, m = len(cls.state_names), len(cls.input_names)
+    defaults = cls.config_defaults
     controller = ControllerConfig(
         Q=co.matrix("Q", n, list(defaults["Q"])),
         R=co.matrix("R", m, [0.1] * m),
@@ -330,26 +382,32 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
         steady_horizon=co.number("steady_horizon", 5.0, positive=True),
     )
     co.finish()
+    return controller
 
-    fu = root.sub("funnel", {})
-    rho0 = fu.get("rho0", None)
-    if rho0 is not None:
-        rho0 = fu.number("rho0", positive=True)
-    default_x0_des = list(defaults["x0_des"])
-    x0_des = fu.get("x0_des", default_x0_des)
+
+def _parse_x0_des(fu: _Section, n: int, default: list) -> np.ndarray:
+    """``funnel.x0_des``: half-widths (a diagonal shape) or a full matrix."""
+    x0_des = fu.get("x0_des", default)
     if (
         isinstance(x0_des, list)
         and len(x0_des) == n
         and all(not isinstance(v, list) for v in x0_des)
     ):
-        halfw = fu.vector("x0_des", n, default_x0_des)
+        halfw = fu.vector("x0_des", n, default)
         if min(halfw) <= 0:
             raise ConfigError("funnel.x0_des", "expected positive half-widths")
-        P = np.diag(1.0 / np.square(halfw))
-    else:
-        P = fu.matrix("x0_des", n)
+        return np.diag(1.0 / np.square(halfw))
+    return fu.matrix("x0_des", n)
+
+
+def _parse_funnel(fu: _Section, cls) -> FunnelConfig:
+    n = len(cls.state_names)
+    defaults = cls.config_defaults
+    rho0 = fu.get("rho0", None)
+    if rho0 is not None:
+        rho0 = fu.number("rho0", positive=True)
     funnel = FunnelConfig(
-        x0_des=P,
+        x0_des=_parse_x0_des(fu, n, list(defaults["x0_des"])),
         rho0=rho0,
         taylor_order=fu.integer("taylor_order", 3, minimum=1),
         remainder=fu.boolean("remainder", True),
@@ -384,11 +442,12 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     fu.finish()
     if funnel.multiplier_degree % 2:
         raise ConfigError("funnel.multiplier_degree", "expected an even degree")
+    return funnel
 
-    comp = root.sub("composability", {})
-    placement = comp.choice("placement", cls.placements, cls.placements[0])
-    inlet_set = comp.choice("inlet_set", INLET_SETS, INLET_SETS[0])
-    comp.finish()
+
+def _check_choices_agree(cls, model: str, parameters: dict, funnel: FunnelConfig,
+                         placement: str, inlet_set: str) -> None:
+    """Choices of different sections that only work together."""
     if inlet_set == "projection" and placement == "shift-xy-heading":
         raise ConfigError(
             "composability.inlet_set",
@@ -413,6 +472,9 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
             f"{funnel.taylor_order}",
         )
 
+
+def _passthrough_sections(root: _Section) -> dict:
+    """The ``forest:`` and ``flight:`` mappings, kept as written for the library."""
     extra = {}
     for name in PASSTHROUGH_SECTIONS:
         if name in root.data:
@@ -420,19 +482,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
             if not isinstance(value, dict):
                 raise ConfigError(name, "expected a mapping")
             extra[name] = value
-    root.finish()
-    _check_online_sections(data)
-    return BuildConfig(
-        model=model,
-        parameters=parameters,
-        trajectories=trajectories,
-        controller=controller,
-        funnel=funnel,
-        placement=placement,
-        inlet_set=inlet_set,
-        text=text,
-        extra_sections=extra,
-    )
+    return extra
 
 
 def _check_online_sections(data: dict) -> None:
