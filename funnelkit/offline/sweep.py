@@ -17,6 +17,7 @@ start's cyclic errors zero), the stored ``S`` is ``M`` and ``rho = 1``.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -88,6 +89,36 @@ def input_half_width(K: np.ndarray, M: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ri,ij,rj->r", K, np.linalg.inv(M), K))
 
 
+@dataclass
+class _Sweep:
+    """What the sweep has certified so far: the sample times, shapes ``M`` and
+    nominal end points, and per interval its diagnostics and certificate."""
+
+    times: list
+    M: list
+    ends: list
+    diag: dict = field(default_factory=lambda: {
+        k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")})
+    statuses: list = field(default_factory=list)
+    certificates: list = field(default_factory=list)  # (T, solution), kept for mirroring
+    attempts: int = 0
+
+    def accept(self, t_b: float, b: EndPoint, M_b, program, solution, check) -> None:
+        self.M.append(M_b)
+        self.certificates.append((program.T, solution))
+        self.times.append(t_b)
+        self.ends.append(b)
+        self.statuses.append(solution.status)
+        for key, value in (
+            ("solve_time_s", solution.solve_time_s),
+            ("gram_min_eig", check.min_gram_eig),
+            ("residual", check.max_residual),
+            ("remainder", program.eps),
+            ("slack", check.slack),
+        ):
+            self.diag[key].append(value)
+
+
 def fit_funnel_intervals(
     model,
     trajectory: Trajectory,
@@ -107,111 +138,36 @@ def fit_funnel_intervals(
     start_clock = time.perf_counter()
     nominal = _Nominal(model, trajectory, controller)
     knots = trajectory.t
-    n = model.n_states
     delta = config.max_step_change
-    st = interval_structure(n, 1.0 / (1.0 + delta) ** 2, (1.0 + delta) ** 2)
+    st = interval_structure(model.n_states, 1.0 / (1.0 + delta) ** 2, (1.0 + delta) ** 2)
     input_min = np.asarray(model.input_min, float) if config.input_limits else None
     input_max = np.asarray(model.input_max, float) if config.input_limits else None
-    x0_des = np.asarray(config.x0_des, float)
-    invariant_target = None
-    if config.inlet == "invariant":
-        x0_des, invariant = invariant_inlet(
-            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
-            config.inlet_scale, where=where,
-        )
-        # Half-widths measured along the invariant ellipsoid's axes: the funnel
-        # is kept near the shape that the closed loop can hold.
-        invariant_target = np.linalg.inv(invariant)
-    if config.shape == "free":
-        M = [x0_des]
-        rho0 = 1.0
-    else:
-        inlet = solve_inlet(controller.S[0], x0_des, where)
-        rho0 = inlet.rho0
-        M = [controller.S[0] / rho0]
-    # Optionally (funnel.chain_margin > 0) keep the non-cyclic coordinates
-    # inside the inlet's slice at zero cyclic deviation at every sample, so
-    # that every funnel can follow every other.  Off by default: on the plane
-    # it made mid-funnel steps infeasible for every inlet tried, and a wide
-    # enough yaw-rate inlet composes without it (the check is exact anyway).
-    non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
-    if not config.chain_margin > 0.0:  # 0 turns the constraint off
-        non_cyclic = non_cyclic[:0]
-    chain_rows = np.eye(n)[non_cyclic]
-    chain_room = 1.0 / np.sqrt(np.diag(M[0])[non_cyclic])
-    times = [float(knots[0])]
-    ends = [nominal.end(knots[0])]
-    diag = {k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
-    statuses = []
-    certificates = []  # (T, solution) per interval, kept in memory for mirroring
+    M0, rho0, invariant_target = _inlet_shape(model, trajectory, controller, config, where)
+    chain_rows, chain_room = _chain_limits(model, config, M0)
+    sweep = _Sweep([float(knots[0])], [M0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
     h_next = float(knots[1] - knots[0]) / 8.0
-    attempts = 0
-    while times[-1] < knots[-1] - 1e-12:
-        t_a = times[-1]
-        following = knots[knots > t_a + 1e-12][0]
-        h = min(h_next, following - t_a)
-        if following - (t_a + h) < 0.25 * h:  # no sliver before the knot
-            h = following - t_a
+    while sweep.times[-1] < knots[-1] - 1e-12:
+        t_a = sweep.times[-1]
+        h = _step_length(t_a, h_next, knots)
         t_b = t_a + h
-        a, b = ends[-1], nominal.end(t_b)
+        a, b = sweep.ends[-1], nominal.end(t_b)
         if input_max is not None:
             room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
             room = np.where(np.isfinite(room), room, UNLIMITED)
-            if np.any(room <= 0.0) or np.any(input_half_width(a.K, M[-1]) > room + 1e-9):
-                raise NumericalError(
-                    where,
-                    f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
-                    hint="widen the input limits, raise trajectories.input_margin, or lower the "
-                    "controller's gains",
-                )
+            _refuse_missing_input_room(room, a.K, sweep.M[-1], t_a, where)
         else:
             room = np.full(model.n_inputs, UNLIMITED)
         rows = np.vstack([b.K, chain_rows])
         # The allowance tapers from the inlet's extent to chain_margin of it at T.
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
         room = np.concatenate([room, taper * chain_room])
-        if config.shape != "free":
-            target = nominal.riccati_shape(t_b)
-        elif invariant_target is not None:
-            target = invariant_target
-        else:
-            target = model.path_weight(b.x0, np.diag(config.shape_weights))
-        program = build_interval(
-            model,
-            a,
-            b,
-            M[-1],
-            h,
-            order=config.taylor_order,
-            remainder=config.remainder,
-            structure=st,
-            margin=config.gram_margin,
-            target=target,
-            limit_rows=rows,
-            limit_room=room,
-            shape=config.shape,
+        target = _shape_target(model, nominal, config, invariant_target, b, t_b)
+        program, solution, M_b, check = _certify_interval(
+            model, config, st, a, b, sweep.M[-1], h, target, rows, room
         )
-        solution = solve_interval(program, config.shape)
-        attempts += 1
-        check = None
-        if solution.found:
-            T = program.T
-            M_b = T_inv_sandwich(T, solution.Y)
-            check = check_interval(
-                model,
-                a,
-                b,
-                M[-1],
-                M_b,
-                h,
-                solution,
-                order=config.taylor_order,
-                remainder=config.remainder,
-                structure=st,
-                T=T,
-            )
+        sweep.attempts += 1
         if check is None or not check.verified:
             if STEP_SHRINK * h < h_min:
                 raise NumericalError(
@@ -223,50 +179,146 @@ def fit_funnel_intervals(
                 )
             h_next = STEP_SHRINK * h
             continue
-        M.append(M_b)
-        certificates.append((program.T, solution))
-        times.append(t_b)
-        ends.append(b)
-        statuses.append(solution.status)
-        for key, value in (
-            ("solve_time_s", solution.solve_time_s),
-            ("gram_min_eig", check.min_gram_eig),
-            ("residual", check.max_residual),
-            ("remainder", program.eps),
-            ("slack", check.slack),
-        ):
-            diag[key].append(value)
+        sweep.accept(t_b, b, M_b, program, solution, check)
         h_next = min(STEP_GROWTH * h, knot_step)
         if progress is not None:
             progress(float(t_b / knots[-1]))
-    t = np.array(times)
-    M = np.array(M)
+    return _swept_funnel(name, model, config, sweep, rho0, input_min, input_max, start_clock)
+
+
+def _inlet_shape(model, trajectory: Trajectory, controller: Controller, config, where: str):
+    """``(M_0, rho0, invariant_target)``: the inlet's shape, program (10)'s level
+    (1 for the free shape) and, for the invariant inlet, the shape to keep near."""
+    x0_des = np.asarray(config.x0_des, float)
+    invariant_target = None
+    if config.inlet == "invariant":
+        x0_des, invariant = invariant_inlet(
+            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
+            config.inlet_scale, where=where,
+        )
+        # Half-widths measured along the invariant ellipsoid's axes: the funnel
+        # is kept near the shape that the closed loop can hold.
+        invariant_target = np.linalg.inv(invariant)
+    if config.shape == "free":
+        return x0_des, 1.0, invariant_target
+    inlet = solve_inlet(controller.S[0], x0_des, where)
+    return controller.S[0] / inlet.rho0, inlet.rho0, invariant_target
+
+
+def _chain_limits(model, config, M0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and room of the optional chain constraint (``funnel.chain_margin > 0``):
+    keep the non-cyclic coordinates inside the inlet's slice at zero cyclic
+    deviation at every sample, so that every funnel can follow every other.  Off
+    by default: on the plane it made mid-funnel steps infeasible for every inlet
+    tried, and a wide enough yaw-rate inlet composes without it (the check is
+    exact anyway)."""
+    non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
+    if not config.chain_margin > 0.0:  # 0 turns the constraint off
+        non_cyclic = non_cyclic[:0]
+    return np.eye(model.n_states)[non_cyclic], 1.0 / np.sqrt(np.diag(M0)[non_cyclic])
+
+
+def _step_length(t_a: float, h_next: float, knots: np.ndarray) -> float:
+    """The next interval's length: ``h_next``, cut at the next knot, and
+    stretched to it rather than leave a sliver before it."""
+    following = knots[knots > t_a + 1e-12][0]
+    h = min(h_next, following - t_a)
+    if following - (t_a + h) < 0.25 * h:
+        h = following - t_a
+    return h
+
+
+def _refuse_missing_input_room(room, K, M, t_a: float, where: str) -> None:
+    if np.any(room <= 0.0) or np.any(input_half_width(K, M) > room + 1e-9):
+        raise NumericalError(
+            where,
+            f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
+            hint="widen the input limits, raise trajectories.input_margin, or lower the "
+            "controller's gains",
+        )
+
+
+def _shape_target(model, nominal: _Nominal, config, invariant_target, b: EndPoint, t_b: float):
+    """The shape the interval's next sample is pulled towards."""
+    if config.shape != "free":
+        return nominal.riccati_shape(t_b)
+    if invariant_target is not None:
+        return invariant_target
+    return model.path_weight(b.x0, np.diag(config.shape_weights))
+
+
+def _certify_interval(model, config, st, a: EndPoint, b: EndPoint, M_a, h: float, target, rows,
+                      room):
+    """Build and solve the interval's SDP and re-check its certificate:
+    ``(program, solution, M_b, check)``, ``M_b`` and ``check`` None when no
+    solution was found."""
+    program = build_interval(
+        model,
+        a,
+        b,
+        M_a,
+        h,
+        order=config.taylor_order,
+        remainder=config.remainder,
+        structure=st,
+        margin=config.gram_margin,
+        target=target,
+        limit_rows=rows,
+        limit_room=room,
+        shape=config.shape,
+    )
+    solution = solve_interval(program, config.shape)
+    if not solution.found:
+        return program, solution, None, None
+    T = program.T
+    M_b = T_inv_sandwich(T, solution.Y)
+    check = check_interval(
+        model,
+        a,
+        b,
+        M_a,
+        M_b,
+        h,
+        solution,
+        order=config.taylor_order,
+        remainder=config.remainder,
+        structure=st,
+        T=T,
+    )
+    return program, solution, M_b, check
+
+
+def _swept_funnel(name, model, config, sweep: _Sweep, rho0: float, input_min, input_max,
+                  start_clock: float) -> Funnel:
+    """The certified samples as a :class:`Funnel`, with the sweep's diagnostics."""
+    t = np.array(sweep.times)
+    M = np.array(sweep.M)
     # What is certified is M(t), linear between samples; S = M and rho = 1
     # store exactly that (S and rho both linear with S / rho = M would not be).
     S, rho = M, np.ones(len(t))
     slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
     Sdot = np.concatenate([slopes, slopes[-1:]])
     Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
-    x0 = np.array([e.x0 for e in ends])
-    u0 = np.array([e.u0 for e in ends])
-    K = np.array([e.K for e in ends])
+    x0 = np.array([e.x0 for e in sweep.ends])
+    u0 = np.array([e.u0 for e in sweep.ends])
+    K = np.array([e.K for e in sweep.ends])
     within = True
     if input_max is not None:
         lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
         within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
-    diagnostics = {k: np.array(v) for k, v in diag.items()}
+    diagnostics = {k: np.array(v) for k, v in sweep.diag.items()}
     diagnostics.update(
-        solve_status=statuses,
+        solve_status=sweep.statuses,
         seconds=time.perf_counter() - start_clock,
         remainder_bound=bool(config.remainder),
         uncertainty_method=config.uncertainty_method,
         taylor_order=int(config.taylor_order),
         certificate="interval",
         shape=config.shape,
-        max_step_change=float(delta),
-        sdp_attempts=int(attempts),
+        max_step_change=float(config.max_step_change),
+        sdp_attempts=int(sweep.attempts),
         inlet_rho0=float(rho0),
-        certificates=certificates,
+        certificates=sweep.certificates,
     )
     verified = bool(np.all(diagnostics["slack"] >= 0)) and within
     return Funnel(
