@@ -49,22 +49,10 @@ def fit_funnel(
     where = f"funnel '{name}'"
     t = trajectory.t
     N = len(t)
-    S, Sdot, K = controller.S, controller.Sdot, controller.K
+    S, K = controller.S, controller.K
     start = time.perf_counter()
-    if config.rho0 is not None:
-        rho0, inlet_eig = float(config.rho0), float("nan")
-    else:
-        inlet = solve_inlet(S[0], config.x0_des, where)
-        rho0, inlet_eig = inlet.rho0, inlet.min_gram_eig
-    if config.uncertainty_method == "s-procedure":
-        from funnelkit.offline.sprocedure import solve_step_sprocedure as solve
-    else:
-        solve = None
-    structure = step_structure(
-        model.n_states,
-        sos_degrees(model.deviation_degree(config.taylor_order), config.multiplier_degree),
-        config.multiplier_degree,
-    )
+    rho0, inlet_eig = _inlet_level(S[0], config, where)
+    solve = _step_solver(model, config, where)
     rho = np.empty(N)
     rho[0] = rho0
     diag = {
@@ -80,38 +68,8 @@ def fit_funnel(
             if config.remainder
             else 0.0
         )
-        if config.derivatives == "interpolant":
-            # Certify V and rho exactly as stored: linear between samples, so
-            # on [t_i, t_i+1) the centre moves with the chord's velocity and S
-            # with the slope of its interpolant.
-            x0dot = (trajectory.x[i + 1] - trajectory.x[i]) / h
-            nominal = np.asarray(
-                model.dynamics(trajectory.x[i], trajectory.u[i], model.nominal_theta())
-            )
-            offset, S_rate = nominal - x0dot, (S[i + 1] - S[i]) / h
-        else:
-            offset, S_rate = None, Sdot[i]
-        vdot = scaled_vdot(
-            model, trajectory.x[i], K[i], S[i], S_rate, rho[i], config.taylor_order, offset=offset,
-            u0=trajectory.u[i],
-        )
-        if solve is not None:
-            s, check, status, seconds = solve(model, vdot, eps, h, config)
-        else:
-            program = build_step(
-                structure, [vdot.at(th) for th in model.theta_vertices(eps)], h, config.gram_margin
-            )
-            solution = solve_step(program)
-            status, seconds = solution.status, solution.solve_time_s
-            if not solution.found:
-                raise NumericalError(
-                    where,
-                    f"SOS program at sample {i} (t = {t[i]:.3f} s) is {status}",
-                    hint="the funnel may be growing without bound: "
-                    "try a tighter x0_des, a larger Q or more samples",
-                )
-            s = solution.s
-            check = check_step(program, solution)
+        vdot = _sample_vdot(model, trajectory, controller, rho[i], i, h, config)
+        s, check, status, seconds = solve(vdot, eps, h, f"sample {i} (t = {t[i]:.3f} s)")
         rho[i + 1] = rho[i] * (1.0 + h * s)
         if not np.isfinite(rho[i + 1]) or rho[i + 1] > 1e8 * rho0:
             raise NumericalError(
@@ -140,18 +98,87 @@ def fit_funnel(
         uncertainty_method=config.uncertainty_method,
         taylor_order=int(config.taylor_order),
     )
+    return _sampled_funnel(name, model, trajectory, controller, rho,
+                           verified and bool(np.all(diag["slack"] >= 0)), diagnostics)
+
+
+def _step_solver(model, config, where: str):
+    """``solve(vdot, eps, h, at) -> (s, check, status, seconds)``: one step of the
+    sweep, by vertices (program (3)) or by the S-procedure (``uncertainty_method``)."""
+    structure = step_structure(
+        model.n_states,
+        sos_degrees(model.deviation_degree(config.taylor_order), config.multiplier_degree),
+        config.multiplier_degree,
+    )
+    if config.uncertainty_method == "s-procedure":
+        from funnelkit.offline.sprocedure import solve_step_sprocedure
+
+        return lambda vdot, eps, h, at: solve_step_sprocedure(model, vdot, eps, h, config)
+    return lambda vdot, eps, h, at: _solve_sample_step(model, structure, vdot, eps, h, config,
+                                                       at, where)
+
+
+def _inlet_level(S0: np.ndarray, config, where: str) -> tuple[float, float]:
+    """``(rho0, inlet Gram eigenvalue)``: the config's ``rho0``, else program (10)'s."""
+    if config.rho0 is not None:
+        return float(config.rho0), float("nan")
+    inlet = solve_inlet(S0, config.x0_des, where)
+    return inlet.rho0, inlet.min_gram_eig
+
+
+def _sampled_funnel(name, model, trajectory: Trajectory, controller: Controller, rho, verified,
+                    diagnostics) -> Funnel:
     return Funnel(
         name=name,
-        t=t,
+        t=trajectory.t,
         x0=trajectory.x,
         u0=trajectory.u,
-        K=K,
-        S=S,
-        Sdot=Sdot,
+        K=controller.K,
+        S=controller.S,
+        Sdot=controller.Sdot,
         rho=rho,
-        verified=verified and bool(np.all(diag["slack"] >= 0)),
-        min_gram_eig=float(np.min(diag["gram_min_eig"])),
-        max_residual=float(np.max(diag["residual"])),
+        verified=verified,
+        min_gram_eig=float(np.min(diagnostics["gram_min_eig"])),
+        max_residual=float(np.max(diagnostics["residual"])),
         angular=model.angular,
         diagnostics=diagnostics,
     )
+
+
+def _sample_vdot(model, trajectory: Trajectory, controller: Controller, rho_i: float, i: int,
+                 h: float, config):
+    """``Vdot`` on ``V = rho_i`` at sample ``i``, scaled (:func:`scaled_vdot`)."""
+    S, K = controller.S, controller.K
+    if config.derivatives == "interpolant":
+        # Certify V and rho exactly as stored: linear between samples, so
+        # on [t_i, t_i+1) the centre moves with the chord's velocity and S
+        # with the slope of its interpolant.
+        x0dot = (trajectory.x[i + 1] - trajectory.x[i]) / h
+        nominal = np.asarray(
+            model.dynamics(trajectory.x[i], trajectory.u[i], model.nominal_theta())
+        )
+        offset, S_rate = nominal - x0dot, (S[i + 1] - S[i]) / h
+    else:
+        offset, S_rate = None, controller.Sdot[i]
+    return scaled_vdot(
+        model, trajectory.x[i], K[i], S[i], S_rate, rho_i, config.taylor_order, offset=offset,
+        u0=trajectory.u[i],
+    )
+
+
+def _solve_sample_step(model, structure, vdot, eps: float, h: float, config, at: str,
+                       where: str):
+    """Program (3) over the uncertainty polytope's vertices (grown by ``eps``):
+    ``(s, check, status, seconds)``, ``rhodot = s rho``."""
+    program = build_step(
+        structure, [vdot.at(th) for th in model.theta_vertices(eps)], h, config.gram_margin
+    )
+    solution = solve_step(program)
+    if not solution.found:
+        raise NumericalError(
+            where,
+            f"SOS program at {at} is {solution.status}",
+            hint="the funnel may be growing without bound: "
+            "try a tighter x0_des, a larger Q or more samples",
+        )
+    return solution.s, check_step(program, solution), solution.status, solution.solve_time_s
