@@ -45,7 +45,7 @@ to ``v_k + eps b_k``), so the prune and QP (7) answer the same question.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -214,6 +214,133 @@ class CheckStats:
     extra: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class _OwnFrameTrees:
+    """Each near pair's tree in its placement's own frame ``(P, K)``: the edge
+    normals, the corners, the corners' push-out directions and the offsets."""
+
+    nx: np.ndarray
+    ny: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    b: np.ndarray
+
+
+def _trees_in_own_frame(batch, trees, qi, ti) -> _OwnFrameTrees:
+    """2. the tree's half-planes and corners in the own frame (per pair)."""
+    cos, sin = np.cos(batch.turn), np.sin(batch.turn)
+    px, py = batch.position[:, 0], batch.position[:, 1]
+    sx, sy = batch.start[:, 0], batch.start[:, 1]
+    tp = trees.pack[ti]  # (P, K, 7): nx, ny, b, corner x, corner y, push x, push y
+    c_, s_ = cos[qi][:, None], sin[qi][:, None]
+    nx, ny = tp[..., 0], tp[..., 1]
+    nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
+    ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
+    vxo = c_ * ux - s_ * uy + sx[qi, None]
+    vyo = s_ * ux + c_ * uy + sy[qi, None]
+    bxo = c_ * tp[..., 5] - s_ * tp[..., 6]
+    byo = s_ * tp[..., 5] + c_ * tp[..., 6]
+    b_pair = (
+        tp[..., 2]
+        - (nx * px[qi, None] + ny * py[qi, None])
+        + nxo * sx[qi, None]
+        + nyo * sy[qi, None]
+    )
+    return _OwnFrameTrees(nxo, nyo, vxo, vyo, bxo, byo, b_pair)
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """The (placement, tree, section) triples the boxes leave, one row each: the
+    pair, placement, forest-set tree and section indices ``(C,)``; the tree's
+    own-frame half-planes relative to the section's origin ``x0_i`` and pushed
+    out by ``eps`` (``nx, ny, beta``, the edge ``mask`` and ``along = n . d``,
+    ``(C, K)``); the section's columns and ``e = eps`` ``(C, 1)``."""
+
+    pair: np.ndarray
+    q: np.ndarray
+    tree: np.ndarray
+    section: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    beta: np.ndarray
+    mask: np.ndarray
+    along: np.ndarray
+    ox: np.ndarray
+    oy: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    w00: np.ndarray
+    w01: np.ndarray
+    w11: np.ndarray
+    i00: np.ndarray
+    i01: np.ndarray
+    i11: np.ndarray
+    e: np.ndarray
+
+    @classmethod
+    def of(cls, own: _OwnFrameTrees, sp, eps, pi, mi, qi, ti, trees) -> _Candidates:
+        cq, ct = qi[pi], ti[pi]
+        sc = sp[pi, mi]  # (C, columns)
+        col = [sc[:, k, None] for k in range(len(_COLUMNS))]
+        ox, oy, dx, dy = col[OX], col[OY], col[DX], col[DY]
+        e_c = eps[pi, mi][:, None]
+        nxc, nyc, mask = own.nx[pi], own.ny[pi], trees.edge_mask[ct]
+        beta = own.b[pi] - (nxc * ox + nyc * oy) + e_c
+        along = nxc * dx + nyc * dy
+        return cls(pi, cq, ct, mi, nxc, nyc, beta, mask, along, ox, oy, dx, dy, col[W00],
+                   col[W01], col[W11], col[I00], col[I01], col[I11], e_c)
+
+    def take(self, keep) -> _Candidates:
+        return _Candidates(*(getattr(self, f.name)[keep] for f in fields(self)))
+
+
+def _vertex_and_foot_bounds(cand: _Candidates, own: _OwnFrameTrees, spread, lb_edge, lower):
+    """Stage C: ``(lower, upper)`` bounds on ``V*/rho``.  The nearest vertex (its
+    value bounds V*/rho above, and the half-plane through it normal to the
+    section's metric bounds it below) and the foot of the best edge (on the tree:
+    that edge's bound is attained).  For a point section one of the two is the
+    exact optimum."""
+    cp = cand.pair
+    nxc, nyc, beta, mask, along = cand.nx, cand.ny, cand.beta, cand.mask, cand.along
+    ox, oy, dx, dy = cand.ox, cand.oy, cand.dx, cand.dy
+    w00, w01, w11, i00, i01, i11 = (cand.w00, cand.w01, cand.w11, cand.i00, cand.i01,
+                                    cand.i11)
+    e_c = cand.e[:, 0]
+    # Corners of the tree with its edges pushed out by eps (the polygon QP (7)
+    # is solved over), relative to x0_i.
+    vx = own.vx[cp] - ox + e_c[:, None] * own.bx[cp]  # (C, K)
+    vy = own.vy[cp] - oy + e_c[:, None] * own.by[cp]
+    wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
+    dWd = dx * wdx + dy * wdy
+    s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
+    rx, ry = vx - s_star * dx, vy - s_star * dy
+    Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
+    vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
+    rows = np.arange(len(cand.q))
+    k_v = np.argmin(vertex_value, axis=1)
+    mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
+    support = np.max(mx * vx + my * vy, axis=1)
+    spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
+    gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
+    lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
+    k_e = np.argmax(lb_edge, axis=1)
+    ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
+    beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
+    far = along[rows, k_e][:, None] < 0.0
+    cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
+    step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
+    fx = cx_ - step * (w00 * ex + w01 * ey)
+    fy = cy_ - step * (w01 * ex + w11 * ey)
+    on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
+        step[:, 0] >= 0.0
+    )
+    upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
+    return lower, upper
+
+
 class CollisionChecker:
     """Checks batches of placed funnels against a TreeSet."""
 
@@ -314,15 +441,44 @@ class CollisionChecker:
         return boxes
 
     def _check(self, batch, trees, margin_cap, cap, margin, hit, worst):
+        """Trees: boxes, then the cheap bounds of stages A-C, then QPs (stage D)."""
+        want_margin = margin_cap is not None
+        threshold = cap if want_margin else 1.0
+        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
+        near = self._near_pairs(batch, trees, whole)
+        if near is None:
+            return
+        qi, ti, cx, cy = near
+        fq, sp, eps, pi, mi = self._candidate_sections(batch, trees, qi, ti, cx, cy, box)
+        if not len(pi):
+            return
+        own = _trees_in_own_frame(batch, trees, qi, ti)
+        cand = _Candidates.of(own, sp, eps, pi, mi, qi, ti, trees)
+        if self.mode == "qp":
+            self._solve_all(
+                pi, mi, cand.q, cand.tree, fq, cand.nx, cand.ny, cand.beta, cand.mask, cand.dx,
+                cand.dy, margin_cap, margin, hit, worst,
+            )
+            return
+        spread, lb_edge, lower = self._segment_and_edge_bounds(cand, hit, worst)
+        keep = np.flatnonzero(~hit[cand.q] & (lower < threshold))
+        if not len(keep):
+            return
+        cand = cand.take(keep)
+        spread, lb_edge, lower = spread[keep], lb_edge[keep], lower[keep]
+        lower, upper = _vertex_and_foot_bounds(cand, own, spread, lb_edge, lower)
+        self._mark_hits(np.flatnonzero(upper < 1.0), cand.q, cand.tree, cand.section, hit, worst)
+        self._solve_undecided(cand, fq[cand.pair], lower, upper, threshold, want_margin, margin,
+                              hit, worst)
+
+    def _near_pairs(self, batch, trees, whole):
+        """1. boxes: the (placement, tree) pairs whose tree disc, in the placement's
+        own frame, meets the funnel's whole-row box: ``(qi, ti, cx, cy)``, the disc
+        centres ``(Q, T)`` in each own frame; None if no pair is near."""
         f = batch.row
         cos, sin = np.cos(batch.turn), np.sin(batch.turn)
         px, py = batch.position[:, 0], batch.position[:, 1]
         sx, sy = batch.start[:, 0], batch.start[:, 1]
-        want_margin = margin_cap is not None
-        threshold = cap if want_margin else 1.0
-        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
-
-        # 1. boxes: tree discs in each placement's own frame, whole row then sections.
         rx = trees.centers[None, :, 0] - px[:, None]
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
@@ -341,7 +497,15 @@ class CollisionChecker:
         qi, ti = np.nonzero(near)
         self.stats.pairs += len(qi)
         if not len(qi):
-            return
+            return None
+        return qi, ti, cx, cy
+
+    def _candidate_sections(self, batch, trees, qi, ti, cx, cy, box):
+        """The sections of each near pair whose box (grown by ``eps``, the
+        placement's shift and spin) meets the tree disc, from the first interval
+        on: ``(fq, sp, eps, pi, mi)``, the pairs' rows, packed sections and
+        ``eps`` ``(P, M)``, and the candidates' pair and section indices."""
+        f = batch.row
         fq = f[qi]
         M = int(self._count[fq].max())  # sections beyond are padding for these rows
         sp = self._pack[fq, :M]  # (P, M, columns)
@@ -358,43 +522,15 @@ class CollisionChecker:
         )
         pi, mi = np.nonzero(cand)
         self.stats.candidates += len(pi)
-        if not len(pi):
-            return
+        return fq, sp, eps, pi, mi
 
-        # 2. the tree's half-planes and corners in the own frame (per pair), then
-        # relative to each section's origin x0_i, pushed out by eps (per candidate).
-        tp = trees.pack[ti]  # (P, K, 7): nx, ny, b, corner x, corner y, push x, push y
-        c_, s_ = cos[qi][:, None], sin[qi][:, None]
-        nx, ny = tp[..., 0], tp[..., 1]
-        nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
-        ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
-        vxo = c_ * ux - s_ * uy + sx[qi, None]
-        vyo = s_ * ux + c_ * uy + sy[qi, None]
-        bxo = c_ * tp[..., 5] - s_ * tp[..., 6]
-        byo = s_ * tp[..., 5] + c_ * tp[..., 6]
-        b_pair = (
-            tp[..., 2]
-            - (nx * px[qi, None] + ny * py[qi, None])
-            + nxo * sx[qi, None]
-            + nyo * sy[qi, None]
-        )
-        cq, ct = qi[pi], ti[pi]
-        sc = sp[pi, mi]  # (C, columns)
-        col = [sc[:, k, None] for k in range(len(_COLUMNS))]
-        ox, oy, dx, dy = col[OX], col[OY], col[DX], col[DY]
-        w00, w01, w11, i00, i01, i11 = col[W00], col[W01], col[W11], col[I00], col[I01], col[I11]
-        e_c = eps[pi, mi][:, None]
-        nxc, nyc, mask = nxo[pi], nyo[pi], trees.edge_mask[ct]
-        beta = b_pair[pi] - (nxc * ox + nyc * oy) + e_c
-        along = nxc * dx + nyc * dy
-        if self.mode == "qp":
-            self._solve_all(
-                pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst
-            )
-            return
-
+    def _segment_and_edge_bounds(self, cand: _Candidates, hit, worst):
+        """Stages A and B: marks the candidates whose centre segment meets the tree;
+        returns each edge's ``spread`` and lower bound ``(C, K)`` and the best
+        lower bound ``(C,)`` on ``V*/rho``."""
+        nxc, nyc, beta, mask, along = cand.nx, cand.ny, cand.beta, cand.mask, cand.along
         # Stage B: edge half-planes.
-        spread = w00 * nxc * nxc + 2.0 * w01 * nxc * nyc + w11 * nyc * nyc
+        spread = cand.w00 * nxc * nxc + 2.0 * cand.w01 * nxc * nyc + cand.w11 * nyc * nyc
         gap = np.maximum(np.minimum(along, 0.0) - beta, 0.0)
         lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
         lower = lb_edge.max(axis=1)
@@ -405,54 +541,14 @@ class CollisionChecker:
         s_hi = np.min(np.where(mask & (along > 0.0), ratio, 1.0), axis=1)
         parallel_out = np.any(mask & (along == 0.0) & (beta < 0.0), axis=1)
         inside = (s_lo <= s_hi) & (s_lo <= 1.0) & (s_hi >= 0.0) & ~parallel_out
-        self._mark_hits(np.flatnonzero(inside), cq, ct, mi, hit, worst)
-        keep = np.flatnonzero(~hit[cq] & (lower < threshold))
-        if not len(keep):
-            return
+        self._mark_hits(np.flatnonzero(inside), cand.q, cand.tree, cand.section, hit, worst)
+        return spread, lb_edge, lower
 
-        # Stage C: the nearest vertex (its value bounds V*/rho above, and the
-        # half-plane through it normal to the section's metric bounds it below)
-        # and the foot of the best edge (on the tree: that edge's bound is attained).
-        # For a point section one of the two is the exact optimum.
-        cp = pi[keep]
-        cq, ct, mi = cq[keep], ct[keep], mi[keep]
-        nxc, nyc, beta, mask, along = nxc[keep], nyc[keep], beta[keep], mask[keep], along[keep]
-        spread, lb_edge, e_c, lower = spread[keep], lb_edge[keep], e_c[keep, 0], lower[keep]
-        ox, oy, dx, dy = ox[keep], oy[keep], dx[keep], dy[keep]
-        w00, w01, w11, i00, i01, i11 = (v[keep] for v in (w00, w01, w11, i00, i01, i11))
-        # Corners of the tree with its edges pushed out by eps (the polygon QP (7)
-        # is solved over), relative to x0_i.
-        vx = vxo[cp] - ox + e_c[:, None] * bxo[cp]  # (C, K)
-        vy = vyo[cp] - oy + e_c[:, None] * byo[cp]
-        wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
-        dWd = dx * wdx + dy * wdy
-        s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
-        rx, ry = vx - s_star * dx, vy - s_star * dy
-        Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
-        vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
-        rows = np.arange(len(cq))
-        k_v = np.argmin(vertex_value, axis=1)
-        mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
-        support = np.max(mx * vx + my * vy, axis=1)
-        spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
-        gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
-        lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
-        k_e = np.argmax(lb_edge, axis=1)
-        ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
-        beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
-        far = along[rows, k_e][:, None] < 0.0
-        cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
-        step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
-        fx = cx_ - step * (w00 * ex + w01 * ey)
-        fy = cy_ - step * (w01 * ex + w11 * ey)
-        on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
-            step[:, 0] >= 0.0
-        )
-        upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
-        self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
-
-        # Stage D: QPs for the undecided pairs (and, for margins, the pairs that set them).
-        cf = fq[cp]
+    def _solve_undecided(self, cand: _Candidates, cf, lower, upper, threshold, want_margin,
+                         margin, hit, worst):
+        """Stage D: QPs for the undecided pairs (and, for margins, the pairs that
+        set them), in order of their lower bounds."""
+        cq, ct, mi = cand.q, cand.tree, cand.section
         for c in np.argsort(lower, kind="stable"):
             q = cq[c]
             low = lower[c]
@@ -462,9 +558,10 @@ class CollisionChecker:
             if gap <= EXACT_GAP * max(upper[c], 1.0) or (low >= 1.0 and gap <= MARGIN_GAP * low):
                 value = low
             else:
-                normals = np.stack([nxc[c], nyc[c]], axis=-1)
-                dpos = np.array([dx[c, 0], dy[c, 0]])
-                value = max(low, self._solve(cf[c], mi[c], normals, beta[c], mask[c], dpos))
+                normals = np.stack([cand.nx[c], cand.ny[c]], axis=-1)
+                dpos = np.array([cand.dx[c, 0], cand.dy[c, 0]])
+                value = max(low, self._solve(cf[c], mi[c], normals, cand.beta[c], cand.mask[c],
+                                             dpos))
             if value < 1.0:
                 hit[q] = True
                 worst[q] = (ct[c], mi[c])
