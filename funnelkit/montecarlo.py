@@ -145,6 +145,33 @@ def _strategy_slices(samples: int) -> dict[str, slice]:
     return slices
 
 
+class _ClosedLoop:
+    """The funnel's controller ``u0 - K xbar`` at the schedule's stage ``j``,
+    clipped to the input limits, around the true dynamics; it records which
+    trajectories were clipped this step and the largest ``|u|`` demanded."""
+
+    def __init__(self, funnel: Funnel, model: Model, plan: _Schedule, samples: int):
+        self.model, self.plan = model, plan
+        self.angular = np.flatnonzero(funnel.angular)
+        self.max_abs_input = np.zeros(funnel.u0.shape[1])
+        self.saturated = np.zeros(samples, dtype=bool)  # this step, per trajectory
+
+    def deviation(self, x: np.ndarray, j: int) -> np.ndarray:
+        xbar = x - self.plan.x0[j]
+        xbar[:, self.angular] = wrap_angle(xbar[:, self.angular])
+        return xbar
+
+    def f(self, x: np.ndarray, j: int, theta: np.ndarray) -> np.ndarray:
+        model, plan = self.model, self.plan
+        demand = plan.u0[j] - self.deviation(x, j) @ plan.K[j].T
+        outside = (demand < model.input_min) | (demand > model.input_max)
+        self.saturated[:] |= outside.any(axis=1)
+        # fmax: a blown-up trajectory (NaN) has escaped already; it sets no input record.
+        np.fmax(self.max_abs_input, np.fmax.reduce(np.abs(demand), axis=0),
+                out=self.max_abs_input)
+        return model.dynamics_array(x, model.saturate(demand), theta)
+
+
 def verify_funnel(
     funnel: Funnel,
     model: Model,
@@ -172,26 +199,9 @@ def verify_funnel(
     steps = max(1, math.ceil(funnel.duration / dt - 1e-9))
     h = funnel.duration / steps
     plan = _schedule(funnel, steps)
-    angular = np.flatnonzero(funnel.angular)
     slices = _strategy_slices(samples)
     worst, switching = slices["worst_case"], slices["switching"]
-
-    def deviation(x: np.ndarray, j: int) -> np.ndarray:
-        xbar = x - plan.x0[j]
-        xbar[:, angular] = wrap_angle(xbar[:, angular])
-        return xbar
-
-    max_abs_input = np.zeros(funnel.u0.shape[1])
-    saturated = np.zeros(samples, dtype=bool)  # this step, per trajectory
-
-    def f(x: np.ndarray, j: int, theta: np.ndarray) -> np.ndarray:
-        demand = plan.u0[j] - deviation(x, j) @ plan.K[j].T
-        outside = (demand < model.input_min) | (demand > model.input_max)
-        saturated[:] |= outside.any(axis=1)
-        # fmax: a blown-up trajectory (NaN) has escaped already; it sets no input record.
-        np.fmax(max_abs_input, np.fmax.reduce(np.abs(demand), axis=0), out=max_abs_input)
-        return model.dynamics_array(x, model.saturate(demand), theta)
-
+    loop = _ClosedLoop(funnel, model, plan, samples)
     x = sample_boundary(funnel, samples, rng)
     initial = x.copy()
     theta = random_extreme_uncertainty(model.uncertainty, samples, rng)
@@ -204,7 +214,7 @@ def verify_funnel(
 
     for k in range(steps + 1):
         j = 2 * k
-        xbar = deviation(x, j)
+        xbar = loop.deviation(x, j)
         Sxbar = xbar @ plan.S[j]
         if k > 0:  # at k = 0 the ratio is 1 by construction
             ratio = np.einsum("ni,ni->n", Sxbar, xbar) / plan.rho[j]
@@ -217,10 +227,18 @@ def verify_funnel(
         theta[worst] = worst_case_uncertainty(model, x[worst], 2.0 * Sxbar[worst])
         flips = np.flatnonzero(rng.random(n_switch) < switch_probability) + switching.start
         theta[flips] = random_extreme_uncertainty(model.uncertainty, len(flips), rng)
-        saturated[:] = False
-        x = rk4_step(lambda y, stage: f(y, j + stage, theta), x, h)
-        saturated_steps += saturated
+        loop.saturated[:] = False
+        x = rk4_step(lambda y, stage: loop.f(y, j + stage, theta), x, h)
+        saturated_steps += loop.saturated
 
+    return _funnel_check(funnel, slices, max_ratio, first_escape, saturated_steps,
+                         loop.max_abs_input, initial, h, steps)
+
+
+def _funnel_check(funnel: Funnel, slices: dict, max_ratio, first_escape, saturated_steps,
+                  max_abs_input, initial, h: float, steps: int) -> FunnelCheck:
+    """The per-trajectory records of :func:`verify_funnel` summed up."""
+    samples = len(max_ratio)
     escaped = max_ratio > 1.0 + ESCAPE_SLACK
     used = {name: s for name, s in slices.items() if s.stop > s.start}
     strategy_max = {name: float(max_ratio[s].max()) for name, s in used.items()}

@@ -186,6 +186,36 @@ def fly_command(
     raise typer.Exit(code)
 
 
+def _unverified_funnels(library, library_path, allow_unverified: bool) -> list[str]:
+    """The names of the library's unverified funnels; refused unless allowed."""
+    unverified = [f.name for f in library.funnels if not f.verified]
+    if unverified and not allow_unverified:
+        raise LibraryFormatError(
+            library_path,
+            f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
+            f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
+        )
+    return unverified
+
+
+def _raise_crash(failure: Exception, t: float, error: str, metrics_path: Path) -> None:
+    """A flight that crashed (its metrics written) as the error the CLI reports:
+    funnelkit's own as it is, arithmetic as numerical, anything else internal."""
+    if isinstance(failure, FunnelkitError):
+        raise failure
+    if isinstance(failure, (ArithmeticError, np.linalg.LinAlgError)):
+        raise NumericalError(
+            "flight",
+            f"crashed at t = {t:.3f} s ({error})",
+            f"metrics in {metrics_path}",
+        )
+    raise InternalError(  # a bug, not a numerical failure: exit code 70
+        f"internal error: the flight crashed at t = {t:.3f} s ({error}); "
+        f"metrics in {metrics_path}; rerun with `funnelkit --debug ...` for the "
+        "traceback"
+    ) from failure
+
+
 def _fly(
     library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
     force=False,
@@ -201,13 +231,7 @@ def _fly(
     if objective is not None:
         _choice("--objective", objective, OBJECTIVES)
     library = read_library(library_path)
-    unverified = [f.name for f in library.funnels if not f.verified]
-    if unverified and not allow_unverified:
-        raise LibraryFormatError(
-            library_path,
-            f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
-            f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
-        )
+    unverified = _unverified_funnels(library, library_path, allow_unverified)
     from funnelkit.outputs import check_output_folder
 
     forest_settings, flight_settings = _settings(library_path, config, library)
@@ -244,19 +268,7 @@ def _fly(
     )
     _write_run(folder, metrics, log, (library, forest) if plot else None)
     if failure is not None:
-        if isinstance(failure, FunnelkitError):
-            raise failure
-        if isinstance(failure, (ArithmeticError, np.linalg.LinAlgError)):
-            raise NumericalError(
-                "flight",
-                f"crashed at t = {log.time:.3f} s ({extra['error']})",
-                f"metrics in {folder / 'metrics.json'}",
-            )
-        raise InternalError(  # a bug, not a numerical failure: exit code 70
-            f"internal error: the flight crashed at t = {log.time:.3f} s ({extra['error']}); "
-            f"metrics in {folder / 'metrics.json'}; rerun with `funnelkit --debug ...` for the "
-            "traceback"
-        ) from failure
+        _raise_crash(failure, log.time, extra["error"], folder / "metrics.json")
     for warning in log.warnings:
         typer.echo(f"warning: {warning}", err=True)
     plan = metrics["plan_time_ms"]

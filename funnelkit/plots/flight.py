@@ -54,43 +54,16 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     from funnelkit.models import MODELS
 
     model = MODELS[library.model]
-    along, across = forest.progress_axis, forest.lateral_axis
-    tall = along == 1
+    tall = forest.progress_axis == 1
     fig = Figure(figsize=(6.4, 9.0) if tall else (11.0, 4.6), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     known = np.zeros(len(forest), dtype=bool)
     known[np.asarray(log.known, dtype=int)] = True
     rows = np.array([r[1:3] for r in log.rows], dtype=float).reshape(-1, 2)
-    lo, hi = forest.lateral_bounds()
-    lo, hi = lo - WALL_BAND_M, hi + WALL_BAND_M  # the walls and a band beyond
-    if len(rows):  # widened to show all of the path
-        lo, hi = min(lo, rows[:, across].min() - 2.0), max(hi, rows[:, across].max() + 2.0)
-    start, end = forest.progress_bounds()
-    y_range = (min(start, -2.0), max(end, forest.goal) + 2.0)
-    box = [None, None]
-    box[across], box[along] = (lo, hi), y_range
+    box, y_range = _view(forest, rows)
     if len(forest):
-        # Only the trees in view are drawn: a forest file may hold many more.
-        c, r = forest.centers, forest.radii
-        shown = ((c[:, 0] + r >= box[0][0]) & (c[:, 0] - r <= box[0][1])
-                 & (c[:, 1] + r >= box[1][0]) & (c[:, 1] - r <= box[1][1]))
-        ax.add_collection(
-            PolyCollection(
-                [forest.obstacles[i] for i in np.flatnonzero(shown & ~known)],
-                facecolors="none",
-                edgecolors=UNKNOWN_COLOR,
-                linewidths=0.8,
-            )
-        )
-        ax.add_collection(
-            PolyCollection(
-                [forest.obstacles[i] for i in np.flatnonzero(shown & known)],
-                facecolors=KNOWN_COLOR,
-                edgecolors="black",
-                linewidths=0.6,
-            )
-        )
+        _draw_trees(ax, forest, known, box)
     shadows = funnel_shadows(library, log.flown)
     if shadows:
         ax.add_collection(
@@ -110,6 +83,53 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     ax.set_xlabel(x_label.replace("[m]", "(m)"))
     ax.set_ylabel(y_label.replace("[m]", "(m)"))
     ax.set_title(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
+    _draw_legend(fig, tall)
+    if tall:
+        fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
+    else:
+        fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.3)
+    save_figure(fig, path)
+
+
+def _view(forest, rows: np.ndarray):
+    """``(box, progress range)``: the picture's x and y ranges (the walls and a band
+    beyond, widened to show all of the path ``rows``), and the progress axis's."""
+    along, across = forest.progress_axis, forest.lateral_axis
+    lo, hi = forest.lateral_bounds()
+    lo, hi = lo - WALL_BAND_M, hi + WALL_BAND_M
+    if len(rows):
+        lo, hi = min(lo, rows[:, across].min() - 2.0), max(hi, rows[:, across].max() + 2.0)
+    start, end = forest.progress_bounds()
+    y_range = (min(start, -2.0), max(end, forest.goal) + 2.0)
+    box = [None, None]
+    box[across], box[along] = (lo, hi), y_range
+    return box, y_range
+
+
+def _draw_trees(ax, forest, known: np.ndarray, box) -> None:
+    """The trees in view (a forest file may hold many more): the sensed ones filled."""
+    c, r = forest.centers, forest.radii
+    shown = ((c[:, 0] + r >= box[0][0]) & (c[:, 0] - r <= box[0][1])
+             & (c[:, 1] + r >= box[1][0]) & (c[:, 1] - r <= box[1][1]))
+    ax.add_collection(
+        PolyCollection(
+            [forest.obstacles[i] for i in np.flatnonzero(shown & ~known)],
+            facecolors="none",
+            edgecolors=UNKNOWN_COLOR,
+            linewidths=0.8,
+        )
+    )
+    ax.add_collection(
+        PolyCollection(
+            [forest.obstacles[i] for i in np.flatnonzero(shown & known)],
+            facecolors=KNOWN_COLOR,
+            edgecolors="black",
+            linewidths=0.6,
+        )
+    )
+
+
+def _draw_legend(fig, tall: bool) -> None:
     fig.legend(
         handles=[
             Patch(facecolor=KNOWN_COLOR, edgecolor="black", label="sensed tree"),
@@ -124,8 +144,3 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
         fontsize=8,
         framealpha=0.9,
     )
-    if tall:
-        fig.subplots_adjust(left=0.1, right=0.66, top=0.95, bottom=0.06)
-    else:
-        fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.3)
-    save_figure(fig, path)
