@@ -45,35 +45,37 @@ to ``v_k + eps b_k``), so the prune and QP (7) answer the same question.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from funnelkit.choices import CHECK_MODES  # prune: the exact prune, then QP (7); qp: QP (7) only
 from funnelkit.online.planning.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.planning.placement import Placement
+from funnelkit.online.planning.prune import (
+    COLUMNS,
+    DX,
+    DY,
+    GROW,
+    I00,
+    I01,
+    I11,
+    IEND,
+    OX,
+    OY,
+    REACH,
+    W00,
+    W01,
+    W11,
+    Candidates,
+    segment_and_edge_bounds,
+    trees_in_own_frame,
+    vertex_and_foot_bounds,
+)
 from funnelkit.online.planning.qp import build_section_qp, certified_bound
 from funnelkit.online.planning.sections import LibrarySections
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.walls import box_support_min, swept_wall_values, walls_to_own
-
-#: Columns of the packed section table.
-_COLUMNS = (
-    "ox",
-    "oy",
-    "dx",
-    "dy",
-    "w00",
-    "w01",
-    "w11",
-    "i00",
-    "i01",
-    "i11",
-    "grow",
-    "reach",
-    "interval_end",
-)
-OX, OY, DX, DY, W00, W01, W11, I00, I01, I11, GROW, REACH, IEND = range(len(_COLUMNS))
 
 #: Upper and lower bounds this close (relative) count as the exact value.
 EXACT_GAP = 1e-9
@@ -83,9 +85,6 @@ MARGIN_GAP = 0.05
 #: A QP whose (uncertified) optimum is below 1 - this is a hit; only answers
 #: near or above 1 pay for the certificate.
 HIT_MARGIN = 1e-3
-#: Slack (m) within which a foot point counts as on the tree (witnesses only
-#: ever make a check more conservative).
-FOOT_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -214,133 +213,6 @@ class CheckStats:
     extra: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class _OwnFrameTrees:
-    """Each near pair's tree in its placement's own frame ``(P, K)``: the edge
-    normals, the corners, the corners' push-out directions and the offsets."""
-
-    nx: np.ndarray
-    ny: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    bx: np.ndarray
-    by: np.ndarray
-    b: np.ndarray
-
-
-def _trees_in_own_frame(batch, trees, qi, ti) -> _OwnFrameTrees:
-    """2. the tree's half-planes and corners in the own frame (per pair)."""
-    cos, sin = np.cos(batch.turn), np.sin(batch.turn)
-    px, py = batch.position[:, 0], batch.position[:, 1]
-    sx, sy = batch.start[:, 0], batch.start[:, 1]
-    tp = trees.pack[ti]  # (P, K, 7): nx, ny, b, corner x, corner y, push x, push y
-    c_, s_ = cos[qi][:, None], sin[qi][:, None]
-    nx, ny = tp[..., 0], tp[..., 1]
-    nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
-    ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
-    vxo = c_ * ux - s_ * uy + sx[qi, None]
-    vyo = s_ * ux + c_ * uy + sy[qi, None]
-    bxo = c_ * tp[..., 5] - s_ * tp[..., 6]
-    byo = s_ * tp[..., 5] + c_ * tp[..., 6]
-    b_pair = (
-        tp[..., 2]
-        - (nx * px[qi, None] + ny * py[qi, None])
-        + nxo * sx[qi, None]
-        + nyo * sy[qi, None]
-    )
-    return _OwnFrameTrees(nxo, nyo, vxo, vyo, bxo, byo, b_pair)
-
-
-@dataclass(frozen=True)
-class _Candidates:
-    """The (placement, tree, section) triples the boxes leave, one row each: the
-    pair, placement, forest-set tree and section indices ``(C,)``; the tree's
-    own-frame half-planes relative to the section's origin ``x0_i`` and pushed
-    out by ``eps`` (``nx, ny, beta``, the edge ``mask`` and ``along = n . d``,
-    ``(C, K)``); the section's columns and ``e = eps`` ``(C, 1)``."""
-
-    pair: np.ndarray
-    q: np.ndarray
-    tree: np.ndarray
-    section: np.ndarray
-    nx: np.ndarray
-    ny: np.ndarray
-    beta: np.ndarray
-    mask: np.ndarray
-    along: np.ndarray
-    ox: np.ndarray
-    oy: np.ndarray
-    dx: np.ndarray
-    dy: np.ndarray
-    w00: np.ndarray
-    w01: np.ndarray
-    w11: np.ndarray
-    i00: np.ndarray
-    i01: np.ndarray
-    i11: np.ndarray
-    e: np.ndarray
-
-    @classmethod
-    def of(cls, own: _OwnFrameTrees, sp, eps, pi, mi, qi, ti, trees) -> _Candidates:
-        cq, ct = qi[pi], ti[pi]
-        sc = sp[pi, mi]  # (C, columns)
-        col = [sc[:, k, None] for k in range(len(_COLUMNS))]
-        ox, oy, dx, dy = col[OX], col[OY], col[DX], col[DY]
-        e_c = eps[pi, mi][:, None]
-        nxc, nyc, mask = own.nx[pi], own.ny[pi], trees.edge_mask[ct]
-        beta = own.b[pi] - (nxc * ox + nyc * oy) + e_c
-        along = nxc * dx + nyc * dy
-        return cls(pi, cq, ct, mi, nxc, nyc, beta, mask, along, ox, oy, dx, dy, col[W00],
-                   col[W01], col[W11], col[I00], col[I01], col[I11], e_c)
-
-    def take(self, keep) -> _Candidates:
-        return _Candidates(*(getattr(self, f.name)[keep] for f in fields(self)))
-
-
-def _vertex_and_foot_bounds(cand: _Candidates, own: _OwnFrameTrees, spread, lb_edge, lower):
-    """Stage C: ``(lower, upper)`` bounds on ``V*/rho``.  The nearest vertex (its
-    value bounds V*/rho above, and the half-plane through it normal to the
-    section's metric bounds it below) and the foot of the best edge (on the tree:
-    that edge's bound is attained).  For a point section one of the two is the
-    exact optimum."""
-    cp = cand.pair
-    nxc, nyc, beta, mask, along = cand.nx, cand.ny, cand.beta, cand.mask, cand.along
-    ox, oy, dx, dy = cand.ox, cand.oy, cand.dx, cand.dy
-    w00, w01, w11, i00, i01, i11 = (cand.w00, cand.w01, cand.w11, cand.i00, cand.i01,
-                                    cand.i11)
-    e_c = cand.e[:, 0]
-    # Corners of the tree with its edges pushed out by eps (the polygon QP (7)
-    # is solved over), relative to x0_i.
-    vx = own.vx[cp] - ox + e_c[:, None] * own.bx[cp]  # (C, K)
-    vy = own.vy[cp] - oy + e_c[:, None] * own.by[cp]
-    wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
-    dWd = dx * wdx + dy * wdy
-    s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
-    rx, ry = vx - s_star * dx, vy - s_star * dy
-    Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
-    vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
-    rows = np.arange(len(cand.q))
-    k_v = np.argmin(vertex_value, axis=1)
-    mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
-    support = np.max(mx * vx + my * vy, axis=1)
-    spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
-    gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
-    lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
-    k_e = np.argmax(lb_edge, axis=1)
-    ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
-    beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
-    far = along[rows, k_e][:, None] < 0.0
-    cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
-    step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
-    fx = cx_ - step * (w00 * ex + w01 * ey)
-    fy = cy_ - step * (w01 * ex + w11 * ey)
-    on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
-        step[:, 0] >= 0.0
-    )
-    upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
-    return lower, upper
-
-
 class CollisionChecker:
     """Checks batches of placed funnels against a TreeSet."""
 
@@ -358,8 +230,8 @@ class CollisionChecker:
         sec = sections
         self._reach_max = np.max(np.where(sec.valid, sec.reach, 0.0), axis=1)
         self._grow_max = np.max(np.where(sec.valid, sec.grow, 0.0), axis=1)
-        # One packed table, gathered once per candidate set (see _COLUMNS).
-        pack = np.zeros(sec.valid.shape + (len(_COLUMNS),))
+        # One packed table, gathered once per candidate set (see COLUMNS).
+        pack = np.zeros(sec.valid.shape + (len(COLUMNS),))
         pack[..., OX], pack[..., OY] = sec.origin[..., 0], sec.origin[..., 1]
         pack[..., DX], pack[..., DY] = sec.delta[..., 0], sec.delta[..., 1]
         pack[..., W00], pack[..., W01], pack[..., W11] = (
@@ -452,21 +324,22 @@ class CollisionChecker:
         fq, sp, eps, pi, mi = self._candidate_sections(batch, trees, qi, ti, cx, cy, box)
         if not len(pi):
             return
-        own = _trees_in_own_frame(batch, trees, qi, ti)
-        cand = _Candidates.of(own, sp, eps, pi, mi, qi, ti, trees)
+        own = trees_in_own_frame(batch, trees, qi, ti)
+        cand = Candidates.of(own, sp, eps, pi, mi, qi, ti, trees)
         if self.mode == "qp":
             self._solve_all(
                 pi, mi, cand.q, cand.tree, fq, cand.nx, cand.ny, cand.beta, cand.mask, cand.dx,
                 cand.dy, margin_cap, margin, hit, worst,
             )
             return
-        spread, lb_edge, lower = self._segment_and_edge_bounds(cand, hit, worst)
+        spread, lb_edge, lower, inside = segment_and_edge_bounds(cand)
+        self._mark_hits(inside, cand.q, cand.tree, cand.section, hit, worst)
         keep = np.flatnonzero(~hit[cand.q] & (lower < threshold))
         if not len(keep):
             return
         cand = cand.take(keep)
         spread, lb_edge, lower = spread[keep], lb_edge[keep], lower[keep]
-        lower, upper = _vertex_and_foot_bounds(cand, own, spread, lb_edge, lower)
+        lower, upper = vertex_and_foot_bounds(cand, own, spread, lb_edge, lower)
         self._mark_hits(np.flatnonzero(upper < 1.0), cand.q, cand.tree, cand.section, hit, worst)
         self._solve_undecided(cand, fq[cand.pair], lower, upper, threshold, want_margin, margin,
                               hit, worst)
@@ -524,27 +397,7 @@ class CollisionChecker:
         self.stats.candidates += len(pi)
         return fq, sp, eps, pi, mi
 
-    def _segment_and_edge_bounds(self, cand: _Candidates, hit, worst):
-        """Stages A and B: marks the candidates whose centre segment meets the tree;
-        returns each edge's ``spread`` and lower bound ``(C, K)`` and the best
-        lower bound ``(C,)`` on ``V*/rho``."""
-        nxc, nyc, beta, mask, along = cand.nx, cand.ny, cand.beta, cand.mask, cand.along
-        # Stage B: edge half-planes.
-        spread = cand.w00 * nxc * nxc + 2.0 * cand.w01 * nxc * nyc + cand.w11 * nyc * nyc
-        gap = np.maximum(np.minimum(along, 0.0) - beta, 0.0)
-        lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
-        lower = lb_edge.max(axis=1)
-        # Stage A: the swept section's centre segment s d (s in [0, 1]) meets the
-        # tree -- a common point (Cyrus-Beck clipping of the segment by each edge).
-        ratio = beta / along
-        s_lo = np.max(np.where(mask & (along < 0.0), ratio, 0.0), axis=1)
-        s_hi = np.min(np.where(mask & (along > 0.0), ratio, 1.0), axis=1)
-        parallel_out = np.any(mask & (along == 0.0) & (beta < 0.0), axis=1)
-        inside = (s_lo <= s_hi) & (s_lo <= 1.0) & (s_hi >= 0.0) & ~parallel_out
-        self._mark_hits(np.flatnonzero(inside), cand.q, cand.tree, cand.section, hit, worst)
-        return spread, lb_edge, lower
-
-    def _solve_undecided(self, cand: _Candidates, cf, lower, upper, threshold, want_margin,
+    def _solve_undecided(self, cand: Candidates, cf, lower, upper, threshold, want_margin,
                          margin, hit, worst):
         """Stage D: QPs for the undecided pairs (and, for margins, the pairs that
         set them), in order of their lower bounds."""
@@ -599,7 +452,7 @@ class CollisionChecker:
         eps = sp[..., GROW] + batch.shift[todo, None] + batch.spin[todo, None] * sp[..., REACH]
         active = sp[..., IEND] >= batch.first_interval[todo, None]  # padding has IEND -1
         nxm, nym = nxo[:, None, :], nyo[:, None, :]  # (Q, 1, W)
-        col = [sp[..., k, None] for k in range(len(_COLUMNS))]  # (Q, M, 1) each
+        col = [sp[..., k, None] for k in range(len(COLUMNS))]  # (Q, M, 1) each
         beta = b_own[:, None, :] - (nxm * col[OX] + nym * col[OY]) + eps[..., None]
         if self.mode == "qp":
             self._solve_walls(todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin,
