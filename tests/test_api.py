@@ -352,3 +352,29 @@ def test_build_writes_what_the_stage_built_and_refuses_unverified(library, tmp_p
     assert not refused.exists()
     written = funnelkit.build(SMALL, refused, allow_unverified=True)
     assert not written.data.funnels[1].verified and written.data.funnels[0].verified
+
+
+def test_the_cli_builds_through_the_same_function(library, tmp_path, monkeypatch, capsys):
+    """``funnelkit build`` refuses an unverified library like the API (exit 3, one
+    line naming the funnel and the flag, nothing written, the table still shown)
+    and writes it with --allow-unverified, warning."""
+    from hostile_helpers import run_cli
+
+    import funnelkit.offline.build as stage
+    from funnelkit.errors import EXIT_NUMERICAL
+
+    funnels = list(library.data.funnels)
+    funnels[1] = dataclasses.replace(funnels[1], verified=False)
+    unverified = dataclasses.replace(library.data, funnels=tuple(funnels))
+    timings = {"funnels_wall": 1.0, "composability": 0.5}
+    monkeypatch.setattr(stage, "build_library", lambda cfg, **kw: (unverified, timings))
+    out = tmp_path / "lib.h5"
+    code, stdout, stderr = run_cli(capsys, "build", SMALL, "-o", out)
+    assert code == EXIT_NUMERICAL and not out.exists()
+    assert stderr.count("\n") == 1 and stderr.startswith("error: build: ")
+    assert funnels[1].name in stderr and "--allow-unverified" in stderr
+    assert funnels[0].name in stdout  # the summary table, printed before the refusal
+    code, stdout, stderr = run_cli(capsys, "build", SMALL, "-o", out, "--allow-unverified")
+    assert code == 0 and out.exists() and f"wrote {out}" in stdout
+    assert f"warning: unverified funnel(s): {funnels[1].name}" in stderr
+    assert not funnelkit.load(out).data.funnels[1].verified
