@@ -140,12 +140,12 @@ class OutputFolder:
     def __init__(self, folder):
         self.path = Path(folder)
         self.created = not self.path.exists()
-        self.before = set() if self.created else {p.name for p in self.path.iterdir()}
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError(f"{self.path}: cannot create the output folder "
                               f"({exc.strerror})") from None
+        self.before = set() if self.created else {p.name for p in self.path.iterdir()}
 
     def remove_new_files(self, keep=frozenset()) -> None:
         """Remove the files that were not in the folder before (except ``keep``)."""
