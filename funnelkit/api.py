@@ -2,7 +2,7 @@
 around obstacles with Algorithm 1, and ask a planned funnel whether a state is
 inside it and which input to apply.
 
-    library = load("libraries/plane2d.h5")
+    library = load("plane2d")              # a shipped library by name, or a path
     planner = Planner(library)
     plan = planner.replan(state, obstacles, walls=(-15.0, 15.0))   # None: no safe plan
     u = plan.first.control(state, t)        # t: seconds since entering the funnel
@@ -60,10 +60,15 @@ PLANNER_OPTIONS = ("horizon", "preview", "objective", "look_ahead", "collision_c
 
 
 def load(path) -> Library:
-    """Read and validate the library file at ``path`` (LibraryFormatError if it is not one)."""
+    """Read and validate the library file at ``path``, or the shipped library of
+    that name (``"plane2d"``; a file that exists wins).  LibraryFormatError if it
+    is not a library, or neither a file nor a shipped name (the message lists
+    the shipped names)."""
     from funnelkit.libio import read_library
+    from funnelkit.shipped import resolve_library
 
-    return Library(read_library(path), Path(path))
+    path = resolve_library(path)
+    return Library(read_library(path), path)
 
 
 def build(
@@ -78,6 +83,7 @@ def build(
 ) -> Library:
     """Build a library from the YAML ``config`` and write it to ``output``, as
     ``funnelkit build CONFIG -o OUTPUT`` does; returns it as read back.
+    ``config`` is a path or a shipped config's name (``"plane2d"``).
 
     ``jobs`` funnels are built in parallel processes; ``resume`` reuses the
     funnels an interrupted build left in ``OUTPUT.ckpt/``.  A funnel that fails
@@ -92,7 +98,9 @@ def build(
 
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
         raise ArgumentError("jobs", f"expected an integer in [1, {MAX_JOBS}], found {shown(jobs)}")
-    cfg = load_config(config)
+    from funnelkit.shipped import resolve_config
+
+    cfg = load_config(resolve_config(config))
     output = check_output_file(output, "library", force)
     # The offline stage (CasADi, cvxpy) is imported here only.
     from funnelkit.offline.build import (

@@ -24,7 +24,7 @@ def write_tiny_library(path, **kwargs):
 
 def run_cli(capsys, *args) -> tuple[int, str, str]:
     """``funnelkit ARGS`` in this process: ``(exit code, stdout, stderr)``."""
-    from funnelkit.cli import evaluate, figures, offline, online  # noqa: F401  (register)
+    from funnelkit.cli import evaluate, figures, offline, online, shipped  # noqa: F401  (register)
     from funnelkit.cli.common import run_app
 
     capsys.readouterr()

@@ -30,10 +30,30 @@ app = typer.Typer(
 _STATE = {"debug": False}
 
 
+def package_version() -> str:
+    """funnelkit's version, from the installed package's metadata."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("funnelkit")
+    except PackageNotFoundError:  # imported from a checkout that was never installed
+        return "unknown (not installed)"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"funnelkit {package_version()}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     debug: bool = typer.Option(
         False, "--debug", help="On an internal error, print its traceback too."
+    ),
+    version: bool = typer.Option(
+        False, "--version", is_eager=True, callback=_print_version,
+        help="Print funnelkit's version and exit.",
     ),
 ) -> None:
     _STATE["debug"] = debug or os.environ.get("FUNNELKIT_DEBUG", "") not in ("", "0")

@@ -13,8 +13,7 @@ from funnelkit.cli import figures  # noqa: F401  (registers the `figures` comman
 from funnelkit.cli.common import app, guarded
 from funnelkit.errors import EXIT_NUMERICAL, ConfigError, shown
 from funnelkit.limits import MAX_JOBS, MAX_SEED
-
-DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+from funnelkit.shipped import DEFAULT_LIBRARY
 
 
 def _split(option: str, text: str) -> list[str]:
@@ -70,8 +69,8 @@ def print_table(summary, title: str) -> None:
 @app.command("evaluate")
 def evaluate_command(
     library: Optional[List[Path]] = typer.Option(
-        None, "--library", help="A funnel library (HDF5); repeat to compare libraries "
-        "(default: libraries/plane2d.h5)."),
+        None, "--library", help="A funnel library: a .h5 path, or a shipped name; repeat to "
+        f"compare libraries (default: {DEFAULT_LIBRARY})."),
     forests: int = typer.Option(20, "--forests", help="Seeded forests per density."),
     density: Optional[str] = typer.Option(
         None, "--density", help="Tree densities (trees/m^2), comma-separated "
@@ -124,7 +123,9 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
     from funnelkit.executor import default_jobs
     from funnelkit.online.experiment.evaluate import make_plan, run_evaluation
     from funnelkit.outputs import check_output_folder
+    from funnelkit.shipped import resolve_library
 
+    libraries = [resolve_library(spec) for spec in libraries]
     jobs = default_jobs() if jobs is None else jobs
     if not 1 <= jobs <= MAX_JOBS:
         raise ConfigError("--jobs", f"expected 1 to {MAX_JOBS} processes, found {jobs}")

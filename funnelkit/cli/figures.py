@@ -3,22 +3,24 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
 from funnelkit.cli.common import app, guarded
 from funnelkit.errors import OutputError
+from funnelkit.shipped import DEFAULT_LIBRARY
 
-DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
-DEFAULT_SCENARIOS = Path("configs/scenarios")
 DEFAULT_OUT = Path("docs/figures")
 
 
 @app.command("figures")
 def figures_command(
-    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
-    scenarios: Path = typer.Option(DEFAULT_SCENARIOS, "--scenarios",
-                                   help="Folder holding fig4.json and fig5.json."),
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library",
+                                 help="The funnel library: a .h5 path, or a shipped name."),
+    scenarios: Optional[Path] = typer.Option(
+        None, "--scenarios", help="Folder holding fig4.json and fig5.json (default: the "
+        "shipped scenarios, configs/scenarios in the repository)."),
     out: Path = typer.Option(DEFAULT_OUT, "-o", "--out", help="Output folder."),
     force: bool = typer.Option(False, "--force",
                                help="Overwrite fig3-5.png in OUT even if they are not PNGs."),
@@ -27,7 +29,10 @@ def figures_command(
     with guarded():
         from funnelkit.figures import FIGURE_FILES, make_figures
         from funnelkit.outputs import check_output_file
+        from funnelkit.shipped import resolve_library, scenarios_dir
 
+        library = resolve_library(library)
+        scenarios = scenarios_dir() if scenarios is None else scenarios
         if out.exists() and not out.is_dir():
             raise OutputError(f"{out}: exists and is not a folder")
         if out.is_dir():

@@ -12,6 +12,7 @@ from funnelkit.errors import EXIT_NUMERICAL
 from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
 EXIT_ESCAPES = 1
+LIBRARY_HELP = "funnel library: a .h5 path, or a shipped name (funnelkit libraries)"
 
 
 class RichReporter:
@@ -66,7 +67,9 @@ def print_summary(library, title: str) -> None:
 
 @app.command()
 def build(
-    config: Path = typer.Argument(..., help="YAML build config, e.g. configs/plane2d.yaml"),
+    config: Path = typer.Argument(
+        ..., help="YAML build config (a path, or a shipped name: funnelkit config)"
+    ),
     output: Optional[Path] = typer.Option(
         None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"
     ),
@@ -97,7 +100,9 @@ def build(
             remove_checkpoint,
         )
         from funnelkit.outputs import check_output_file
+        from funnelkit.shipped import resolve_config
 
+        config = resolve_config(config)
         cfg = load_config(config)
         output = check_output_file(
             output or Path("libraries") / f"{config.stem}.h5", "library", force
@@ -132,17 +137,19 @@ def build(
 
 
 @app.command()
-def inspect(library: Path = typer.Argument(..., help="funnel library .h5")):
+def inspect(library: Path = typer.Argument(..., help=LIBRARY_HELP)):
     """Print the summary table of a library file."""
     with guarded():
         from funnelkit.libio import read_library
+        from funnelkit.shipped import resolve_library
 
+        library = resolve_library(library)
         print_summary(read_library(library), str(library))
 
 
 @app.command()
 def plot(
-    library: Path = typer.Argument(..., help="funnel library .h5"),
+    library: Path = typer.Argument(..., help=LIBRARY_HELP),
     output: Path = typer.Option(..., "-o", "--output", help="output .png"),
     force: bool = typer.Option(False, "--force", help="overwrite OUTPUT even if not a PNG"),
 ):
@@ -151,7 +158,9 @@ def plot(
         from funnelkit.libio import read_library
         from funnelkit.outputs import check_output_file
         from funnelkit.plots.library import plot_library
+        from funnelkit.shipped import resolve_library
 
+        library = resolve_library(library)
         check_output_file(output, "png", force)
         plot_library(read_library(library), output)
         typer.echo(f"wrote {output}")
@@ -159,7 +168,7 @@ def plot(
 
 @app.command()
 def verify(
-    library: Path = typer.Argument(..., help="funnel library .h5"),
+    library: Path = typer.Argument(..., help=LIBRARY_HELP),
     samples: int = typer.Option(
         1000, "--samples", min=1, max=MAX_VERIFY_SAMPLES, help="simulations per funnel"
     ),
@@ -172,8 +181,10 @@ def verify(
 
         from funnelkit.libio import read_library
         from funnelkit.montecarlo import verify_library
+        from funnelkit.shipped import resolve_library
         from funnelkit.summary import format_limits
 
+        library = resolve_library(library)
         lib = read_library(library)
         with _progress() as progress:
             advance = RichReporter(progress).stage(

@@ -21,8 +21,9 @@ from funnelkit.errors import (
     shown,
 )
 from funnelkit.limits import MAX_SEED
+from funnelkit.shipped import DEFAULT_LIBRARY
 
-DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+LIBRARY_HELP = "The funnel library: a .h5 path, or a shipped name (funnelkit libraries)."
 SEED_SPEC = re.compile(r"^seed(\d+)$")
 
 
@@ -88,6 +89,16 @@ def _progress_axis(library_path, config=None, library=None) -> int:
     return MODELS[library.model].progress_axis
 
 
+def _resolved(library, config):
+    """``(library, config)`` as files: the config if given (a path or a shipped name),
+    else the library (a path or a shipped name), which is read only then."""
+    from funnelkit.shipped import resolve_config, resolve_library
+
+    if config is not None:
+        return library, resolve_config(config)
+    return resolve_library(library), None
+
+
 def _choice(option: str, value: str, options) -> str:
     if value not in options:
         raise ConfigError(option, f"expected one of {', '.join(options)}, found {shown(value)}")
@@ -99,10 +110,12 @@ def forest_command(
     spec: str = typer.Argument(..., help="seedN: generate the forest from seed N."),
     out: Path = typer.Option(..., "-o", "--out", help="The forest JSON file to write."),
     library: Path = typer.Option(
-        DEFAULT_LIBRARY, "--library", help="Read the forest: settings from this library's config."
+        DEFAULT_LIBRARY, "--library", help="Read the forest: settings from this library's config "
+        "(a .h5 path, or a shipped name)."
     ),
     config: Optional[Path] = typer.Option(
-        None, "--config", help="Read the forest: settings from this YAML instead."
+        None, "--config", help="Read the forest: settings from this YAML instead (a path, or a "
+        "shipped name)."
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT even if not a forest."),
 ) -> None:
@@ -116,6 +129,7 @@ def forest_command(
         if seed is None:
             raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {shown(spec)}")
         check_output_file(out, "forest", force)
+        library, config = _resolved(library, config)
         forest_settings, _ = _settings(library, config)
         axis = _progress_axis(library, config)
         forest = generate_forest(forest_settings, seed, axis)
@@ -160,7 +174,7 @@ def _write_run(folder: Path, metrics: dict, log, picture) -> None:
 
 @app.command("fly")
 def fly_command(
-    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help=LIBRARY_HELP),
     forest: str = typer.Option("seed42", "--forest", help="seedN or a forest .json file."),
     wind: str = typer.Option("zero", "--wind", help="zero, random, right, left or adversarial."),
     planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
@@ -175,7 +189,7 @@ def fly_command(
         False, "--allow-unverified", help="Fly a library with unverified funnels."
     ),
     config: Optional[Path] = typer.Option(
-        None, "--config", help="Take forest:/flight: from this YAML."
+        None, "--config", help="Take forest:/flight: from this YAML (a path, or a shipped name)."
     ),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw flight.png."),
     force: bool = typer.Option(
@@ -205,11 +219,15 @@ def _fly(
     from funnelkit.online.simulation.report import EXIT_CODES, flight_metrics
     from funnelkit.online.simulation.simulate import PLANNERS, Flight
     from funnelkit.online.simulation.wind import WIND_MODES
+    from funnelkit.shipped import resolve_config, resolve_library
 
     _choice("--wind", wind, WIND_MODES)
     _choice("--planner", planner, PLANNERS)
     if objective is not None:
         _choice("--objective", objective, OBJECTIVES)
+    library_path = resolve_library(library_path)
+    if config is not None:
+        config = resolve_config(config)
     library = read_library(library_path)
     unverified = [f.name for f in library.funnels if not f.verified]
     if unverified and not allow_unverified:
