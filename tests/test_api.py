@@ -93,7 +93,7 @@ def readme_example() -> str:
     return blocks[0]
 
 
-def test_the_readme_example_runs_and_loads_no_offline_code():
+def test_the_readme_example_runs_and_loads_no_offline_code(tmp_path):
     script = readme_example() + """
 import sys as _sys
 try:
@@ -103,8 +103,8 @@ except funnelkit.FunnelkitError as _exc:
 print("BAD", sorted(m for m in _sys.modules if m.split(".")[0] in ("casadi", "cvxpy", "clarabel")
                     or m.startswith("funnelkit.offline")))
 """
-    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
-                            text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=120)  # from anywhere: the library by name
     assert result.returncode == 0, result.stderr
     assert "guaranteed" in result.stdout and result.stdout.count("flew ") == 3, result.stdout
     assert "BUILD ConfigError" in result.stdout, result.stdout

@@ -9,6 +9,7 @@ from __future__ import annotations
 import ast
 import importlib.metadata
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -184,3 +185,5 @@ def test_version_comes_from_the_package_metadata(capsys):
     code, out, err = run_cli(capsys, "--version")
     assert code == 0, err
     assert out.strip() == f"funnelkit {importlib.metadata.version('funnelkit')}"
+    pyproject = re.search(r'^version = "(.+)"$', (ROOT / "pyproject.toml").read_text(), re.M)
+    assert funnelkit.__version__ == pyproject.group(1)  # the one written into libraries
