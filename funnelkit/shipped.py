@@ -9,8 +9,9 @@ and the wheel's is made from it.  In a checkout (``pip install -e .``, or
 discovered from the files, never listed here.
 
 Where a command or :func:`funnelkit.load` takes a library (or a config), a
-path to a file that exists wins; otherwise a shipped name is accepted; anything
-else is refused in one line that lists the shipped names.
+path to a file that exists wins; otherwise a bare word (no folder, no suffix)
+is a shipped name, and an unknown one is refused in one line that lists the
+shipped names.  A path that does not exist is left to its reader's error.
 """
 
 from __future__ import annotations
@@ -79,21 +80,17 @@ def _names_text(kind: str) -> str:
 
 def resolve(spec, kind: str) -> Path:
     """The file ``spec`` names: a path that exists, else the shipped file of that
-    name.  Neither: a one-line error (LibraryFormatError for a library,
-    ConfigError for a config) that lists the shipped names."""
+    name.  A bare word that is neither is a one-line error (LibraryFormatError for
+    a library, ConfigError for a config) that lists the shipped names; any other
+    path is returned as it is, for its reader to report."""
     text = str(spec)
     path = Path(spec)
-    if path.exists():
+    if path.exists() or not _looks_like_name(text):
         return path
-    shipped = shipped_files(kind).get(text) if _looks_like_name(text) else None
+    shipped = shipped_files(kind).get(text)
     if shipped is not None:
         return shipped
-    what = "library" if kind == "library" else kind
-    if _looks_like_name(text):
-        problem = (f"no such file, and no shipped {what} of that name "
-                   f"(shipped: {_names_text(kind)})")
-    else:
-        problem = f"no such file (or give a shipped {what} by name: {_names_text(kind)})"
+    problem = f"no such file, and no shipped {kind} of that name (shipped: {_names_text(kind)})"
     if kind == "library":
         raise LibraryFormatError(text, problem)
     raise ConfigError(text, problem)
