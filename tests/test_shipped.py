@@ -157,6 +157,7 @@ def test_libraries_lists_model_funnels_and_config(capsys, elsewhere):
     code, out, err = run_cli(capsys, "libraries")
     assert code == 0, err
     rows = {line.split()[0]: line.split() for line in out.splitlines()[1:] if line.strip()}
+    assert out.splitlines()[-1].endswith(", ".join(CONFIGS))
     for name, path in shipped_files("library").items():
         library = read_library(path)
         assert rows[name][1:4] == [library.model, str(len(library.funnels)), name]

@@ -43,6 +43,7 @@ def libraries_command() -> None:
         root = shipped_root()
         typer.echo(f"{len(rows) - 1} shipped libraries in {root / 'libraries' if root else '-'}; "
                    "give one by name, e.g. funnelkit inspect plane2d")
+        typer.echo(f"shipped configs (funnelkit config NAME): {', '.join(configs) or '-'}")
 
 
 @app.command("config")
