@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tightness.py
 	$(BIN)/python benchmarks/bench_forest_size.py
 	$(BIN)/python benchmarks/bench_quad2d.py
+	$(BIN)/python benchmarks/bench_quad3d_remainder.py
 
 # The paper's Figures 3, 4 and 5 into docs/figures/.
 figures: $(STAMP)

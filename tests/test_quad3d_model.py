@@ -35,9 +35,9 @@ FRAME_TOL = 1e-11
 #: Sampled points per box for the remainder checks.
 BOX_SAMPLES = 3000
 #: The bound may not exceed the largest sampled error by more than this factor in
-#: any row with a nonzero error (the figures are typically 1.05-1.4 in the
-#: translational rows and 1.6-5 in the angular ones).
-LOOSENESS_LIMIT = 10.0
+#: any row with a nonzero error (benchmarks/bench_quad3d_remainder.py: medians
+#: 1.03-1.3 in the translational rows, 1.45-2.8 in the angular ones, at most 3.8).
+LOOSENESS_LIMIT = 6.0
 
 
 def shared_reference() -> Path | None:

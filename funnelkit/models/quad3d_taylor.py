@@ -25,6 +25,10 @@ Bound of the closed loop.  With ``u = u0 - K xbar`` the certificate's model is
 
 with ``v = Gamma u0 - (Gamma K) xbar``, so ``max|v_l| = |Gamma u0|_l + sum_i
 |(Gamma K)_li| h_i`` on the box.  Rows 0-5 (velocities and rates) are exact.
+A second valid bound uses the Taylor models one order higher: the error is
+then ``F_top + Phi_top v(xbar)`` (their terms of degree ``order + 1``, exact
+coefficients, bounded as one polynomial) plus that model's remainders; each
+row takes the smaller (see :func:`box_remainder`).
 Using the wrench rather than the four inputs keeps the bound tight: the four
 rotors' columns of ``B`` share one thrust direction, whose remainder is paid
 once, times the total thrust.
@@ -134,17 +138,39 @@ def ellipsoid_box(S, rho: float) -> np.ndarray:
 def box_remainder(model, x0, u0, K, half_widths, order: int) -> np.ndarray:
     """Per-row bound (12,) on ``|f - (F_T + B_T (u0 - K xbar) + G d)|`` over the box
     ``|xbar_i| <= half_widths[i]`` (the module docstring has the derivation).
-    Raises ValueError when the box reaches pitch = +-pi/2."""
+
+    Each row's bound is the smaller of two valid ones: ``e_F + e_Phi max|v|``
+    from the order-``order`` Taylor models, and the same one order higher plus a
+    bound of the polynomial the higher model adds to the closed loop, ``F_top +
+    Phi_top v(xbar)`` (the terms of degree ``order + 1`` of ``F`` and ``Phi``,
+    with ``v`` the wrench polynomial): the leading part of the error, with exact
+    coefficients, tighter on small boxes.  Raises ValueError when the box
+    reaches pitch = +-pi/2."""
     h = np.asarray(half_widths, dtype=float)
-    taylor = dynamics_taylor(model, x0, order, h)
     Gamma = np.asarray(model.Gamma)
-    GK = Gamma @ np.asarray(K, dtype=float)
-    v_max = np.abs(Gamma @ np.asarray(u0, dtype=float)) + np.abs(GK) @ h
+    u0, K = np.asarray(u0, dtype=float), np.asarray(K, dtype=float)
+    v0, GK = Gamma @ u0, Gamma @ K
+    v_max = np.abs(v0) + np.abs(GK) @ h
+    wrench = [Polynomial.constant(float(v0[l]), N_STATES) - Polynomial.linear(GK[l], N_STATES)
+              for l in range(len(v0))]
+    coarse = dynamics_taylor(model, x0, order, h)
+    fine = dynamics_taylor(model, x0, order + 1, h)
+    arithmetic = TaylorArithmetic(N_STATES, order + 1, h)
+
+    def top(poly: Polynomial) -> Polynomial:
+        return Polynomial({e: c for e, c in poly.terms.items() if sum(e) == order + 1}, N_STATES)
+
     out = np.zeros(N_STATES)
     for k in range(N_STATES):
-        out[k] = taylor.F[k].rem + sum(
-            entry.rem * v_max[l] for l, entry in enumerate(taylor.Phi[k]) if entry is not None
-        )
+        entries = [(l, a, b) for l, (a, b) in enumerate(zip(coarse.Phi[k], fine.Phi[k]))
+                   if a is not None]
+        first = coarse.F[k].rem + sum(a.rem * v_max[l] for l, a, _ in entries)
+        leading = top(fine.F[k].poly)
+        for l, _, b in entries:
+            leading = leading + top(b.poly) * wrench[l]
+        second = (arithmetic.bound(leading) + fine.F[k].rem
+                  + sum(b.rem * v_max[l] for l, _, b in entries))
+        out[k] = min(first, second)
     return out
 
 
