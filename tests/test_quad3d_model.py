@@ -465,3 +465,20 @@ def test_parameters_go_through_the_library_file(tmp_path):
     assert isinstance(again, Quad3D) and MODELS["quad3d"] is Quad3D
     assert again.parameters() == model.parameters()
     assert again.inertia == (0.001, 0.002, 0.003)
+
+
+def test_a_build_config_makes_the_model():
+    from funnelkit.config import make_model, parse_config
+
+    config = parse_config(
+        "model: quad3d\n"
+        "parameters: {inertia: [0.001, 0.002, 0.003], body_radius: 0.3}\n"
+        "uncertainty: {disturbance_radius: 0.3, ball_polytope_vertices: 20}\n"
+        "trajectories: {input_min: [0, 0, 0, 0], input_max: [3.8, 3.8, 3.8, 3.8],\n"
+        "  library: [{name: a, end: [3, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0]}]}\n"
+    )
+    model = make_model(config)
+    assert isinstance(model, Quad3D)
+    assert model.inertia == (0.001, 0.002, 0.003) and model.body_radius == 0.3
+    assert model.theta_vertices().shape == (20, 3)
+    np.testing.assert_array_equal(model.input_max, U_MAX)
