@@ -51,6 +51,21 @@ def wall_halfplanes(bounds, axis: int = 0) -> np.ndarray:
     return np.array([[*n, lo], [*(-n), -hi]])
 
 
+def bound_halfspaces(bounds, sides) -> np.ndarray:
+    """``(W, d + 1)`` rows ``(n, b)``, the outside ``{p : n . p <= b}`` of the listed
+    sides of a box ``bounds = (min_0, max_0, min_1, max_1, ...)`` in any dimension
+    ``d``; ``sides`` is a sequence of ``(axis, 0)`` (the bound ``p_axis = min``) and
+    ``(axis, 1)`` (``p_axis = max``).  ``wall_halfplanes(bounds, a)`` is
+    ``bound_halfspaces(bounds, [(a, 0), (a, 1)])``."""
+    d = len(bounds) // 2
+    rows = np.zeros((len(sides), d + 1))
+    for row, (axis, side) in zip(rows, sides):
+        sign = 1.0 if side == 0 else -1.0
+        row[axis] = sign
+        row[d] = sign * float(bounds[2 * axis + side])
+    return rows
+
+
 def wall_distance(walls: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Signed distance (m) from ``points (..., 2)`` to the nearest wall of ``walls
     (W, 3)``: positive inside the forest, ``<= 0`` on or beyond a wall (``inf``
