@@ -79,6 +79,11 @@ class Model(ABC):
     placements: tuple[str, ...] = ("shift-xy",)
     #: The position axis (0 or 1) along which a flight progresses (to the goal).
     progress_axis: int = 1
+    #: The position axis that points up (an index into ``position``), or None: a 2-D
+    #: world has none (the plane's, and the 2-D quadrotor's ``x, z``, whose floor and
+    #: ceiling are its lateral walls).  A 3-D model (``x, y, z``, z up) declares 2; a
+    #: yawing placement turns about it (:mod:`funnelkit.online.world.workspace`).
+    vertical_axis: int | None = None
     #: Names of the two disturbance components of ``theta`` (after its scalars).
     disturbance_names: tuple[str, str] = ("d_x", "d_y")
     #: The model's named parameters as stored in ``/model``: name -> "real" or "text".
