@@ -192,7 +192,7 @@ def touch_value(W, center, delta, polytope: HPolytope, solver=None, threshold=No
 
 
 def _decided(lower: float, upper: float, threshold) -> bool:
-    if upper - lower <= EXACT_GAP * max(upper, 1.0):
+    if math.isfinite(upper) and upper - lower <= EXACT_GAP * max(upper, 1.0):
         return True
     return threshold is not None and (lower >= threshold or upper < threshold)
 

@@ -47,8 +47,12 @@ class OsqpSweptSolver:
         solver.update(Px=qp.Px, Ax=qp.Ax, l=qp.l, u=qp.u)
         result = solver.solve(raise_error=False)
         self.solves += 1
-        y = np.array(result.y, copy=True)
+        status = str(result.info.status)
+        # An infeasible polytope's certificate is a valid set of multipliers too: it
+        # aggregates the faces into an empty half-space (value infinite).
+        cert = getattr(result, "prim_inf_cert", None) if "infeasible" in status else None
+        y = np.array(result.y if cert is None else cert, dtype=float, copy=True)
         if y.shape != (len(qp.l),) or not np.all(np.isfinite(y)):
             y = np.zeros(len(qp.l))
         objective = result.info.obj_val
-        return y, float(objective) if objective is not None else np.nan, str(result.info.status)
+        return y, float(objective) if objective is not None else np.nan, status
