@@ -143,3 +143,16 @@ def test_any_json_in_place_of_a_3d_value_loads_or_is_a_one_line_refusal(key, val
         forest_from_dict(data, "f.json", dimension=3)
     except LibraryFormatError as exc:
         assert "\n" not in str(exc) and len(str(exc)) < 400
+
+
+def test_fly_refuses_a_3d_forest_for_a_2d_library_in_one_line(tmp_path, capsys):
+    from hostile_helpers import assert_refused, run_cli, write_tiny_library
+
+    library = tmp_path / "tiny.h5"
+    write_tiny_library(library)
+    path = tmp_path / "f3.json"
+    path.write_text(json.dumps(forest3d_dict()))
+    code, _, err = run_cli(capsys, "fly", "--library", library, "--forest", path,
+                           "--out", tmp_path / "run")
+    assert_refused(code, err, 2, "3-D forest", "flies in 2-D")
+    assert not (tmp_path / "run").exists()

@@ -20,9 +20,10 @@ one dimension up).
   distance from ``a`` inside ``Pi`` (:func:`funnelkit.core.ellipsoid.touch_value`),
   so an obstacle within the QP's tolerance of ``B ∩ Pi`` may be reported too.
 
-Decisions before the QP are exact: the bounding sphere beyond range (not
-seen); a vertex in ``B ∩ C``, or ``a`` inside the obstacle (seen).  Once
-seen, an obstacle stays known.  The walls are not sensed: they are known.
+Decisions before the QP are exact: the bounding sphere beyond range or
+outside the pyramid's wide cone (not seen); a vertex in ``B ∩ C``, or ``a``
+inside the obstacle (seen).  Once seen, an obstacle stays known.  The walls
+are not sensed: they are known.
 """
 
 from __future__ import annotations
@@ -82,6 +83,14 @@ def sees(obstacle: HPolytope, apex, forward, sensor_range: float, half_angle: fl
     apex = np.asarray(apex, dtype=float)
     if np.linalg.norm(obstacle.center - apex) - obstacle.radius > sensor_range:
         return False
+    rel = obstacle.center - apex
+    distance = float(np.linalg.norm(rel))
+    f = np.asarray(forward, dtype=float) / np.linalg.norm(forward)
+    if distance > obstacle.radius:  # the bounding sphere outside the pyramid's wide cone
+        off_axis = math.acos(max(-1.0, min(1.0, float(rel @ f) / distance)))
+        if off_axis - math.asin(obstacle.radius / distance) > pyramid_half_angle(half_angle,
+                                                                                 faces):
+            return False
     v = obstacle.vertices
     near = np.linalg.norm(v - apex, axis=1) <= sensor_range
     if np.any(near & in_cone(v, apex, forward, half_angle)) or obstacle.point_in_set(apex):
