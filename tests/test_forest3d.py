@@ -156,3 +156,15 @@ def test_fly_refuses_a_3d_forest_for_a_2d_library_in_one_line(tmp_path, capsys):
                            "--out", tmp_path / "run")
     assert_refused(code, err, 2, "3-D forest", "flies in 2-D")
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"height_m": -1.0}, "height_m"), ({"start_height_m": 7.0}, "start_height_m"),
+    ({"density_per_m2": 1e3}, "density_per_m2"), ({"vertices": (3, 65)}, "vertices"),
+    ({"trunk_radius_m": (0.5, 0.2)}, "trunk_radius_m"), ({"clear_zone_m": 50.0}, "clear_zone_m"),
+])
+def test_bad_generator_settings_are_refused_naming_the_key(change, key):
+    from funnelkit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"forest.{key}"):
+        Forest3DSettings(**change)
