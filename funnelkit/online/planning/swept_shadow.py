@@ -174,12 +174,13 @@ class SweptShadowChecker:
             if gap > whole_radius:  # the bounding spheres miss
                 continue
             self.stats.pairs += 1
-            poly = world.transformed(own)
-            box_lo, box_hi = poly.bounding_box()
+            corners = own.apply(world.vertices)
+            box_lo, box_hi = corners.min(axis=0), corners.max(axis=0)
             cand = np.flatnonzero(active & np.all((lo <= box_hi) & (hi >= box_lo), axis=1))
             self.stats.candidates += len(cand)
             if not len(cand):
                 continue
+            poly = world.transformed(own)
             beta = poly.b[None, :] - shadows.origin[cand] @ poly.A.T  # (C, K)
             faces = halfspace_value(poly.A[None], beta, shadows.W[cand][:, None],
                                     shadows.delta[cand][:, None])
