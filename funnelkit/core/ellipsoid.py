@@ -153,13 +153,15 @@ def inflate_shape(W: np.ndarray, radius: float) -> np.ndarray:
 
 
 def touch_value(W, center, delta, polytope: HPolytope, solver=None, threshold=None,
-                s_bounds=(0.0, 1.0)) -> TouchResult:
+                s_bounds=(0.0, 1.0), W_inv=None, whitened=None) -> TouchResult:
     """Bounds on the least ``(p - c - s delta)' W^-1 (p - c - s delta)`` over
     ``p`` in ``polytope`` and ``s`` in ``s_bounds``.
 
     With ``threshold`` set, stops as soon as the bounds decide ``value >=
     threshold`` or ``value < threshold``; otherwise runs to the exact value
-    (within the QP's tolerance, certified from below)."""
+    (within the QP's tolerance, certified from below).  ``W_inv`` and ``whitened``
+    (``G, dw`` of :func:`~funnelkit.core.swept_qp.whitening`): the caller's, when it
+    has computed them once."""
     W = np.asarray(W, dtype=float)
     center = np.asarray(center, dtype=float)
     delta = np.asarray(delta, dtype=float)
@@ -172,7 +174,7 @@ def touch_value(W, center, delta, polytope: HPolytope, solver=None, threshold=No
     upper = math.inf
     if _segment_meets(A, beta, delta, s_bounds):
         return TouchResult(0.0, 0.0)
-    W_inv = np.linalg.inv(W)
+    W_inv = np.linalg.inv(W) if W_inv is None else W_inv
     if polytope.vertices is not None:
         upper = float(np.min(point_values(polytope.vertices - center, W_inv, delta, s_bounds)))
     if _decided(lower, upper, threshold):
@@ -181,7 +183,7 @@ def touch_value(W, center, delta, polytope: HPolytope, solver=None, threshold=No
         from funnelkit.core.osqp_adapter import OsqpSweptSolver
 
         solver = OsqpSweptSolver()
-    G, dw = whitening(W, delta)
+    G, dw = whitening(W, delta) if whitened is None else whitened
     qp = build_swept_qp(G, dw, A, beta, s_bounds)
     y, objective, status = solver.solve(qp)
     lower = max(lower, certified_value(qp, y, A, beta, W, delta, s_bounds))

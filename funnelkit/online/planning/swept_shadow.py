@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,7 +52,7 @@ from funnelkit.core.ellipsoid import inflate_shape, touch_value
 from funnelkit.core.osqp_adapter import OsqpSweptSolver
 from funnelkit.core.polytope import HPolytope
 from funnelkit.core.rigid import RigidMotion
-from funnelkit.core.swept_qp import halfspace_value
+from funnelkit.core.swept_qp import halfspace_value, whitening
 
 
 @dataclass(frozen=True)
@@ -68,9 +68,15 @@ class SweptShadows:
     lo: np.ndarray  # (M, d)
     hi: np.ndarray  # (M, d)
     body_radius: float = 0.0
+    W_inv: np.ndarray = field(init=False, repr=False, compare=False)
+    G: np.ndarray = field(init=False, repr=False, compare=False)  # QP whitening, per section
+    dw: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        for name in ("interval", "origin", "delta", "W", "lo", "hi"):
+        G, dw = whitening(self.W, self.delta)
+        for name, value in (("W_inv", np.linalg.inv(self.W)), ("G", G), ("dw", dw)):
+            object.__setattr__(self, name, value)
+        for name in ("interval", "origin", "delta", "W", "lo", "hi", "W_inv", "G", "dw"):
             getattr(self, name).setflags(write=False)
 
     @classmethod
@@ -190,7 +196,9 @@ class SweptShadowChecker:
                     continue
                 m = cand[c]
                 result = touch_value(shadows.W[m], shadows.origin[m], shadows.delta[m], poly,
-                                     self.solver, threshold=None if want_margin else 1.0)
+                                     self.solver, threshold=None if want_margin else 1.0,
+                                     W_inv=shadows.W_inv[m],
+                                     whitened=(shadows.G[m], shadows.dw[m]))
                 self.stats.qps += int(result.qp)
                 state.update(result.lower, obstacle=index, section=int(m))
         self.stats.seconds += time.perf_counter() - start

@@ -21,7 +21,8 @@ one dimension up).
   so an obstacle within the QP's tolerance of ``B ∩ Pi`` may be reported too.
 
 Decisions before the QP are exact: the bounding sphere beyond range or
-outside the pyramid's wide cone (not seen); a vertex in ``B ∩ C``, or ``a``
+outside the pyramid's wide cone, or every vertex beyond one of the pyramid's
+faces (not seen); a vertex in ``B ∩ C``, or ``a``
 inside the obstacle (seen).  Once seen, an obstacle stays known.  The walls
 are not sensed: they are known.
 """
@@ -77,9 +78,10 @@ def in_cone(points, apex, forward, half_angle: float) -> np.ndarray:
 
 
 def sees(obstacle: HPolytope, apex, forward, sensor_range: float, half_angle: float,
-         solver=None, faces: int = PYRAMID_FACES) -> bool:
+         solver=None, faces: int = PYRAMID_FACES, normals=None) -> bool:
     """Whether the sensor at ``apex`` facing ``forward`` reports ``obstacle``
-    (the module docstring says exactly what that means)."""
+    (the module docstring says exactly what that means); ``normals``: the
+    pyramid's (:func:`pyramid_normals`), when the caller has them."""
     apex = np.asarray(apex, dtype=float)
     if np.linalg.norm(obstacle.center - apex) - obstacle.radius > sensor_range:
         return False
@@ -95,7 +97,9 @@ def sees(obstacle: HPolytope, apex, forward, sensor_range: float, half_angle: fl
     near = np.linalg.norm(v - apex, axis=1) <= sensor_range
     if np.any(near & in_cone(v, apex, forward, half_angle)) or obstacle.point_in_set(apex):
         return True
-    m = pyramid_normals(forward, half_angle, faces)
+    m = pyramid_normals(forward, half_angle, faces) if normals is None else normals
+    if np.any(np.all((v - apex) @ m.T < 0.0, axis=0)):  # a face separates the hull
+        return False
     region = HPolytope(np.vstack([obstacle.A, -m]), np.concatenate([obstacle.b, -m @ apex]))
     W = sensor_range**2 * np.eye(3)
     result = touch_value(W, apex, np.zeros(3), region, solver, s_bounds=(0.0, 0.0))
@@ -126,9 +130,10 @@ class Sensor3D:
         position = np.asarray(x, dtype=float)[list(self.model.position)]
         forward = np.asarray(self.model.sensor_direction(x), dtype=float)
         near = self.forest.within(position, self.range)
+        normals = pyramid_normals(forward, self.half_angle)
         fresh = [i for i in near[~self.known[near]]
                  if sees(self.forest.obstacles[i], position, forward, self.range,
-                         self.half_angle, self.solver)]
+                         self.half_angle, self.solver, normals=normals)]
         self.known[fresh] = True
         return np.array(fresh, dtype=int)
 
