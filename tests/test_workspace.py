@@ -23,14 +23,15 @@ from funnelkit.online.world.workspace import Workspace
 PLANE = Plane2D(UncertaintyBounds(10.0, 9.5, 10.5, -0.3, 0.3, wind_set="disc"))
 #: What the 3-D quadrotor will declare (its model is being written elsewhere).
 QUAD3D = SimpleNamespace(name="quad3d", position=(0, 1, 2), vertical_axis=2, progress_axis=0,
-                         placements=("shift-xyz-yaw", "shift-xyz"), heading_index=5)
+                         placements=("shift-xyz-yaw", "shift-xyz"), heading_index=5,
+                         body_radius=0.25)
 
 
 @pytest.mark.parametrize("model", [PLANE, Quad2D()], ids=["plane", "quad2d"])
 def test_in_2d_the_workspace_is_todays_forest(model):
     forest = generate_forest(ForestSettings(), 4, model.progress_axis)
     ws = Workspace.of(model, forest)
-    assert ws.dimension == 2 and ws.vertical_axis is None
+    assert ws.dimension == 2 and ws.vertical_axis is None and ws.body_radius == 0.0
     assert np.array_equal(ws.walls, forest.walls)
     assert np.array_equal(ws.walls, wall_halfplanes(forest.bounds, forest.lateral_axis))
     points = np.random.default_rng(0).uniform(-40, 110, (200, 2))
@@ -61,6 +62,7 @@ def test_in_3d_every_bound_a_flight_could_leave_by_is_a_wall():
     forest = generate_forest3d(Forest3DSettings(), 2)
     ws = Workspace.of(QUAD3D, forest)
     assert ws.dimension == 3 and ws.vertical_axis == 2 and len(ws.walls) == 5
+    assert ws.body_radius == 0.25
     assert ws.wall_distance(np.zeros(3)) > 0
     x0, x1, y0, y1, z0, z1 = forest.bounds
     for p in ([x0, 0, 0], [5, y0, 0], [5, y1, 0], [5, 0, z0], [5, 0, z1]):

@@ -12,6 +12,9 @@ walls, the goal region and the allowed placements (STYLE 14-15).
   rows ``(n, b)`` of the outside ``{p : n . p <= b}`` and as half-space
   :class:`~funnelkit.core.HPolytope` objects.
 - *Goal region*: the half-space ``p[progress_axis] >= goal``.
+- *Body*: a ball of radius ``body_radius`` (m) about the position, the model's
+  ``body_radius`` if it declares one (the 3-D quadrotor's 0.25 m), else 0: the
+  2-D models are points, as today.
 - *Placements*: the model's; one that turns (:data:`TURNING_PLACEMENTS`) makes a
   :class:`~funnelkit.core.RigidMotion` with a yaw (about the vertical axis in
   3-D, in the plane in 2-D), the others translate only.
@@ -70,6 +73,7 @@ class Workspace:
     goal: float
     placements: tuple[str, ...]
     heading_index: int | None = None
+    body_radius: float = 0.0
 
     @classmethod
     def of(cls, model, forest) -> Workspace:
@@ -88,6 +92,7 @@ class Workspace:
             goal=float(goal),
             placements=tuple(model.placements),
             heading_index=model.heading_index,
+            body_radius=float(getattr(model, "body_radius", 0.0)),
         )
 
     @property
