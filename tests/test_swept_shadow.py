@@ -182,3 +182,19 @@ def test_in_2d_it_agrees_with_the_collision_checker(plane_library):
         if today.clear:
             assert math.isclose(new.margin, today.margin, rel_tol=1e-3)
     assert compared > 100 and 10 < hits < compared - 10
+
+
+def test_a_beam_blocks_level_flight_and_is_passed_above_or_below():
+    """A funnel along +x at 2 m/s, body 0.25 m: the beam across its path is a hit
+    at its height and clear 1.5 m above or below (the third dimension matters)."""
+    N, n = 11, 6
+    t = np.linspace(0.0, 3.0, N)
+    x0 = np.zeros((N, n))
+    x0[:, 0] = 2.0 * t
+    S = np.array([np.diag([25.0, 25.0, 25.0, 1.0, 1.0, 1.0])] * N)  # shadow radius 0.2 m
+    shadows = SweptShadows.from_arrays(x0, S, np.ones(N), POSITION3, 0.25)
+    beam = HPolytope.from_box([3.0, -3.0, -0.5], [3.4, 3.0, 0.5])
+    # Shadow and body together reach 0.45 m (the cover of two balls is exact).
+    for height, clear in ((0.0, False), (1.5, True), (-1.5, True), (0.96, True), (0.94, False)):
+        verdict = CHECKER.check(shadows, RigidMotion([0.0, 0.0, height], 0.0, 2), [beam])
+        assert verdict.clear == clear, height
