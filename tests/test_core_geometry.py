@@ -178,3 +178,15 @@ def test_touch_value_is_invariant_under_a_rigid_motion(seed, yaw):
     b = E.transformed(m).minimum_uniform_scaling_to_touch(poly.transformed(m), SOLVER)
     assert math.isclose(a.lower, b.lower, rel_tol=1e-4, abs_tol=1e-7)
     assert np.all(poly.transformed(m).point_in_set(m.apply(poly.vertices), tol=1e-9))
+
+
+def test_core_imports_no_stage_and_no_offline_solver():
+    """core/ is the lowest room (LAYOUT.md): it imports neither stage, nor CasADi or cvxpy."""
+    import subprocess
+    import sys
+
+    code = ("import sys, funnelkit.core, funnelkit.core.osqp_adapter; "
+            "bad = [m for m in sys.modules if m.startswith(('funnelkit.online', "
+            "'funnelkit.offline', 'casadi', 'cvxpy'))]; print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

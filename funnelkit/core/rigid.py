@@ -70,11 +70,9 @@ class RigidMotion:
     @classmethod
     def of_placement(cls, placement) -> RigidMotion:
         """The own-to-world motion of a 2-D :class:`Placement`."""
-        from funnelkit.online.world.geometry import rotation
-
+        turn = cls(np.zeros(2), -placement.turn)  # core imports nothing of the online stage
         start = np.asarray(placement.start, dtype=float)
-        return cls(np.asarray(placement.position) - rotation(-placement.turn) @ start,
-                   -placement.turn)
+        return cls(np.asarray(placement.position) - turn.apply(start), -placement.turn)
 
     def ambient_dimension(self) -> int:
         return len(self.translation)
