@@ -5,6 +5,7 @@ results as they finish.  Build and evaluate both go through ``run_jobs``."""
 from __future__ import annotations
 
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Iterable, Iterator
 
@@ -37,15 +38,47 @@ def run_jobs(
         for index, item in enumerate(items):
             yield index, fn(item)
         return
-    with ProcessPoolExecutor(max_workers=min(jobs, len(items))) as pool:
+    yield from _run_pool(fn, items, min(jobs, len(items)))
+
+
+#: Seconds a terminated worker process is given to exit before it is killed.
+WORKER_EXIT_TIMEOUT_S = 2.0
+
+
+def _ignore_interrupts() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group, but only the
+    parent decides what to do about it (it stops the workers itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_pool(fn: Callable, items: list, workers: int) -> Iterator[tuple[int, object]]:
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts)
+    try:
         futures = {pool.submit(fn, item): index for index, item in enumerate(items)}
-        try:
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    except BaseException:  # an interrupt, a failed job, or the caller stopped iterating
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop ``pool`` now: drop the queued jobs and end the running ones, rather than
+    wait (minutes, for a funnel) for them to finish.  Results already yielded are
+    the caller's; nothing else of the pool's work is kept."""
+    # Before Python 3.14 (terminate_workers) ProcessPoolExecutor has no public way
+    # to end a running worker, so its private process table is read here.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(WORKER_EXIT_TIMEOUT_S)
+        if process.is_alive():
+            process.kill()
+            process.join(WORKER_EXIT_TIMEOUT_S)
 
 
 #: Seconds to wait for a Dask scheduler to answer.

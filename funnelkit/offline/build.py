@@ -9,6 +9,7 @@ interrupted build can ``resume``.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import time
 from dataclasses import dataclass
@@ -258,14 +259,17 @@ def build_library(
         advance(len(done))
     funnels = dict(done)
     jobs_list = [FunnelJob(config.text, k, pairs.get(k)) for k in todo]
-    for _, result in run_jobs(build_one, jobs_list, jobs, scheduler=scheduler):
-        for funnel in result.funnels:
-            funnels[funnel.name] = funnel
-            if folder is not None:
-                _save_checkpoint(folder, config, funnel)
-            advance()
-        for key, value in result.seconds.items():
-            timings[key] = timings.get(key, 0.0) + value
+    # closing(): an interrupt (or a failed checkpoint write) here stops the workers
+    # now, rather than whenever the traceback holding the generator is dropped.
+    with contextlib.closing(run_jobs(build_one, jobs_list, jobs, scheduler=scheduler)) as results:
+        for _, result in results:
+            for funnel in result.funnels:
+                funnels[funnel.name] = funnel
+                if folder is not None:
+                    _save_checkpoint(folder, config, funnel)
+                advance()
+            for key, value in result.seconds.items():
+                timings[key] = timings.get(key, 0.0) + value
     timings["funnels_wall"] = time.perf_counter() - wall
     ordered = [funnels[spec.name] for spec in specs]
 
