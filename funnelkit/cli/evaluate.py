@@ -11,10 +11,13 @@ import typer
 
 from funnelkit.cli import figures  # noqa: F401  (registers the `figures` command)
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import EXIT_NUMERICAL, ConfigError, shown
+from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_JOBS, MAX_SEED
 
 DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+#: Some flight crashed (outcome ``error``; its row says why): 1, like ``fly``'s
+#: collision or left_forest, and not 3, which is a numerical failure of the command.
+EXIT_FLIGHT_CRASHED = 1
 
 
 def _split(option: str, text: str) -> list[str]:
@@ -101,7 +104,8 @@ def evaluate_command(
 
     Writes OUT/results.csv (one row per flight), OUT/summary.csv (rates with
     Wilson 95% intervals, distance, latency), OUT/run.json and the plots.
-    Exit code: 0 done; 2 bad input; 3 if a flight crashed (its row says why).
+    Exit code: 0 done; 1 if a flight crashed (its row says why); 2 bad input; 3 numerical
+    failure.
     """
     code = 0
     with guarded():
@@ -167,5 +171,5 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
         typer.echo(f"warning: {len(crashed)} flight(s) crashed (outcome error), e.g. "
                    f"{first['library']} {first['planner']} forest {first['forest']}: "
                    f"{first['error']}", err=True)
-        return EXIT_NUMERICAL
+        return EXIT_FLIGHT_CRASHED
     return 0
