@@ -109,3 +109,102 @@ def test_a_duplicate_key_in_the_config_stored_in_a_library_is_refused(tmp_path, 
 def test_the_shipped_configs_have_no_duplicate_keys():
     for path in sorted((ROOT / "configs").glob("*.yaml")):
         load_yaml(path.read_text(), str(path))
+
+
+# -- numbers in ASCII digits only ---------------------------------------------------------------
+ARABIC_12, FULL_WIDTH_12 = "\u0661\u0662", "\uff11\uff12"  # what int() reads as 12
+
+
+@pytest.mark.parametrize("args, option", [
+    (["fly", "--forest", f"seed{ARABIC_12}"], "--forest"),
+    (["fly", "--forest", f"seed{FULL_WIDTH_12}"], "--forest"),
+    (["fly", "--seed", ARABIC_12], "--seed"),
+    (["fly", "--seed", "1_2"], "--seed"),
+    (["forest", f"seed{ARABIC_12}", "-o", "{tmp}/f.json"], "SPEC"),
+    (["evaluate", "--density", "\u0660.\u0660\u0662"], "--density"),
+    (["evaluate", "--density", "0.01,0.0\uff12"], "--density"),
+    (["evaluate", "--density", "0.01", "--forests", FULL_WIDTH_12], "--forests"),
+    (["evaluate", "--density", "0.01", "--seed", ARABIC_12], "--seed"),
+    (["evaluate", "--density", "0.01", "--jobs", "\u0662"], "--jobs"),
+    (["verify", "{lib}", "--samples", ARABIC_12], "--samples"),
+    (["verify", "{lib}", "--seed", FULL_WIDTH_12], "--seed"),
+    (["build", "{config}", "--jobs", "\u0662"], "--jobs"),
+])
+def test_numbers_in_other_digits_are_refused_naming_the_option(tiny, tmp_path, capsys, args,
+                                                               option):
+    values = {"lib": tiny, "config": ROOT / "configs" / "small.yaml", "tmp": tmp_path}
+    args = [a.format(**values) for a in args]
+    if args[0] in ("evaluate", "fly", "forest"):
+        args += ["--library", str(tiny)]
+    if args[0] in ("evaluate", "fly"):
+        args += ["-o" if args[0] == "evaluate" else "--out", str(tmp_path / "out")]
+    if args[0] == "build":
+        args += ["-o", str(tmp_path / "x.h5")]
+    code, _, err = run_cli(capsys, *args)
+    assert_refused(code, err, 2, option)
+    assert snapshot(tmp_path) == {}
+
+
+def test_a_config_number_in_other_digits_is_refused(tmp_path, capsys):
+    config = tmp_path / "c.yaml"
+    config.write_text(SMALL.replace("samples: 11", "samples: \u0661\u0661"))
+    code, _, err = run_cli(capsys, "build", config, "-o", tmp_path / "x.h5")
+    assert_refused(code, err, 2, "trajectories.samples")
+
+
+@pytest.mark.parametrize("column", ["forest", "density", "sim_time_s", "replan_ms"])
+def test_a_results_field_in_other_digits_is_refused_on_resume(tiny, tmp_path, capsys, column):
+    from funnelkit.online.experiment.results import RESULTS_NAME
+    from funnelkit.online.experiment.runner import RESULT_COLUMNS
+
+    out = tmp_path / "eval"
+    args = ["evaluate", "--library", tiny, "--forests", "1", "--density", "0.01", "--wind",
+            "zero", "--planner", "funnel", "--jobs", "1", "--no-plot", "-o", out]
+    code, _, err = run_cli(capsys, *args)
+    assert code == 0, err
+    lines = (out / RESULTS_NAME).read_text().splitlines()
+    fields = lines[1].split(",")
+    k = RESULT_COLUMNS.index(column)
+    digit = next(c for c in fields[k] if c.isdigit())
+    fields[k] = fields[k].replace(digit, chr(0x0660 + int(digit)))  # the Arabic-Indic digit
+    (out / RESULTS_NAME).write_text("\n".join([lines[0], ",".join(fields), *lines[2:]]) + "\n")
+    before = snapshot(tmp_path)
+    code, _, err = run_cli(capsys, *args, "--resume")
+    assert_refused(code, err, 2, RESULTS_NAME, f"column {column}", "ASCII")
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("text", ["12", "-3", "0"])
+def test_parse_int_reads_ascii_integers(text):
+    from funnelkit.numtext import parse_int
+
+    assert parse_int(text) == int(text)
+
+
+@pytest.mark.parametrize("text", [ARABIC_12, FULL_WIDTH_12, "1_2", " 12", "12 ", "+1", "1.0",
+                                  "", "0x1f", "\u00b2"])
+def test_parse_int_refuses_everything_else(text):
+    from funnelkit.numtext import parse_int
+
+    with pytest.raises(ValueError, match="ASCII"):
+        parse_int(text)
+
+
+@pytest.mark.parametrize("text", ["0.02", "2", "-1.5e-3", ".5", "5.", "1E+03", "inf", "-inf",
+                                  "nan"])
+def test_parse_float_reads_what_funnelkit_writes(text):
+    import math
+
+    from funnelkit.numtext import parse_float
+
+    value = parse_float(text)
+    assert value == float(text) or (math.isnan(value) and math.isnan(float(text)))
+
+
+@pytest.mark.parametrize("text", ["\u0660.\u0660\u0662", "0.0\uff12", "1_0.5", " 1", "1e", "",
+                                  "infinity", "0x1p3"])
+def test_parse_float_refuses_everything_else(text):
+    from funnelkit.numtext import parse_float
+
+    with pytest.raises(ValueError, match="ASCII"):
+        parse_float(text)

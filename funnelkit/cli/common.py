@@ -98,6 +98,29 @@ def guarded():
         raise typer.Exit(internal_error(exc)) from None
 
 
+def ascii_int(minimum: int | None = None, maximum: int | None = None):
+    """A typer ``parser`` for an integer option: ASCII digits only
+    (:func:`funnelkit.numtext.parse_int`; typer's own conversion takes ``1_0`` or
+    `` 7 ``), then ``minimum <= value <= maximum``.  A refusal is a usage error
+    (exit 2) that names the option."""
+    from funnelkit.numtext import parse_int
+
+    def parse(text):
+        if text is None or isinstance(text, int):  # the option's default
+            return text
+        try:
+            value = parse_int(text)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            low = "" if minimum is None else f"{minimum} <= "
+            high = "" if maximum is None else f" <= {maximum}"
+            raise typer.BadParameter(f"expected {low}N{high}, found {value}")
+        return value
+
+    return parse
+
+
 def fail(message: str, code: int) -> None:
     typer.echo(f"error: {one_line(message)}", err=True)
     sys.stderr.flush()

@@ -10,7 +10,7 @@ from typing import List, Optional
 import typer
 
 from funnelkit.cli import figures  # noqa: F401  (registers the `figures` command)
-from funnelkit.cli.common import app, guarded
+from funnelkit.cli.common import app, ascii_int, guarded
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_JOBS, MAX_SEED
 
@@ -30,14 +30,15 @@ def _split(option: str, text: str) -> list[str]:
 def _densities(text: Optional[str]) -> Optional[list[float]]:
     if text is None:
         return None
+    from funnelkit.numtext import parse_float
+
     out = []
     for value in _split("--density", text):
         try:
-            out.append(float(value))
+            out.append(parse_float(value))
         except ValueError:
-            raise ConfigError(
-                "--density", f"expected numbers (trees per m^2), found {shown(value)}"
-            ) from None
+            raise ConfigError("--density", f"expected numbers (trees per m^2) in ASCII digits, "
+                              f"found {shown(value)}") from None
     return out
 
 
@@ -75,7 +76,8 @@ def evaluate_command(
     library: Optional[List[Path]] = typer.Option(
         None, "--library", help="A funnel library (HDF5); repeat to compare libraries "
         "(default: libraries/plane2d.h5)."),
-    forests: int = typer.Option(20, "--forests", help="Seeded forests per density."),
+    forests: int = typer.Option(20, "--forests", parser=ascii_int(),
+                                help="Seeded forests per density."),
     density: Optional[str] = typer.Option(
         None, "--density", help="Tree densities (trees/m^2), comma-separated "
         "(default: the first library's config)."),
@@ -84,9 +86,9 @@ def evaluate_command(
                                   "adversarial."),
     planner: str = typer.Option("funnel,nominal", "--planner",
                                 help="Planners, comma-separated: funnel, nominal."),
-    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED,
+    seed: int = typer.Option(0, "--seed", parser=ascii_int(0, MAX_SEED),
                              help="Seed of the forests and winds (>= 0)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j",
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", parser=ascii_int(),
                                        help="Local worker processes (default: all cores)."),
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Dask scheduler address (tcp://host:8786): fly there instead."),

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from funnelkit.cli.common import app, fail, guarded
+from funnelkit.cli.common import app, ascii_int, fail, guarded
 from funnelkit.errors import EXIT_NUMERICAL
 from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
@@ -161,9 +161,9 @@ def plot(
 def verify(
     library: Path = typer.Argument(..., help="funnel library .h5"),
     samples: int = typer.Option(
-        1000, "--samples", min=1, max=MAX_VERIFY_SAMPLES, help="simulations per funnel"
+        1000, "--samples", parser=ascii_int(1, MAX_VERIFY_SAMPLES), help="simulations per funnel"
     ),
-    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="random seed (>= 0)"),
+    seed: int = typer.Option(0, "--seed", parser=ascii_int(0, MAX_SEED), help="random seed (>= 0)"),
 ):
     """Monte Carlo check of every funnel against the true nonlinear dynamics."""
     with guarded():

@@ -11,7 +11,7 @@ from typing import Optional
 import numpy as np
 import typer
 
-from funnelkit.cli.common import app, guarded
+from funnelkit.cli.common import app, ascii_int, guarded
 from funnelkit.errors import (
     ConfigError,
     FunnelkitError,
@@ -23,7 +23,9 @@ from funnelkit.errors import (
 from funnelkit.limits import MAX_SEED
 
 DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
-SEED_SPEC = re.compile(r"^seed(\d+)$")
+#: ``seedN``; \d, which matches any Unicode digit, so that ``seed١٢`` is refused by
+#: :func:`~funnelkit.numtext.parse_int` rather than taken for a file name.
+SEED_SPEC = re.compile(r"seed(\d+)")
 
 
 def _settings(library_path: Optional[Path], config: Optional[Path], library=None):
@@ -43,10 +45,16 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
 
 def _seed_of(option: str, spec: str):
     """N of ``seedN`` (0 <= N <= MAX_SEED), or None if ``spec`` is not of that form."""
-    match = SEED_SPEC.match(spec)
+    from funnelkit.numtext import parse_int
+
+    match = SEED_SPEC.fullmatch(spec)
     if not match:
         return None
-    seed = int(match.group(1))
+    try:
+        seed = parse_int(match.group(1))
+    except ValueError:
+        raise ConfigError(option, f"expected seedN with N in ASCII digits (0-9), found "
+                          f"{shown(spec)}") from None
     if seed > MAX_SEED:
         raise ConfigError(option, f"expected a seed of at most {MAX_SEED}, found {shown(spec)}")
     return seed
@@ -165,7 +173,7 @@ def fly_command(
     wind: str = typer.Option("zero", "--wind", help="zero, random, right, left or adversarial."),
     planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
     seed: int = typer.Option(
-        0, "--seed", min=0, max=MAX_SEED, help="Seed of the random wind and speed (>= 0)."
+        0, "--seed", parser=ascii_int(0, MAX_SEED), help="Seed of the random wind and speed (>= 0)."
     ),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: runs/...)."),
     objective: Optional[str] = typer.Option(

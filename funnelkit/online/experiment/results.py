@@ -23,6 +23,7 @@ from pathlib import Path
 
 from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
 from funnelkit.libio import atomic_writer
+from funnelkit.numtext import parse_float, parse_int
 from funnelkit.online.experiment.runner import KEY_COLUMNS, RESULT_COLUMNS
 
 RESULTS_NAME = "results.csv"
@@ -63,11 +64,11 @@ def _text(column: str, value) -> str:
 
 def _parse(column: str, text: str):
     if column in _INT_COLUMNS:
-        return int(text)
+        return parse_int(text)
     if column in _FLOAT_COLUMNS:
-        return math.nan if text == "" else float(text)
+        return math.nan if text == "" else parse_float(text)
     if column in _LIST_COLUMNS:
-        return [float(v) for v in text.split(";")] if text else []
+        return [parse_float(v) for v in text.split(";")] if text else []
     return text
 
 
@@ -105,10 +106,14 @@ def _rows(path, reader) -> list[dict]:
         if len(fields) != len(RESULT_COLUMNS):
             raise LibraryFormatError(path, f"line {line}: expected {len(RESULT_COLUMNS)} "
                                      f"fields, found {len(fields)}")
-        try:
-            rows.append({c: _parse(c, f) for c, f in zip(RESULT_COLUMNS, fields)})
-        except ValueError as exc:
-            raise LibraryFormatError(path, f"line {line}: {shown(str(exc))}") from None
+        row = {}
+        for column, field in zip(RESULT_COLUMNS, fields):
+            try:
+                row[column] = _parse(column, field)
+            except ValueError as exc:
+                raise LibraryFormatError(path, f"line {line}, column {column}: {exc}") \
+                    from None
+        rows.append(row)
     return rows
 
 
@@ -215,7 +220,7 @@ def folder_lock(folder):
             break
         except FileExistsError:
             try:
-                pid = int(path.read_text().strip() or "0")
+                pid = parse_int(path.read_text().strip() or "0")
             except (OSError, ValueError):
                 pid = 0
             if pid and pid != os.getpid() and _alive(pid):
