@@ -112,6 +112,25 @@ def _quality(plan) -> tuple[bool, int]:
     return (bool(plan.guaranteed), int(plan.depth))
 
 
+@dataclass
+class _Course:
+    """What the steps of a flight's loop share: the plan being flown (``steps``,
+    the first entered at ``t_start``), its quality, when the planner was last
+    asked, and the plant's state ``x`` at time ``t`` (s)."""
+
+    steps: list
+    t_start: float
+    quality: tuple[bool, int]
+    last_try: float
+    x: np.ndarray
+    t: float = 0.0
+
+    @property
+    def tau(self) -> float:
+        """The time inside the funnel being flown (s)."""
+        return self.t - self.t_start
+
+
 class Flight:
     """One flight of a library through a forest (see the module docstring)."""
 
@@ -197,107 +216,149 @@ class Flight:
 
     # -- the loop ---------------------------------------------------------------
     def run(self) -> FlightLog:
-        s, log, lib = self.settings, self.log, self.library
-        x = start_state(lib)
-        t = 0.0
+        """Fly until an outcome: each control step, keep the plan fit to fly (new
+        trees, a better plan, the end of a funnel), then fly one control step."""
+        log = self.log
+        x = start_state(self.library)
         self.sensor.update(x)
         plan = self._replan(x)
         if plan is None:
             log.outcome = "no_safe_plan"
             return log
-        steps, t_start = list(plan.steps), 0.0
-        quality, last_try = _quality(plan), t
-        # The best plan this planner can return: guaranteed only where it asks.
-        can_guarantee = (
-            self.planner_name == "funnel" and s.look_ahead != "nominal" and s.horizon > 1
-        )
-        best = (can_guarantee, s.horizon + s.preview)
-        self._enter(steps[0], t)
-        dt = 1.0 / s.control_rate_hz
+        course = _Course(list(plan.steps), t_start=0.0, quality=_quality(plan), last_try=0.0,
+                         x=x)
+        self._enter(course.steps[0], course.t)
         nearby = self._tree_filter()
         while True:
-            funnel = lib.funnels[steps[0].funnel]
-            tau = t - t_start
-            replanned = False
-            if self.sensor.update(x).size:
-                interval = int(
-                    np.clip(np.searchsorted(funnel.t, tau, side="right") - 1, 0, len(funnel.t) - 2)
-                )
-                clear = self.planner.check_plan(steps, self._trees(), interval)
-                if not all(clear):
-                    plan, replanned, last_try = self._replan(x), True, t
-                    if plan is not None:
-                        steps, t_start, tau = list(plan.steps), t, 0.0
-                        quality = _quality(plan)
-                        self._enter(steps[0], t)
-                    elif clear[0]:
-                        steps, quality = steps[:1], (False, 1)
-                    else:
-                        log.outcome = "no_safe_plan"
-                        break
-            if (
-                not replanned
-                and s.improve_every_s > 0
-                and quality < best
-                and t - last_try >= s.improve_every_s - TIME_TOL
-                and tau < funnel.duration - TIME_TOL
-            ):
-                # The plan is short of a guaranteed, full-depth one: look again
-                # from here, and switch only to a better plan.
-                plan, last_try = self._replan(x), t
-                if plan is not None and _quality(plan) > quality:
-                    steps, t_start, tau = list(plan.steps), t, 0.0
-                    quality = _quality(plan)
-                    log.improvements += 1
-                    self._enter(steps[0], t)
-            if tau >= funnel.duration - TIME_TOL:
-                plan, last_try = self._replan(x), t
-                if plan is not None:
-                    steps, quality = list(plan.steps), _quality(plan)
-                else:
-                    nxt = self._fallback(x, steps[1]) if len(steps) > 1 else None
-                    if nxt is None:
-                        log.outcome = "no_safe_plan"
-                        break
-                    log.fallbacks += 1
-                    steps, quality = [nxt], (False, 1)
-                t_start, tau = t, 0.0
-                self._enter(steps[0], t)
-            step = steps[0]
-            funnel = lib.funnels[step.funnel]
-            track = self._track(step)
-            ratio, demand, _, _ = track.evaluate(x, tau)
-            u = self._saturate(demand)
-            log.max_ratio = max(log.max_ratio, ratio)
-            log.funnel_exits += ratio > 1.0 + EXIT_TOL
-            h = min(dt, funnel.duration - tau)
-            n = max(1, math.ceil(h / s.sim_step_s - 1e-9))
-            theta = self.wind.theta(t, x, (track, tau))
-            self._record(t, x, u, demand, theta, step, tau, ratio)
-            # Trees that can set the clearance (or be hit) during this control step.
-            close = nearby(x[:2], log.min_clearance + 1.5 * h * self.model.speed_bound(x), x)
-            outcome = None
-            u_hold = tuple(float(v) for v in u)
-            for k in range(n):
-                theta = self.wind.theta(t, x, (track, tau + k * h / n))
-                x_new = self._rk4(x, u_hold, theta, h / n)
-                log.distance += math.hypot(x_new[0] - x[0], x_new[1] - x[1])
-                x = x_new
-                t += h / n
-                fine = track.evaluate(x, tau + (k + 1) * h / n)[0]
-                log.max_ratio = max(log.max_ratio, fine)
-                log.funnel_exits_fine += fine > 1.0 + EXIT_TOL
-                outcome = self._judge(x, t, close)
-                if outcome:
-                    break
-            log.time = t
+            outcome = self._keep_plan_fit(course) or self._fly_control_step(course, nearby)
             if outcome:
                 log.outcome = outcome
                 break
-        self._leave(t)
+        self._leave(course.t)
         log.known = self.sensor.indices
         log.qps = self.checker.stats.qps
         return log
+
+    def _best_quality(self) -> tuple[bool, int]:
+        """The best plan this planner can return: guaranteed only where it asks."""
+        s = self.settings
+        can_guarantee = (
+            self.planner_name == "funnel" and s.look_ahead != "nominal" and s.horizon > 1
+        )
+        return (can_guarantee, s.horizon + s.preview)
+
+    def _keep_plan_fit(self, course: _Course) -> str | None:
+        """Replan where the flight must (new trees meet the plan, the funnel ends)
+        or may (a better plan); ``no_safe_plan`` if nothing may be flown on."""
+        funnel = self.library.funnels[course.steps[0].funnel]
+        outcome, replanned = self._react_to_new_trees(course, funnel)
+        if outcome:
+            return outcome
+        if not replanned:
+            self._try_a_better_plan(course, funnel)
+        if course.tau >= funnel.duration - TIME_TOL:
+            return self._at_funnel_end(course)
+        return None
+
+    def _switch(self, course: _Course, plan) -> None:
+        """Fly ``plan`` from now on."""
+        course.steps, course.t_start = list(plan.steps), course.t
+        course.quality = _quality(plan)
+        self._enter(course.steps[0], course.t)
+
+    def _react_to_new_trees(self, course: _Course, funnel) -> tuple[str | None, bool]:
+        """Sense; if the new trees make the plan collide, replan.  Keep flying the
+        current funnel if nothing is acceptable but its remaining part is clear.
+        Returns ``(outcome, replanned)``."""
+        if not self.sensor.update(course.x).size:
+            return None, False
+        last = len(funnel.t) - 2
+        interval = int(np.clip(np.searchsorted(funnel.t, course.tau, side="right") - 1, 0, last))
+        clear = self.planner.check_plan(course.steps, self._trees(), interval)
+        if all(clear):
+            return None, False
+        plan, course.last_try = self._replan(course.x), course.t
+        if plan is not None:
+            self._switch(course, plan)
+        elif clear[0]:
+            course.steps, course.quality = course.steps[:1], (False, 1)
+        else:
+            return "no_safe_plan", True
+        return None, True
+
+    def _try_a_better_plan(self, course: _Course, funnel) -> None:
+        """The plan is short of a guaranteed, full-depth one: look again from here
+        (every ``improve_every_s``), and switch only to a better plan."""
+        s = self.settings
+        if not (
+            s.improve_every_s > 0
+            and course.quality < self._best_quality()
+            and course.t - course.last_try >= s.improve_every_s - TIME_TOL
+            and course.tau < funnel.duration - TIME_TOL
+        ):
+            return
+        plan, course.last_try = self._replan(course.x), course.t
+        if plan is not None and _quality(plan) > course.quality:
+            self.log.improvements += 1
+            self._switch(course, plan)
+
+    def _at_funnel_end(self, course: _Course) -> str | None:
+        """Replan from the actual state; if nothing is acceptable, fall back to the
+        plan's next funnel, checked where it is placed; else ``no_safe_plan``."""
+        plan, course.last_try = self._replan(course.x), course.t
+        if plan is not None:
+            self._switch(course, plan)
+            return None
+        steps = course.steps
+        nxt = self._fallback(course.x, steps[1]) if len(steps) > 1 else None
+        if nxt is None:
+            return "no_safe_plan"
+        self.log.fallbacks += 1
+        course.steps, course.t_start, course.quality = [nxt], course.t, (False, 1)
+        self._enter(nxt, course.t)
+        return None
+
+    def _fly_control_step(self, course: _Course, nearby) -> str | None:
+        """One control step of the plan's first funnel: the controller's input,
+        clipped and held while the plant is integrated; the outcome if it ends."""
+        s, log = self.settings, self.log
+        step = course.steps[0]
+        funnel = self.library.funnels[step.funnel]
+        track = self._track(step)
+        x, t, tau = course.x, course.t, course.tau
+        ratio, demand, _, _ = track.evaluate(x, tau)
+        u = self._saturate(demand)
+        log.max_ratio = max(log.max_ratio, ratio)
+        log.funnel_exits += ratio > 1.0 + EXIT_TOL
+        h = min(1.0 / s.control_rate_hz, funnel.duration - tau)
+        n = max(1, math.ceil(h / s.sim_step_s - 1e-9))
+        theta = self.wind.theta(t, x, (track, tau))
+        self._record(t, x, u, demand, theta, step, tau, ratio)
+        # Trees that can set the clearance (or be hit) during this control step.
+        close = nearby(x[:2], log.min_clearance + 1.5 * h * self.model.speed_bound(x), x)
+        outcome = self._integrate(course, track, tau, tuple(float(v) for v in u), h, n, close)
+        log.time = course.t
+        return outcome
+
+    def _integrate(self, course: _Course, track, tau, u_hold: tuple, h, n, close):
+        """``n`` plant steps of ``h / n`` with the input held; stops at an outcome."""
+        log = self.log
+        x, t = course.x, course.t
+        outcome = None
+        for k in range(n):
+            theta = self.wind.theta(t, x, (track, tau + k * h / n))
+            x_new = self._rk4(x, u_hold, theta, h / n)
+            log.distance += math.hypot(x_new[0] - x[0], x_new[1] - x[1])
+            x = x_new
+            t += h / n
+            fine = track.evaluate(x, tau + (k + 1) * h / n)[0]
+            log.max_ratio = max(log.max_ratio, fine)
+            log.funnel_exits_fine += fine > 1.0 + EXIT_TOL
+            outcome = self._judge(x, t, close)
+            if outcome:
+                break
+        course.x, course.t = x, t
+        return outcome
 
     # -- plant and bookkeeping ---------------------------------------------------
     def _saturate(self, demand: np.ndarray) -> np.ndarray:
