@@ -195,7 +195,7 @@ def test_json_bounds_become_walls(tmp_path):
     assert forest.wall_distance(np.array([0.0, 5.0])) == pytest.approx(6.0)
     assert forest.wall_distance(np.array([8.5, 5.0])) == pytest.approx(0.5)
     assert forest.wall_distance(np.array([-7.0, 5.0])) == pytest.approx(-1.0)
-    assert forest.wall_distance(np.array([0.0, -100.0])) > 0  # y bounds are not walls
+    assert forest.wall_distance(np.array([0.0, -100.0])) > 0  # side walls only
     save_forest(forest, tmp_path / "forest.json")
     again = load_forest(tmp_path / "forest.json")
     np.testing.assert_array_equal(again.walls, forest.walls)

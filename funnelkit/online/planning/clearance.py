@@ -71,12 +71,16 @@ def _point_segment(px, py, ax, ay, dx, dy):
 
 def path_clearance(world: np.ndarray, trees, cap: float, tol: float = PATH_TOL) -> np.ndarray:
     """Capped distance (m) from each placed polyline ``world (Q, P, 2)`` to the known
-    trees and the walls of ``trees`` (a TreeSet), minus ``tol``; ``0``: it meets one."""
+    trees and the walls of ``trees`` (a TreeSet), minus ``tol``; ``0``: it meets one,
+    or goes behind the start edge (which is not a distance: paths start on it)."""
     Q = len(world)
     best = np.full(Q, float(cap) + tol)
     if len(trees.walls):
         best = np.minimum(best, np.min(wall_distance(trees.walls, world), axis=1))
     best = np.maximum(best, 0.0)
+    if len(trees.start_edge):  # decides, does not rank: a path starts on the edge
+        behind = np.min(wall_distance(trees.start_edge, world), axis=1) < 0.0
+        best = np.where(behind, 0.0, best)
     if Q and len(trees):
         lo, hi = world.min(axis=1), world.max(axis=1)  # (Q, 2)
         c = trees.centers

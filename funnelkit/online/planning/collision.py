@@ -28,6 +28,15 @@ section gets the closed form of QP (7) over one half-plane, which is exact
 ``qp`` instead solves QP (7) with OSQP, one row, for every section whose box
 meets the wall, and certifies it like a tree's.
 
+*The start edge* (``TreeSet.start_edge``, the forest's lower bound on the
+progress axis) is a wall that decides, but does not rank: a placement whose
+sections reach behind it is not clear, and it never lowers a margin.  A flight
+starts on the edge, and a funnel's first section, placed there, reaches behind
+its own start by the section's half-width (about 0.02 m for the plane's
+inlet), so the edge is checked pushed back by ``start_overhang``, the largest
+such reach of the library's funnels: what is refused is a funnel that goes
+back, not one that starts on the edge.
+
 Look-ahead funnels are checked at the nominal end pose of their predecessor,
 with sections grown for the pose errors the predecessor's outlet allows
 (check rows of :class:`LibrarySections`) and trees grown by a distance
@@ -117,8 +126,10 @@ class PlacedBatch:
 @dataclass(frozen=True)
 class TreeSet:
     """The known obstacles: the trees as padded arrays (world frame; ``index`` maps
-    to the forest) and the forest's walls ``(W, 3)``, half-planes ``n . p <= b``
-    (rows ``n_x, n_y, b``), which are always known."""
+    to the forest), the forest's walls ``(W, 3)``, half-planes ``n . p <= b``
+    (rows ``n_x, n_y, b``), and its start edge ``(0 or 1, 3)``, the same kind of
+    row (:class:`CollisionChecker`: it decides but does not rank); both are
+    always known."""
 
     index: np.ndarray
     normals: np.ndarray
@@ -131,6 +142,7 @@ class TreeSet:
     #: (T, K, 7): normal x, y, offset, corner x, y, and the direction ``b_k`` a
     #: corner moves in when every edge is pushed out by 1 (``v_k + eps b_k``).
     pack: np.ndarray = None
+    start_edge: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self):
         if self.pack is not None:  # sliced from a TreeSet that computed it (near)
@@ -161,6 +173,7 @@ class TreeSet:
                 np.zeros((0, 2)),
                 np.zeros(0),
                 forest.walls,
+                start_edge=forest.start_edge,
             )
         return cls(
             idx,
@@ -171,6 +184,7 @@ class TreeSet:
             forest.centers[idx],
             forest.radii[idx],
             forest.walls,
+            start_edge=forest.start_edge,
         )
 
     def near(self, position, radius: float) -> TreeSet:
@@ -183,7 +197,7 @@ class TreeSet:
         return TreeSet(
             self.index[keep], self.normals[keep], self.offsets[keep], self.edge_mask[keep],
             self.corners[keep], self.centers[keep], self.radii[keep], self.walls,
-            self.pack[keep],
+            self.pack[keep], self.start_edge,
         )
 
     def __len__(self) -> int:
@@ -195,8 +209,8 @@ class TreeSet:
 class CheckResult:
     """``clear``: certified to miss every tree and wall.  ``margin``: a certified
     lower bound on ``min V*/rho`` over sections, trees and walls (capped; 0 if not
-    clear).  The worst pair: forest ``tree`` or ``wall`` (row of ``TreeSet.walls``;
-    the other is -1) and ``section``."""
+    clear).  The worst pair: forest ``tree`` or ``wall`` (row of ``TreeSet.walls``,
+    or ``len(walls)`` for the start edge; the other is -1) and ``section``."""
 
     clear: bool
     margin: float
@@ -212,6 +226,10 @@ class CheckStats:
     qps: int = 0
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
+
+
+#: Relative slack on ``CollisionChecker.start_overhang`` (rounding).
+START_OVERHANG_SLACK = 1e-6
 
 
 class CollisionChecker:
@@ -251,6 +269,13 @@ class CollisionChecker:
         self._count = sec.valid.sum(axis=1)
         self._box_cache = {}
         self.stats = CheckStats()
+        # How far a funnel's first section, placed on the start edge, reaches
+        # behind it: its shadow's largest half-width plus its growth (m).
+        first = sec.W[: sec.count, 0]
+        half = 0.5 * (first[:, 0, 0] - first[:, 1, 1])
+        largest = 0.5 * (first[:, 0, 0] + first[:, 1, 1]) + np.hypot(half, first[:, 0, 1])
+        reach = np.sqrt(np.maximum(largest, 0.0)) + sec.grow[: sec.count, 0]
+        self.start_overhang = float(np.max(reach)) * (1.0 + START_OVERHANG_SLACK)
 
     def prepare(self, sizes, margin_cap: float | None = None) -> None:
         """Do the one-time set-up before a flight, not in its first replans: the
@@ -292,6 +317,8 @@ class CollisionChecker:
                 self._check(batch, trees, margin_cap, cap, margin, hit, worst)
             if Q and len(trees.walls):
                 self._check_walls(batch, trees.walls, T, margin_cap, cap, margin, hit, worst)
+            if Q and len(trees.start_edge):
+                self._check_start_edge(batch, trees.start_edge, T + len(trees.walls), hit, worst)
         self.stats.seconds += time.perf_counter() - start_time
         tree, wall = np.full(Q, -1), np.full(Q, -1)
         known = (worst[:, 0] >= 0) & (worst[:, 0] < T)
@@ -522,6 +549,19 @@ class CollisionChecker:
         mark = blocked | lower
         worst[todo[mark], 0] = T + k[mark]
         worst[todo[mark], 1] = m[mark]
+
+    def _check_start_edge(self, batch, edge, index, hit, worst):
+        """Mark the placements whose sections reach behind the start edge, pushed
+        back by ``start_overhang`` (obstacle ``index`` in ``worst``); margins are
+        left alone."""
+        behind = np.array(edge, dtype=float)
+        behind[:, 2] -= self.start_overhang
+        was = hit.copy()
+        scratch = np.full((len(hit), 2), -1)
+        self._check_walls(batch, behind, 0, None, np.inf, np.full(len(hit), np.inf), hit, scratch)
+        new = hit & ~was
+        worst[new, 0] = index
+        worst[new, 1] = scratch[new, 1]
 
     def _solve_walls(self, todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin, hit,
                      worst, T):

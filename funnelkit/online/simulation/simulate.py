@@ -10,10 +10,12 @@ outside the funnel it flies in (``funnel_exits``) and, separately, the fine
 steps (``funnel_exits_fine``): the hold's effect is measured, not assumed
 away.
 
-The forest's lateral bounds are walls (the plane's sides, the quadrotor's
-floor and ceiling): a plant step that ends on or beyond a wall ends the
-flight with ``left_forest`` (a failure like ``collision``).  The planners know the walls
-from the start and check them like trees.
+The forest is a closed box (:mod:`~funnelkit.online.world.forest`): a plant
+step that ends on or beyond a lateral wall (the plane's sides, the quadrotor's
+floor and ceiling), or behind the start edge, ends the flight with
+``left_forest`` (a failure like ``collision``); one that reaches the goal line
+ends it with ``goal``.  The planners know the walls and the start edge from the
+start.
 
 Each control step: sense; if new trees make the plan collide, replan (keep
 flying the current funnel if no sequence is acceptable but its remaining part
@@ -86,7 +88,7 @@ class FlightLog:
     time: float = 0.0
     distance: float = 0.0
     min_clearance: float = math.inf  # to the trees (m)
-    min_wall_clearance: float = math.inf  # to the walls (m; <= 0: left the forest)
+    min_wall_clearance: float = math.inf  # to the side walls (m; <= 0: left the forest)
     funnel_exits: int = 0
     funnel_exits_fine: int = 0
     max_ratio: float = 0.0
@@ -414,6 +416,9 @@ class Flight:
         wall = min(across - lo, hi - across)
         log.min_wall_clearance = min(log.min_wall_clearance, wall)
         if wall <= 0.0:
+            return "left_forest"
+        # The flight starts on the start edge: behind it, not on it, is outside.
+        if x[forest.progress_axis] < forest.progress_bounds()[0]:
             return "left_forest"
         if x[forest.progress_axis] >= forest.goal:
             return "goal"

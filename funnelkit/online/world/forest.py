@@ -7,15 +7,17 @@ axis 0); the other axis is *lateral*.  Trees fill the corridor
 ``lateral in [-width/2, width/2]``, ``progress in [clear_zone, length]`` with a
 Poisson number of trees (``density * area``) at uniform positions.
 
-The corridor's lateral bounds are walls (the plane's sides, the quadrotor's
-floor and ceiling): a flight must stay strictly between them.  Every planner
-treats each wall as an obstacle, the half-plane beyond it (:mod:`walls`),
-known from the start (it is not sensed), and crossing one ends a flight with
-the outcome ``left_forest``.  The bounds along the progress axis are not
-walls: they frame the forest (and pictures of it); the flight ends at the goal
-line ``progress = goal_y`` (the name is the file format's, kept from the
-plane).  This holds for generated forests and forest files alike
-(:mod:`forestio`).
+The forest is a closed box.  The corridor's lateral bounds are walls (the
+plane's sides, the quadrotor's floor and ceiling): a flight must stay strictly
+between them.  Every planner treats each wall as an obstacle, the half-plane
+beyond it (:mod:`walls`), known from the start (it is not sensed), and
+crossing one ends a flight with the outcome ``left_forest``.  The start edge,
+the lower bound on the progress axis, is a wall too: a flight starts on it (at
+the origin) and ends ``left_forest`` once it is behind it, and a plan whose
+funnels (or nominal path) reach behind it is not safe (:mod:`collision`,
+:mod:`clearance`).  The far end is the goal line ``progress = goal_y`` (the
+name is the file format's, kept from the plane), which ends the flight.  This
+holds for generated forests and forest files alike (:mod:`forestio`).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from funnelkit.limits import MAX_TREES
 from funnelkit.online.settings import ForestSettings
 from funnelkit.online.world.geometry import validate_polygons
 from funnelkit.online.world.spatial import TreeGrid
-from funnelkit.online.world.walls import wall_distance, wall_halfplanes
+from funnelkit.online.world.walls import start_edge_halfplane, wall_distance, wall_halfplanes
 
 #: Largest relative jitter of a vertex angle around the regular polygon's.
 ANGLE_JITTER = 0.3
@@ -47,8 +49,9 @@ class Forest:
     vertex count ``K``: ``normals (T, K, 2)``, ``offsets (T, K)`` (padding rows
     are ``0 . p <= 1``), ``corners (T, K, 2)`` (padding repeats the first
     vertex), ``centers (T, 2)`` and ``radii (T,)`` of bounding discs; and
-    ``walls (2, 3)``, the outside of each wall as ``n . p <= b`` (rows
-    ``n_x, n_y, b``; :func:`walls.wall_halfplanes`); and ``grid``, a
+    ``walls (2, 3)``, the outside of each side wall as ``n . p <= b`` (rows
+    ``n_x, n_y, b``; :func:`walls.wall_halfplanes`); ``start_edge (1, 3)``, the
+    outside behind the start edge (:func:`walls.start_edge_halfplane`); and ``grid``, a
     :class:`~funnelkit.online.world.spatial.TreeGrid` of the bounding discs, which the
     sensor and the flight's clearance check query so that their cost grows
     with the trees near the plane, not with the forest.
@@ -67,6 +70,7 @@ class Forest:
     centers: np.ndarray = field(init=False, repr=False, compare=False)
     radii: np.ndarray = field(init=False, repr=False, compare=False)
     walls: np.ndarray = field(init=False, repr=False, compare=False)
+    start_edge: np.ndarray = field(init=False, repr=False, compare=False)
     grid: TreeGrid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -113,6 +117,7 @@ class Forest:
             ("centers", centers),
             ("radii", radii),
             ("walls", wall_halfplanes(self.bounds, self.lateral_axis)),
+            ("start_edge", start_edge_halfplane(self.bounds, self.progress_axis)),
         ):
             value.setflags(write=False)
             set_(self, name, value)

@@ -6,13 +6,16 @@
 
 ``progress_axis`` (optional, ``"y"`` by default; ``"x"`` for the quadrotor,
 whose positions are ``x, z``) is the axis along which flights progress;
-``goal_y`` is the goal line's coordinate on it.  ``bounds`` is the corridor:
+``goal_y`` is the goal line's coordinate on it.  ``bounds`` is a closed box:
 its bounds on the other axis are walls (for ``"y"``: ``x = xmin`` and
 ``x = xmax``; every planner keeps the robot strictly between them, and a
-flight that crosses one ends ``left_forest``); the bounds on the progress axis
-only frame the forest.  A flight starts at the origin, so a forest is refused
-unless the origin lies between the walls and ``goal_y > 0`` (a goal behind
-the start would end every flight at t = 0).  Each polygon must be convex and counter-clockwise;
+flight that crosses one ends ``left_forest``), and so is its start edge, the
+lower bound on the progress axis (``y = ymin``: a flight that goes behind it
+ends ``left_forest``); the goal line ends the flight before the far bound.  A
+flight starts at the origin, so a forest is refused unless the origin lies
+between the walls and on or ahead of the start edge, and ``goal_y > 0`` (a
+goal behind the start would end every flight at t = 0).  Each polygon must be
+convex and counter-clockwise;
 others are refused with a one-line LibraryFormatError (nothing is silently
 reordered).  Sizes are bounded (:mod:`funnelkit.limits`: bytes, trees,
 vertices, coordinates), and keys outside the schema are refused, except
@@ -115,6 +118,10 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None) -
     if not lo < 0.0 < hi:
         raise fail(f'"bounds": expected {name}min < 0 < {name}max (the start, {name} = 0, between '
                    f"the walls), found {name}min {lo:g}, {name}max {hi:g}")
+    start_edge, name = bounds[2 * progress_axis], AXES[progress_axis]
+    if start_edge > 0.0:
+        raise fail(f'"bounds": expected {name}min <= 0 (the start edge, a wall, at or behind the '
+                   f"start, {name} = 0), found {name}min {start_edge:g}")
     obstacles = data["obstacles"]
     if not isinstance(obstacles, list):
         raise fail('"obstacles": expected a list')

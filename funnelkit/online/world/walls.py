@@ -51,6 +51,15 @@ def wall_halfplanes(bounds, axis: int = 0) -> np.ndarray:
     return np.array([[*n, lo], [*(-n), -hi]])
 
 
+def start_edge_halfplane(bounds, progress_axis: int) -> np.ndarray:
+    """``(1, 3)`` row ``(n_x, n_y, b)``: the outside of the forest behind its start
+    edge, the lower bound on the progress axis (the plane's ``y = y_min``),
+    ``{p : n . p <= b}`` with ``n`` the direction of progress."""
+    n = np.zeros(2)
+    n[progress_axis] = 1.0
+    return np.array([[*n, float(bounds[2 * progress_axis])]])
+
+
 def wall_distance(walls: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Signed distance (m) from ``points (..., 2)`` to the nearest wall of ``walls
     (W, 3)``: positive inside the forest, ``<= 0`` on or beyond a wall (``inf``
