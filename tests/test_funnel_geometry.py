@@ -195,6 +195,5 @@ def test_the_config_refuses_projection_with_a_turning_placement():
     text = text.replace("composability:", "composability:\n  inlet_set: projection", 1)
     with pytest.raises(ConfigError, match="composability.inlet_set"):
         parse_config(text)
-    quad = (root / "configs" / "quad2d.yaml").read_text()
-    quad = quad.replace("composability:", "composability:\n  inlet_set: projection", 1)
+    quad = (root / "configs" / "quad2d.yaml").read_text()  # it declares projection itself
     assert parse_config(quad).inlet_set == "projection"
