@@ -102,11 +102,12 @@ def _nap(seconds: float) -> float:
 
 @pytest.mark.parametrize("stop", ["interrupt", "close"])
 def test_a_stopped_pool_keeps_what_it_yielded_and_ends_its_workers(stop):
+    before = {p.pid for p in multiprocessing.active_children()}
     jobs = run_jobs(_nap, [0.0, 60.0, 60.0], jobs=2)
     index, value = next(jobs)  # the quick job: the caller has it (a checkpoint)
     assert (index, value) == (0, 0.0)
-    workers = multiprocessing.active_children()
-    assert workers
+    workers = [p for p in multiprocessing.active_children() if p.pid not in before]
+    assert len(workers) == 2
     start = time.monotonic()
     if stop == "interrupt":
         with pytest.raises(KeyboardInterrupt):
