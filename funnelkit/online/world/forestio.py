@@ -126,6 +126,10 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None,
     if dimension not in (None, 2):
         raise fail(f"a 2-D forest (format_version 1); this model flies in {dimension}-D: "
                    f'give it a 3-D forest (format_version 2, "dimension": 3)')
+    return _forest2d_from_dict(data, fail, where if source is None else source)
+
+
+def _forest2d_from_dict(data: dict, fail, source: str) -> Forest:
     for key in ("goal_y", "bounds", "obstacles"):
         if key not in data:
             raise fail(f'missing key "{key}"')
@@ -155,7 +159,21 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None,
     if start_edge > 0.0:
         raise fail(f'"bounds": expected {name}min <= 0 (the start edge, a wall, at or behind the '
                    f"start, {name} = 0), found {name}min {start_edge:g}")
-    obstacles = data["obstacles"]
+    polygons = _tree_polygons(data["obstacles"], fail)
+    try:
+        return Forest(
+            goal_y=goal_y,
+            bounds=bounds,
+            obstacles=polygons,
+            source=source,
+            progress_axis=progress_axis,
+        )
+    except (PolygonError, ArrayValidationError) as exc:
+        raise fail(str(exc)) from None
+
+
+def _tree_polygons(obstacles, fail) -> list:
+    """The trees' vertex lists of a version-1 forest, checked (types, range, limits)."""
     if not isinstance(obstacles, list):
         raise fail('"obstacles": expected a list')
     if len(obstacles) > MAX_TREES:
@@ -182,16 +200,7 @@ def forest_from_dict(data, where: str = "<forest>", source: str | None = None,
     if len(polygons) * largest > MAX_FOREST_VERTICES:
         raise fail(f"{len(polygons):,} trees of up to {largest} vertices exceed the limit of "
                    f"{MAX_FOREST_VERTICES:,} vertices per forest")
-    try:
-        return Forest(
-            goal_y=goal_y,
-            bounds=bounds,
-            obstacles=polygons,
-            source=where if source is None else source,
-            progress_axis=progress_axis,
-        )
-    except (PolygonError, ArrayValidationError) as exc:
-        raise fail(str(exc)) from None
+    return polygons
 
 
 def _vertex3_problem(vertices) -> str | None:
