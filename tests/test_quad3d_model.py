@@ -35,9 +35,9 @@ FRAME_TOL = 1e-11
 #: Sampled points per box for the remainder checks.
 BOX_SAMPLES = 3000
 #: The bound may not exceed the largest sampled error by more than this factor in
-#: any row with a nonzero error (the figures are typically 1.05-1.4 in the
-#: translational rows and 1.6-5 in the angular ones).
-LOOSENESS_LIMIT = 10.0
+#: any row with a nonzero error (benchmarks/bench_quad3d_remainder.py: medians
+#: 1.03-1.3 in the translational rows, 1.45-2.8 in the angular ones, at most 3.8).
+LOOSENESS_LIMIT = 6.0
 
 
 def shared_reference() -> Path | None:
@@ -465,3 +465,20 @@ def test_parameters_go_through_the_library_file(tmp_path):
     assert isinstance(again, Quad3D) and MODELS["quad3d"] is Quad3D
     assert again.parameters() == model.parameters()
     assert again.inertia == (0.001, 0.002, 0.003)
+
+
+def test_a_build_config_makes_the_model():
+    from funnelkit.config import make_model, parse_config
+
+    config = parse_config(
+        "model: quad3d\n"
+        "parameters: {inertia: [0.001, 0.002, 0.003], body_radius: 0.3}\n"
+        "uncertainty: {disturbance_radius: 0.3, ball_polytope_vertices: 20}\n"
+        "trajectories: {input_min: [0, 0, 0, 0], input_max: [3.8, 3.8, 3.8, 3.8],\n"
+        "  library: [{name: a, end: [3, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0]}]}\n"
+    )
+    model = make_model(config)
+    assert isinstance(model, Quad3D)
+    assert model.inertia == (0.001, 0.002, 0.003) and model.body_radius == 0.3
+    assert model.theta_vertices().shape == (20, 3)
+    np.testing.assert_array_equal(model.input_max, U_MAX)

@@ -30,10 +30,30 @@ app = typer.Typer(
 _STATE = {"debug": False}
 
 
+def package_version() -> str:
+    """funnelkit's version, from the installed package's metadata."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("funnelkit")
+    except PackageNotFoundError:  # imported from a checkout that was never installed
+        return "unknown (not installed)"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"funnelkit {package_version()}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     debug: bool = typer.Option(
         False, "--debug", help="On an internal error, print its traceback too."
+    ),
+    version: bool = typer.Option(
+        False, "--version", is_eager=True, callback=_print_version,
+        help="Print funnelkit's version and exit.",
     ),
 ) -> None:
     _STATE["debug"] = debug or os.environ.get("FUNNELKIT_DEBUG", "") not in ("", "0")
@@ -96,6 +116,29 @@ def guarded():
         raise typer.Exit(130) from None
     except Exception as exc:  # a bug: one line, not a traceback (unless --debug)
         raise typer.Exit(internal_error(exc)) from None
+
+
+def ascii_int(minimum: int | None = None, maximum: int | None = None):
+    """A typer ``parser`` for an integer option: ASCII digits only
+    (:func:`funnelkit.numtext.parse_int`; typer's own conversion takes ``1_0`` or
+    `` 7 ``), then ``minimum <= value <= maximum``.  A refusal is a usage error
+    (exit 2) that names the option."""
+    from funnelkit.numtext import parse_int
+
+    def parse(text):
+        if text is None or isinstance(text, int):  # the option's default
+            return text
+        try:
+            value = parse_int(text)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            low = "" if minimum is None else f"{minimum} <= "
+            high = "" if maximum is None else f" <= {maximum}"
+            raise typer.BadParameter(f"expected {low}N{high}, found {value}")
+        return value
+
+    return parse
 
 
 def fail(message: str, code: int) -> None:

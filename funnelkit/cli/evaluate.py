@@ -10,11 +10,14 @@ from typing import List, Optional
 import typer
 
 from funnelkit.cli import figures  # noqa: F401  (registers the `figures` command)
-from funnelkit.cli.common import app, guarded
-from funnelkit.errors import EXIT_NUMERICAL, ConfigError, shown
+from funnelkit.cli.common import app, ascii_int, guarded
+from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import MAX_JOBS, MAX_SEED
+from funnelkit.shipped import DEFAULT_LIBRARY
 
-DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
+#: Some flight crashed (outcome ``error``; its row says why): 1, like ``fly``'s
+#: collision or left_forest, and not 3, which is a numerical failure of the command.
+EXIT_FLIGHT_CRASHED = 1
 
 
 def _split(option: str, text: str) -> list[str]:
@@ -27,14 +30,15 @@ def _split(option: str, text: str) -> list[str]:
 def _densities(text: Optional[str]) -> Optional[list[float]]:
     if text is None:
         return None
+    from funnelkit.numtext import parse_float
+
     out = []
     for value in _split("--density", text):
         try:
-            out.append(float(value))
+            out.append(parse_float(value))
         except ValueError:
-            raise ConfigError(
-                "--density", f"expected numbers (trees per m^2), found {shown(value)}"
-            ) from None
+            raise ConfigError("--density", f"expected numbers (trees per m^2) in ASCII digits, "
+                              f"found {shown(value)}") from None
     return out
 
 
@@ -70,9 +74,10 @@ def print_table(summary, title: str) -> None:
 @app.command("evaluate")
 def evaluate_command(
     library: Optional[List[Path]] = typer.Option(
-        None, "--library", help="A funnel library (HDF5); repeat to compare libraries "
-        "(default: libraries/plane2d.h5)."),
-    forests: int = typer.Option(20, "--forests", help="Seeded forests per density."),
+        None, "--library", help="A funnel library: a .h5 path, or a shipped name; repeat to "
+        f"compare libraries (default: {DEFAULT_LIBRARY})."),
+    forests: int = typer.Option(20, "--forests", parser=ascii_int(),
+                                help="Seeded forests per density."),
     density: Optional[str] = typer.Option(
         None, "--density", help="Tree densities (trees/m^2), comma-separated "
         "(default: the first library's config)."),
@@ -81,9 +86,9 @@ def evaluate_command(
                                   "adversarial."),
     planner: str = typer.Option("funnel,nominal", "--planner",
                                 help="Planners, comma-separated: funnel, nominal."),
-    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED,
+    seed: int = typer.Option(0, "--seed", parser=ascii_int(0, MAX_SEED),
                              help="Seed of the forests and winds (>= 0)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j",
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", parser=ascii_int(),
                                        help="Local worker processes (default: all cores)."),
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Dask scheduler address (tcp://host:8786): fly there instead."),
@@ -101,7 +106,8 @@ def evaluate_command(
 
     Writes OUT/results.csv (one row per flight), OUT/summary.csv (rates with
     Wilson 95% intervals, distance, latency), OUT/run.json and the plots.
-    Exit code: 0 done; 2 bad input; 3 if a flight crashed (its row says why).
+    Exit code: 0 done; 1 if a flight crashed (its row says why); 2 bad input; 3 numerical
+    failure.
     """
     code = 0
     with guarded():
@@ -124,7 +130,9 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
     from funnelkit.executor import default_jobs
     from funnelkit.online.experiment.evaluate import make_plan, run_evaluation
     from funnelkit.outputs import check_output_folder
+    from funnelkit.shipped import resolve_library
 
+    libraries = [resolve_library(spec) for spec in libraries]
     jobs = default_jobs() if jobs is None else jobs
     if not 1 <= jobs <= MAX_JOBS:
         raise ConfigError("--jobs", f"expected 1 to {MAX_JOBS} processes, found {jobs}")
@@ -167,5 +175,5 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
         typer.echo(f"warning: {len(crashed)} flight(s) crashed (outcome error), e.g. "
                    f"{first['library']} {first['planner']} forest {first['forest']}: "
                    f"{first['error']}", err=True)
-        return EXIT_NUMERICAL
+        return EXIT_FLIGHT_CRASHED
     return 0

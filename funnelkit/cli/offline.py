@@ -7,11 +7,11 @@ from typing import Optional
 
 import typer
 
-from funnelkit.cli.common import app, fail, guarded
-from funnelkit.errors import EXIT_NUMERICAL
+from funnelkit.cli.common import app, ascii_int, fail, guarded
 from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
 EXIT_ESCAPES = 1
+LIBRARY_HELP = "funnel library: a .h5 path, or a shipped name (funnelkit libraries)"
 
 
 class RichReporter:
@@ -21,6 +21,7 @@ class RichReporter:
         self.progress = progress
 
     def stage(self, name: str, total: int):
+        self.progress.start()  # shown from the first stage on (again: no effect)
         task = self.progress.add_task(name, total=total)
         return lambda advance=1: self.progress.advance(task, advance)
 
@@ -66,12 +67,15 @@ def print_summary(library, title: str) -> None:
 
 @app.command()
 def build(
-    config: Path = typer.Argument(..., help="YAML build config, e.g. configs/plane2d.yaml"),
+    config: Path = typer.Argument(
+        ..., help="YAML build config (a path, or a shipped name: funnelkit config)"
+    ),
     output: Optional[Path] = typer.Option(
         None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"
     ),
     jobs: int = typer.Option(
-        1, "--jobs", "-j", min=1, max=MAX_JOBS, help="build funnels in N parallel processes"
+        1, "--jobs", "-j", parser=ascii_int(1, MAX_JOBS),
+        help="build funnels in N parallel processes",
     ),
     resume: bool = typer.Option(
         False, "--resume", help="reuse funnels an interrupted build finished"
@@ -88,61 +92,54 @@ def build(
 ):
     """Build a verified funnel library from a YAML config."""
     with guarded():
-        from funnelkit.config import load_config
-        from funnelkit.libio import write_library
-        from funnelkit.offline.build import (
-            build_library,
-            check_checkpoint_dir,
-            checkpoint_dir,
-            remove_checkpoint,
-        )
-        from funnelkit.outputs import check_output_file
+        from funnelkit.api import build_library_file
+        from funnelkit.shipped import resolve_config
 
-        cfg = load_config(config)
-        output = check_output_file(
-            output or Path("libraries") / f"{config.stem}.h5", "library", force
-        )
-        check_checkpoint_dir(output)
-        with _progress() as progress:
-            library, timings = build_library(
-                cfg,
+        config = resolve_config(config)
+        output = output or Path("libraries") / f"{config.stem}.h5"
+        progress = _progress()  # started by the first stage, once the inputs are checked
+
+        def show(library):  # below the finished progress bars, before it is judged
+            progress.stop()
+            print_summary(library, f"{output}")
+
+        try:
+            written = build_library_file(
+                config,
+                output,
                 jobs=jobs,
-                output=output,
                 resume=resume,
+                allow_unverified=allow_unverified,
+                force=force,
                 reporter=RichReporter(progress),
                 scheduler=scheduler,
+                on_built=show,
             )
-        print_summary(library, f"{output}")
-        unverified = [f.name for f in library.funnels if not f.verified]
-        if unverified and not allow_unverified:
-            fail(
-                f"funnel(s) {', '.join(unverified)} failed the certificate check; "
-                f"nothing written (use --allow-unverified to write anyway; checkpoint kept in "
-                f"{checkpoint_dir(output)})",
-                EXIT_NUMERICAL,
-            )
-        write_library(library, output)
-        remove_checkpoint(output)
+        finally:
+            progress.stop()
+        timings = written.timings
         typer.echo(
-            f"wrote {output}  (funnels {timings['funnels_wall']:.1f} s wall, "
+            f"wrote {written.path}  (funnels {timings['funnels_wall']:.1f} s wall, "
             f"composability {timings['composability']:.2f} s)"
         )
-        if unverified:
-            typer.echo(f"warning: unverified funnel(s): {', '.join(unverified)}", err=True)
+        if written.unverified:
+            typer.echo(f"warning: unverified funnel(s): {', '.join(written.unverified)}", err=True)
 
 
 @app.command()
-def inspect(library: Path = typer.Argument(..., help="funnel library .h5")):
+def inspect(library: Path = typer.Argument(..., help=LIBRARY_HELP)):
     """Print the summary table of a library file."""
     with guarded():
         from funnelkit.libio import read_library
+        from funnelkit.shipped import resolve_library
 
+        library = resolve_library(library)
         print_summary(read_library(library), str(library))
 
 
 @app.command()
 def plot(
-    library: Path = typer.Argument(..., help="funnel library .h5"),
+    library: Path = typer.Argument(..., help=LIBRARY_HELP),
     output: Path = typer.Option(..., "-o", "--output", help="output .png"),
     force: bool = typer.Option(False, "--force", help="overwrite OUTPUT even if not a PNG"),
 ):
@@ -151,7 +148,9 @@ def plot(
         from funnelkit.libio import read_library
         from funnelkit.outputs import check_output_file
         from funnelkit.plots.library import plot_library
+        from funnelkit.shipped import resolve_library
 
+        library = resolve_library(library)
         check_output_file(output, "png", force)
         plot_library(read_library(library), output)
         typer.echo(f"wrote {output}")
@@ -159,11 +158,11 @@ def plot(
 
 @app.command()
 def verify(
-    library: Path = typer.Argument(..., help="funnel library .h5"),
+    library: Path = typer.Argument(..., help=LIBRARY_HELP),
     samples: int = typer.Option(
-        1000, "--samples", min=1, max=MAX_VERIFY_SAMPLES, help="simulations per funnel"
+        1000, "--samples", parser=ascii_int(1, MAX_VERIFY_SAMPLES), help="simulations per funnel"
     ),
-    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="random seed (>= 0)"),
+    seed: int = typer.Option(0, "--seed", parser=ascii_int(0, MAX_SEED), help="random seed (>= 0)"),
 ):
     """Monte Carlo check of every funnel against the true nonlinear dynamics."""
     with guarded():
@@ -172,8 +171,10 @@ def verify(
 
         from funnelkit.libio import read_library
         from funnelkit.montecarlo import verify_library
+        from funnelkit.shipped import resolve_library
         from funnelkit.summary import format_limits
 
+        library = resolve_library(library)
         lib = read_library(library)
         with _progress() as progress:
             advance = RichReporter(progress).stage(

@@ -11,7 +11,7 @@ from typing import Optional
 import numpy as np
 import typer
 
-from funnelkit.cli.common import app, guarded
+from funnelkit.cli.common import app, ascii_int, guarded
 from funnelkit.errors import (
     ConfigError,
     FunnelkitError,
@@ -21,9 +21,12 @@ from funnelkit.errors import (
     shown,
 )
 from funnelkit.limits import MAX_SEED
+from funnelkit.shipped import DEFAULT_LIBRARY
 
-DEFAULT_LIBRARY = Path("libraries/plane2d.h5")
-SEED_SPEC = re.compile(r"^seed(\d+)$")
+LIBRARY_HELP = "The funnel library: a .h5 path, or a shipped name (funnelkit libraries)."
+#: ``seedN``; \d, which matches any Unicode digit, so that ``seed١٢`` is refused by
+#: :func:`~funnelkit.numtext.parse_int` rather than taken for a file name.
+SEED_SPEC = re.compile(r"seed(\d+)")
 
 
 def _settings(library_path: Optional[Path], config: Optional[Path], library=None):
@@ -43,10 +46,16 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
 
 def _seed_of(option: str, spec: str):
     """N of ``seedN`` (0 <= N <= MAX_SEED), or None if ``spec`` is not of that form."""
-    match = SEED_SPEC.match(spec)
+    from funnelkit.numtext import parse_int
+
+    match = SEED_SPEC.fullmatch(spec)
     if not match:
         return None
-    seed = int(match.group(1))
+    try:
+        seed = parse_int(match.group(1))
+    except ValueError:
+        raise ConfigError(option, f"expected seedN with N in ASCII digits (0-9), found "
+                          f"{shown(spec)}") from None
     if seed > MAX_SEED:
         raise ConfigError(option, f"expected a seed of at most {MAX_SEED}, found {shown(spec)}")
     return seed
@@ -88,6 +97,16 @@ def _progress_axis(library_path, config=None, library=None) -> int:
     return MODELS[library.model].progress_axis
 
 
+def _resolved(library, config):
+    """``(library, config)`` as files: the config if given (a path or a shipped name),
+    else the library (a path or a shipped name), which is read only then."""
+    from funnelkit.shipped import resolve_config, resolve_library
+
+    if config is not None:
+        return library, resolve_config(config)
+    return resolve_library(library), None
+
+
 def _choice(option: str, value: str, options) -> str:
     if value not in options:
         raise ConfigError(option, f"expected one of {', '.join(options)}, found {shown(value)}")
@@ -99,10 +118,12 @@ def forest_command(
     spec: str = typer.Argument(..., help="seedN: generate the forest from seed N."),
     out: Path = typer.Option(..., "-o", "--out", help="The forest JSON file to write."),
     library: Path = typer.Option(
-        DEFAULT_LIBRARY, "--library", help="Read the forest: settings from this library's config."
+        DEFAULT_LIBRARY, "--library", help="Read the forest: settings from this library's config "
+        "(a .h5 path, or a shipped name)."
     ),
     config: Optional[Path] = typer.Option(
-        None, "--config", help="Read the forest: settings from this YAML instead."
+        None, "--config", help="Read the forest: settings from this YAML instead (a path, or a "
+        "shipped name)."
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT even if not a forest."),
 ) -> None:
@@ -116,6 +137,7 @@ def forest_command(
         if seed is None:
             raise ConfigError("SPEC", f"expected seedN (e.g. seed42), found {shown(spec)}")
         check_output_file(out, "forest", force)
+        library, config = _resolved(library, config)
         forest_settings, _ = _settings(library, config)
         axis = _progress_axis(library, config)
         forest = generate_forest(forest_settings, seed, axis)
@@ -136,36 +158,26 @@ def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
 def _write_run(folder: Path, metrics: dict, log, picture) -> None:
     """metrics.json, flight.csv and (``picture = (library, forest)``) flight.png; on a
     failure, the files written here (and the folder, if made here) are removed."""
-    from funnelkit.errors import OutputError
     from funnelkit.online.simulation.report import write_flight_csv, write_metrics
-    from funnelkit.outputs import remove_new_outputs
+    from funnelkit.outputs import output_folder
 
-    created = not folder.exists()
-    before = set() if created else {p.name for p in folder.iterdir()}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
-    try:
+    with output_folder(folder):
         write_metrics(folder / "metrics.json", metrics)
         write_flight_csv(folder / "flight.csv", log)
         if picture is not None:
             from funnelkit.plots.flight import plot_flight
 
             plot_flight(folder / "flight.png", *picture, log)
-    except BaseException:
-        remove_new_outputs(folder, before, created)
-        raise
 
 
 @app.command("fly")
 def fly_command(
-    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help="The funnel library (HDF5)."),
+    library: Path = typer.Option(DEFAULT_LIBRARY, "--library", help=LIBRARY_HELP),
     forest: str = typer.Option("seed42", "--forest", help="seedN or a forest .json file."),
     wind: str = typer.Option("zero", "--wind", help="zero, random, right, left or adversarial."),
     planner: str = typer.Option("funnel", "--planner", help="funnel (Algorithm 1) or nominal."),
     seed: int = typer.Option(
-        0, "--seed", min=0, max=MAX_SEED, help="Seed of the random wind and speed (>= 0)."
+        0, "--seed", parser=ascii_int(0, MAX_SEED), help="Seed of the random wind and speed (>= 0)."
     ),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: runs/...)."),
     objective: Optional[str] = typer.Option(
@@ -175,7 +187,7 @@ def fly_command(
         False, "--allow-unverified", help="Fly a library with unverified funnels."
     ),
     config: Optional[Path] = typer.Option(
-        None, "--config", help="Take forest:/flight: from this YAML."
+        None, "--config", help="Take forest:/flight: from this YAML (a path, or a shipped name)."
     ),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw flight.png."),
     force: bool = typer.Option(
@@ -196,6 +208,36 @@ def fly_command(
     raise typer.Exit(code)
 
 
+def _unverified_funnels(library, library_path, allow_unverified: bool) -> list[str]:
+    """The names of the library's unverified funnels; refused unless allowed."""
+    unverified = [f.name for f in library.funnels if not f.verified]
+    if unverified and not allow_unverified:
+        raise LibraryFormatError(
+            library_path,
+            f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
+            f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
+        )
+    return unverified
+
+
+def _raise_crash(failure: Exception, t: float, error: str, metrics_path: Path) -> None:
+    """A flight that crashed (its metrics written) as the error the CLI reports:
+    funnelkit's own as it is, arithmetic as numerical, anything else internal."""
+    if isinstance(failure, FunnelkitError):
+        raise failure
+    if isinstance(failure, (ArithmeticError, np.linalg.LinAlgError)):
+        raise NumericalError(
+            "flight",
+            f"crashed at t = {t:.3f} s ({error})",
+            f"metrics in {metrics_path}",
+        )
+    raise InternalError(  # a bug, not a numerical failure: exit code 70
+        f"internal error: the flight crashed at t = {t:.3f} s ({error}); "
+        f"metrics in {metrics_path}; rerun with `funnelkit --debug ...` for the "
+        "traceback"
+    ) from failure
+
+
 def _fly(
     library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
     force=False,
@@ -205,19 +247,17 @@ def _fly(
     from funnelkit.online.simulation.report import EXIT_CODES, flight_metrics
     from funnelkit.online.simulation.simulate import PLANNERS, Flight
     from funnelkit.online.simulation.wind import WIND_MODES
+    from funnelkit.shipped import resolve_config, resolve_library
 
     _choice("--wind", wind, WIND_MODES)
     _choice("--planner", planner, PLANNERS)
     if objective is not None:
         _choice("--objective", objective, OBJECTIVES)
+    library_path = resolve_library(library_path)
+    if config is not None:
+        config = resolve_config(config)
     library = read_library(library_path)
-    unverified = [f.name for f in library.funnels if not f.verified]
-    if unverified and not allow_unverified:
-        raise LibraryFormatError(
-            library_path,
-            f"{len(unverified)} funnel(s) not verified ({', '.join(unverified[:4])}"
-            f"{', ...' if len(unverified) > 4 else ''}); rebuild them or pass --allow-unverified",
-        )
+    unverified = _unverified_funnels(library, library_path, allow_unverified)
     from funnelkit.outputs import check_output_folder
 
     forest_settings, flight_settings = _settings(library_path, config, library)
@@ -254,19 +294,7 @@ def _fly(
     )
     _write_run(folder, metrics, log, (library, forest) if plot else None)
     if failure is not None:
-        if isinstance(failure, FunnelkitError):
-            raise failure
-        if isinstance(failure, (ArithmeticError, np.linalg.LinAlgError)):
-            raise NumericalError(
-                "flight",
-                f"crashed at t = {log.time:.3f} s ({extra['error']})",
-                f"metrics in {folder / 'metrics.json'}",
-            )
-        raise InternalError(  # a bug, not a numerical failure: exit code 70
-            f"internal error: the flight crashed at t = {log.time:.3f} s ({extra['error']}); "
-            f"metrics in {folder / 'metrics.json'}; rerun with `funnelkit --debug ...` for the "
-            "traceback"
-        ) from failure
+        _raise_crash(failure, log.time, extra["error"], folder / "metrics.json")
     for warning in log.warnings:
         typer.echo(f"warning: {warning}", err=True)
     plan = metrics["plan_time_ms"]

@@ -28,6 +28,15 @@ section gets the closed form of QP (7) over one half-plane, which is exact
 ``qp`` instead solves QP (7) with OSQP, one row, for every section whose box
 meets the wall, and certifies it like a tree's.
 
+*The start edge* (``TreeSet.start_edge``, the forest's lower bound on the
+progress axis) is a wall that decides, but does not rank: a placement whose
+sections reach behind it is not clear, and it never lowers a margin.  A flight
+starts on the edge, and a funnel's first section, placed there, reaches behind
+its own start by the section's half-width (about 0.02 m for the plane's
+inlet), so the edge is checked pushed back by ``start_overhang``, the largest
+such reach of the library's funnels: what is refused is a funnel that goes
+back, not one that starts on the edge.
+
 Look-ahead funnels are checked at the nominal end pose of their predecessor,
 with sections grown for the pose errors the predecessor's outlet allows
 (check rows of :class:`LibrarySections`) and trees grown by a distance
@@ -52,28 +61,30 @@ import numpy as np
 from funnelkit.choices import CHECK_MODES  # prune: the exact prune, then QP (7); qp: QP (7) only
 from funnelkit.online.planning.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.planning.placement import Placement
+from funnelkit.online.planning.prune import (
+    COLUMNS,
+    DX,
+    DY,
+    GROW,
+    I00,
+    I01,
+    I11,
+    IEND,
+    OX,
+    OY,
+    REACH,
+    W00,
+    W01,
+    W11,
+    Candidates,
+    segment_and_edge_bounds,
+    trees_in_own_frame,
+    vertex_and_foot_bounds,
+)
 from funnelkit.online.planning.qp import build_section_qp, certified_bound
 from funnelkit.online.planning.sections import LibrarySections
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.walls import box_support_min, swept_wall_values, walls_to_own
-
-#: Columns of the packed section table.
-_COLUMNS = (
-    "ox",
-    "oy",
-    "dx",
-    "dy",
-    "w00",
-    "w01",
-    "w11",
-    "i00",
-    "i01",
-    "i11",
-    "grow",
-    "reach",
-    "interval_end",
-)
-OX, OY, DX, DY, W00, W01, W11, I00, I01, I11, GROW, REACH, IEND = range(len(_COLUMNS))
 
 #: Upper and lower bounds this close (relative) count as the exact value.
 EXACT_GAP = 1e-9
@@ -83,9 +94,6 @@ MARGIN_GAP = 0.05
 #: A QP whose (uncertified) optimum is below 1 - this is a hit; only answers
 #: near or above 1 pay for the certificate.
 HIT_MARGIN = 1e-3
-#: Slack (m) within which a foot point counts as on the tree (witnesses only
-#: ever make a check more conservative).
-FOOT_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -117,8 +125,10 @@ class PlacedBatch:
 @dataclass(frozen=True)
 class TreeSet:
     """The known obstacles: the trees as padded arrays (world frame; ``index`` maps
-    to the forest) and the forest's walls ``(W, 3)``, half-planes ``n . p <= b``
-    (rows ``n_x, n_y, b``), which are always known."""
+    to the forest), the forest's walls ``(W, 3)``, half-planes ``n . p <= b``
+    (rows ``n_x, n_y, b``), and its start edge ``(0 or 1, 3)``, the same kind of
+    row (:class:`CollisionChecker`: it decides but does not rank); both are
+    always known."""
 
     index: np.ndarray
     normals: np.ndarray
@@ -131,6 +141,7 @@ class TreeSet:
     #: (T, K, 7): normal x, y, offset, corner x, y, and the direction ``b_k`` a
     #: corner moves in when every edge is pushed out by 1 (``v_k + eps b_k``).
     pack: np.ndarray = None
+    start_edge: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self):
         if self.pack is not None:  # sliced from a TreeSet that computed it (near)
@@ -161,6 +172,7 @@ class TreeSet:
                 np.zeros((0, 2)),
                 np.zeros(0),
                 forest.walls,
+                start_edge=forest.start_edge,
             )
         return cls(
             idx,
@@ -171,6 +183,7 @@ class TreeSet:
             forest.centers[idx],
             forest.radii[idx],
             forest.walls,
+            start_edge=forest.start_edge,
         )
 
     def near(self, position, radius: float) -> TreeSet:
@@ -183,7 +196,7 @@ class TreeSet:
         return TreeSet(
             self.index[keep], self.normals[keep], self.offsets[keep], self.edge_mask[keep],
             self.corners[keep], self.centers[keep], self.radii[keep], self.walls,
-            self.pack[keep],
+            self.pack[keep], self.start_edge,
         )
 
     def __len__(self) -> int:
@@ -195,8 +208,8 @@ class TreeSet:
 class CheckResult:
     """``clear``: certified to miss every tree and wall.  ``margin``: a certified
     lower bound on ``min V*/rho`` over sections, trees and walls (capped; 0 if not
-    clear).  The worst pair: forest ``tree`` or ``wall`` (row of ``TreeSet.walls``;
-    the other is -1) and ``section``."""
+    clear).  The worst pair: forest ``tree`` or ``wall`` (row of ``TreeSet.walls``,
+    or ``len(walls)`` for the start edge; the other is -1) and ``section``."""
 
     clear: bool
     margin: float
@@ -212,6 +225,10 @@ class CheckStats:
     qps: int = 0
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
+
+
+#: Relative slack on ``CollisionChecker.start_overhang`` (rounding).
+START_OVERHANG_SLACK = 1e-6
 
 
 class CollisionChecker:
@@ -231,8 +248,8 @@ class CollisionChecker:
         sec = sections
         self._reach_max = np.max(np.where(sec.valid, sec.reach, 0.0), axis=1)
         self._grow_max = np.max(np.where(sec.valid, sec.grow, 0.0), axis=1)
-        # One packed table, gathered once per candidate set (see _COLUMNS).
-        pack = np.zeros(sec.valid.shape + (len(_COLUMNS),))
+        # One packed table, gathered once per candidate set (see COLUMNS).
+        pack = np.zeros(sec.valid.shape + (len(COLUMNS),))
         pack[..., OX], pack[..., OY] = sec.origin[..., 0], sec.origin[..., 1]
         pack[..., DX], pack[..., DY] = sec.delta[..., 0], sec.delta[..., 1]
         pack[..., W00], pack[..., W01], pack[..., W11] = (
@@ -251,6 +268,13 @@ class CollisionChecker:
         self._count = sec.valid.sum(axis=1)
         self._box_cache = {}
         self.stats = CheckStats()
+        # How far a funnel's first section, placed on the start edge, reaches
+        # behind it: its shadow's largest half-width plus its growth (m).
+        first = sec.W[: sec.count, 0]
+        half = 0.5 * (first[:, 0, 0] - first[:, 1, 1])
+        largest = 0.5 * (first[:, 0, 0] + first[:, 1, 1]) + np.hypot(half, first[:, 0, 1])
+        reach = np.sqrt(np.maximum(largest, 0.0)) + sec.grow[: sec.count, 0]
+        self.start_overhang = float(np.max(reach)) * (1.0 + START_OVERHANG_SLACK)
 
     def prepare(self, sizes, margin_cap: float | None = None) -> None:
         """Do the one-time set-up before a flight, not in its first replans: the
@@ -292,6 +316,8 @@ class CollisionChecker:
                 self._check(batch, trees, margin_cap, cap, margin, hit, worst)
             if Q and len(trees.walls):
                 self._check_walls(batch, trees.walls, T, margin_cap, cap, margin, hit, worst)
+            if Q and len(trees.start_edge):
+                self._check_start_edge(batch, trees.start_edge, T + len(trees.walls), hit, worst)
         self.stats.seconds += time.perf_counter() - start_time
         tree, wall = np.full(Q, -1), np.full(Q, -1)
         known = (worst[:, 0] >= 0) & (worst[:, 0] < T)
@@ -314,15 +340,45 @@ class CollisionChecker:
         return boxes
 
     def _check(self, batch, trees, margin_cap, cap, margin, hit, worst):
+        """Trees: boxes, then the cheap bounds of stages A-C, then QPs (stage D)."""
+        want_margin = margin_cap is not None
+        threshold = cap if want_margin else 1.0
+        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
+        near = self._near_pairs(batch, trees, whole)
+        if near is None:
+            return
+        qi, ti, cx, cy = near
+        fq, sp, eps, pi, mi = self._candidate_sections(batch, trees, qi, ti, cx, cy, box)
+        if not len(pi):
+            return
+        own = trees_in_own_frame(batch, trees, qi, ti)
+        cand = Candidates.of(own, sp, eps, pi, mi, qi, ti, trees)
+        if self.mode == "qp":
+            self._solve_all(
+                pi, mi, cand.q, cand.tree, fq, cand.nx, cand.ny, cand.beta, cand.mask, cand.dx,
+                cand.dy, margin_cap, margin, hit, worst,
+            )
+            return
+        spread, lb_edge, lower, inside = segment_and_edge_bounds(cand)
+        self._mark_hits(inside, cand.q, cand.tree, cand.section, hit, worst)
+        keep = np.flatnonzero(~hit[cand.q] & (lower < threshold))
+        if not len(keep):
+            return
+        cand = cand.take(keep)
+        spread, lb_edge, lower = spread[keep], lb_edge[keep], lower[keep]
+        lower, upper = vertex_and_foot_bounds(cand, own, spread, lb_edge, lower)
+        self._mark_hits(np.flatnonzero(upper < 1.0), cand.q, cand.tree, cand.section, hit, worst)
+        self._solve_undecided(cand, fq[cand.pair], lower, upper, threshold, want_margin, margin,
+                              hit, worst)
+
+    def _near_pairs(self, batch, trees, whole):
+        """1. boxes: the (placement, tree) pairs whose tree disc, in the placement's
+        own frame, meets the funnel's whole-row box: ``(qi, ti, cx, cy)``, the disc
+        centres ``(Q, T)`` in each own frame; None if no pair is near."""
         f = batch.row
         cos, sin = np.cos(batch.turn), np.sin(batch.turn)
         px, py = batch.position[:, 0], batch.position[:, 1]
         sx, sy = batch.start[:, 0], batch.start[:, 1]
-        want_margin = margin_cap is not None
-        threshold = cap if want_margin else 1.0
-        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
-
-        # 1. boxes: tree discs in each placement's own frame, whole row then sections.
         rx = trees.centers[None, :, 0] - px[:, None]
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
@@ -341,7 +397,15 @@ class CollisionChecker:
         qi, ti = np.nonzero(near)
         self.stats.pairs += len(qi)
         if not len(qi):
-            return
+            return None
+        return qi, ti, cx, cy
+
+    def _candidate_sections(self, batch, trees, qi, ti, cx, cy, box):
+        """The sections of each near pair whose box (grown by ``eps``, the
+        placement's shift and spin) meets the tree disc, from the first interval
+        on: ``(fq, sp, eps, pi, mi)``, the pairs' rows, packed sections and
+        ``eps`` ``(P, M)``, and the candidates' pair and section indices."""
+        f = batch.row
         fq = f[qi]
         M = int(self._count[fq].max())  # sections beyond are padding for these rows
         sp = self._pack[fq, :M]  # (P, M, columns)
@@ -358,101 +422,13 @@ class CollisionChecker:
         )
         pi, mi = np.nonzero(cand)
         self.stats.candidates += len(pi)
-        if not len(pi):
-            return
+        return fq, sp, eps, pi, mi
 
-        # 2. the tree's half-planes and corners in the own frame (per pair), then
-        # relative to each section's origin x0_i, pushed out by eps (per candidate).
-        tp = trees.pack[ti]  # (P, K, 7): nx, ny, b, corner x, corner y, push x, push y
-        c_, s_ = cos[qi][:, None], sin[qi][:, None]
-        nx, ny = tp[..., 0], tp[..., 1]
-        nxo, nyo = c_ * nx - s_ * ny, s_ * nx + c_ * ny
-        ux, uy = tp[..., 3] - px[qi, None], tp[..., 4] - py[qi, None]
-        vxo = c_ * ux - s_ * uy + sx[qi, None]
-        vyo = s_ * ux + c_ * uy + sy[qi, None]
-        bxo = c_ * tp[..., 5] - s_ * tp[..., 6]
-        byo = s_ * tp[..., 5] + c_ * tp[..., 6]
-        b_pair = (
-            tp[..., 2]
-            - (nx * px[qi, None] + ny * py[qi, None])
-            + nxo * sx[qi, None]
-            + nyo * sy[qi, None]
-        )
-        cq, ct = qi[pi], ti[pi]
-        sc = sp[pi, mi]  # (C, columns)
-        col = [sc[:, k, None] for k in range(len(_COLUMNS))]
-        ox, oy, dx, dy = col[OX], col[OY], col[DX], col[DY]
-        w00, w01, w11, i00, i01, i11 = col[W00], col[W01], col[W11], col[I00], col[I01], col[I11]
-        e_c = eps[pi, mi][:, None]
-        nxc, nyc, mask = nxo[pi], nyo[pi], trees.edge_mask[ct]
-        beta = b_pair[pi] - (nxc * ox + nyc * oy) + e_c
-        along = nxc * dx + nyc * dy
-        if self.mode == "qp":
-            self._solve_all(
-                pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst
-            )
-            return
-
-        # Stage B: edge half-planes.
-        spread = w00 * nxc * nxc + 2.0 * w01 * nxc * nyc + w11 * nyc * nyc
-        gap = np.maximum(np.minimum(along, 0.0) - beta, 0.0)
-        lb_edge = np.where(mask & (spread > 0), gap * gap / spread, 0.0)
-        lower = lb_edge.max(axis=1)
-        # Stage A: the swept section's centre segment s d (s in [0, 1]) meets the
-        # tree -- a common point (Cyrus-Beck clipping of the segment by each edge).
-        ratio = beta / along
-        s_lo = np.max(np.where(mask & (along < 0.0), ratio, 0.0), axis=1)
-        s_hi = np.min(np.where(mask & (along > 0.0), ratio, 1.0), axis=1)
-        parallel_out = np.any(mask & (along == 0.0) & (beta < 0.0), axis=1)
-        inside = (s_lo <= s_hi) & (s_lo <= 1.0) & (s_hi >= 0.0) & ~parallel_out
-        self._mark_hits(np.flatnonzero(inside), cq, ct, mi, hit, worst)
-        keep = np.flatnonzero(~hit[cq] & (lower < threshold))
-        if not len(keep):
-            return
-
-        # Stage C: the nearest vertex (its value bounds V*/rho above, and the
-        # half-plane through it normal to the section's metric bounds it below)
-        # and the foot of the best edge (on the tree: that edge's bound is attained).
-        # For a point section one of the two is the exact optimum.
-        cp = pi[keep]
-        cq, ct, mi = cq[keep], ct[keep], mi[keep]
-        nxc, nyc, beta, mask, along = nxc[keep], nyc[keep], beta[keep], mask[keep], along[keep]
-        spread, lb_edge, e_c, lower = spread[keep], lb_edge[keep], e_c[keep, 0], lower[keep]
-        ox, oy, dx, dy = ox[keep], oy[keep], dx[keep], dy[keep]
-        w00, w01, w11, i00, i01, i11 = (v[keep] for v in (w00, w01, w11, i00, i01, i11))
-        # Corners of the tree with its edges pushed out by eps (the polygon QP (7)
-        # is solved over), relative to x0_i.
-        vx = vxo[cp] - ox + e_c[:, None] * bxo[cp]  # (C, K)
-        vy = vyo[cp] - oy + e_c[:, None] * byo[cp]
-        wdx, wdy = i00 * dx + i01 * dy, i01 * dx + i11 * dy
-        dWd = dx * wdx + dy * wdy
-        s_star = np.clip(np.where(dWd > 0, (vx * wdx + vy * wdy) / dWd, 0.0), 0.0, 1.0)
-        rx, ry = vx - s_star * dx, vy - s_star * dy
-        Wrx, Wry = i00 * rx + i01 * ry, i01 * rx + i11 * ry
-        vertex_value = rx * Wrx + ry * Wry  # min over s of V/rho at each corner
-        rows = np.arange(len(cq))
-        k_v = np.argmin(vertex_value, axis=1)
-        mx, my = -Wrx[rows, k_v][:, None], -Wry[rows, k_v][:, None]
-        support = np.max(mx * vx + my * vy, axis=1)
-        spread_v = (w00 * mx * mx + 2.0 * w01 * mx * my + w11 * my * my)[:, 0]
-        gap_v = np.maximum(np.minimum(mx * dx + my * dy, 0.0)[:, 0] - support, 0.0)
-        lower = np.maximum(lower, np.where(spread_v > 0, gap_v * gap_v / spread_v, 0.0))
-        k_e = np.argmax(lb_edge, axis=1)
-        ex, ey = nxc[rows, k_e][:, None], nyc[rows, k_e][:, None]
-        beta_e, spread_e = beta[rows, k_e][:, None], spread[rows, k_e][:, None]
-        far = along[rows, k_e][:, None] < 0.0
-        cx_, cy_ = np.where(far, dx, 0.0), np.where(far, dy, 0.0)
-        step = np.where(spread_e > 0, (ex * cx_ + ey * cy_ - beta_e) / spread_e, -1.0)
-        fx = cx_ - step * (w00 * ex + w01 * ey)
-        fy = cy_ - step * (w01 * ex + w11 * ey)
-        on_tree = np.all(~mask | (nxc * fx + nyc * fy - beta <= FOOT_TOL), axis=1) & (
-            step[:, 0] >= 0.0
-        )
-        upper = np.minimum(vertex_value[rows, k_v], np.where(on_tree, lb_edge[rows, k_e], np.inf))
-        self._mark_hits(np.flatnonzero(upper < 1.0), cq, ct, mi, hit, worst)
-
-        # Stage D: QPs for the undecided pairs (and, for margins, the pairs that set them).
-        cf = fq[cp]
+    def _solve_undecided(self, cand: Candidates, cf, lower, upper, threshold, want_margin,
+                         margin, hit, worst):
+        """Stage D: QPs for the undecided pairs (and, for margins, the pairs that
+        set them), in order of their lower bounds."""
+        cq, ct, mi = cand.q, cand.tree, cand.section
         for c in np.argsort(lower, kind="stable"):
             q = cq[c]
             low = lower[c]
@@ -462,9 +438,10 @@ class CollisionChecker:
             if gap <= EXACT_GAP * max(upper[c], 1.0) or (low >= 1.0 and gap <= MARGIN_GAP * low):
                 value = low
             else:
-                normals = np.stack([nxc[c], nyc[c]], axis=-1)
-                dpos = np.array([dx[c, 0], dy[c, 0]])
-                value = max(low, self._solve(cf[c], mi[c], normals, beta[c], mask[c], dpos))
+                normals = np.stack([cand.nx[c], cand.ny[c]], axis=-1)
+                dpos = np.array([cand.dx[c, 0], cand.dy[c, 0]])
+                value = max(low, self._solve(cf[c], mi[c], normals, cand.beta[c], cand.mask[c],
+                                             dpos))
             if value < 1.0:
                 hit[q] = True
                 worst[q] = (ct[c], mi[c])
@@ -502,7 +479,7 @@ class CollisionChecker:
         eps = sp[..., GROW] + batch.shift[todo, None] + batch.spin[todo, None] * sp[..., REACH]
         active = sp[..., IEND] >= batch.first_interval[todo, None]  # padding has IEND -1
         nxm, nym = nxo[:, None, :], nyo[:, None, :]  # (Q, 1, W)
-        col = [sp[..., k, None] for k in range(len(_COLUMNS))]  # (Q, M, 1) each
+        col = [sp[..., k, None] for k in range(len(COLUMNS))]  # (Q, M, 1) each
         beta = b_own[:, None, :] - (nxm * col[OX] + nym * col[OY]) + eps[..., None]
         if self.mode == "qp":
             self._solve_walls(todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin,
@@ -522,6 +499,19 @@ class CollisionChecker:
         mark = blocked | lower
         worst[todo[mark], 0] = T + k[mark]
         worst[todo[mark], 1] = m[mark]
+
+    def _check_start_edge(self, batch, edge, index, hit, worst):
+        """Mark the placements whose sections reach behind the start edge, pushed
+        back by ``start_overhang`` (obstacle ``index`` in ``worst``); margins are
+        left alone."""
+        behind = np.array(edge, dtype=float)
+        behind[:, 2] -= self.start_overhang
+        was = hit.copy()
+        scratch = np.full((len(hit), 2), -1)
+        self._check_walls(batch, behind, 0, None, np.inf, np.full(len(hit), np.inf), hit, scratch)
+        new = hit & ~was
+        worst[new, 0] = index
+        worst[new, 1] = scratch[new, 1]
 
     def _solve_walls(self, todo, f, nxm, nym, beta, col, active, margin_cap, cap, margin, hit,
                      worst, T):

@@ -51,6 +51,30 @@ def wall_halfplanes(bounds, axis: int = 0) -> np.ndarray:
     return np.array([[*n, lo], [*(-n), -hi]])
 
 
+def bound_halfspaces(bounds, sides) -> np.ndarray:
+    """``(W, d + 1)`` rows ``(n, b)``, the outside ``{p : n . p <= b}`` of the listed
+    sides of a box ``bounds = (min_0, max_0, min_1, max_1, ...)`` in any dimension
+    ``d``; ``sides`` is a sequence of ``(axis, 0)`` (the bound ``p_axis = min``) and
+    ``(axis, 1)`` (``p_axis = max``).  ``wall_halfplanes(bounds, a)`` is
+    ``bound_halfspaces(bounds, [(a, 0), (a, 1)])``."""
+    d = len(bounds) // 2
+    rows = np.zeros((len(sides), d + 1))
+    for row, (axis, side) in zip(rows, sides):
+        sign = 1.0 if side == 0 else -1.0
+        row[axis] = sign
+        row[d] = sign * float(bounds[2 * axis + side])
+    return rows
+
+
+def start_edge_halfplane(bounds, progress_axis: int) -> np.ndarray:
+    """``(1, 3)`` row ``(n_x, n_y, b)``: the outside of the forest behind its start
+    edge, the lower bound on the progress axis (the plane's ``y = y_min``),
+    ``{p : n . p <= b}`` with ``n`` the direction of progress."""
+    n = np.zeros(2)
+    n[progress_axis] = 1.0
+    return np.array([[*n, float(bounds[2 * progress_axis])]])
+
+
 def wall_distance(walls: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Signed distance (m) from ``points (..., 2)`` to the nearest wall of ``walls
     (W, 3)``: positive inside the forest, ``<= 0`` on or beyond a wall (``inf``
