@@ -361,7 +361,7 @@ def quad3d_figures(samples: int) -> None:
     from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
     from funnelkit.offline.riccati import solve_riccati
 
-    config = parse_config((ROOT / "configs" / "quad3d_straight.yaml").read_text())
+    config = parse_config((ROOT / "benchmarks" / "quad3d_straight.yaml").read_text())
     model = make_model(config)
     trajectory = trim_trajectory(model, 2.0, 2.0, 21)
     start = time.perf_counter()

@@ -1,7 +1,8 @@
 # A first certified funnel for Drake's 12-state quadrotor (funnelkit/models/quad3d.py):
 # a straight, level flight at 2 m/s along +x, hover-trimmed, certified on every
 # interval by the quadratic route (funnel.certificate: quadratic).
-# `python benchmarks/bench_certificate_routes.py --quad3d` builds it: the
+# `python benchmarks/bench_certificate_routes.py --quad3d` builds it (this file
+# is not in configs/, which ships: `funnelkit build` cannot make it yet): the
 # trajectory optimiser does not take 3-D positions yet, so the benchmark writes the
 # trim itself, and the inlet is the trim's robust invariant ellipsoid (with a small
 # floor in every direction, as the yaw is not reached by d) times 1.5.
