@@ -487,9 +487,9 @@ def _passthrough_sections(root: _Section) -> dict:
 
 def _check_online_sections(data: dict) -> None:
     """The ``forest:`` and ``flight:`` sections, as ``fly`` will read them from the library."""
-    from funnelkit.online.settings import parse_flight_settings, parse_forest_settings
+    from funnelkit.online.settings import parse_flight_settings, parse_forest_section
 
-    parse_forest_settings(data.get("forest"))
+    parse_forest_section(data)
     parse_flight_settings(data.get("flight"))
 
 

@@ -58,6 +58,9 @@ class FlightSettings:
     wind_correlation_s: float = 0.5
     wind_bias: float = 0.6
     preview_chain: str = "composable"
+    #: The 3-D sensor's half field of view about the model's sensor direction (deg;
+    #: 90: the half-ball, the 2-D sensor's half-disc one dimension up).
+    sensor_half_angle_deg: float = 90.0
 
 
 def _range(section: _Section, name: str, default, *, integer=False, positive=True):
@@ -179,8 +182,14 @@ def parse_flight_settings(data) -> FlightSettings:
         ),
         wind_bias=section.number("wind_bias", d.wind_bias, nonnegative=True),
         preview_chain=section.choice("preview_chain", PREVIEW_CHAINS, d.preview_chain),
+        sensor_half_angle_deg=section.number(
+            "sensor_half_angle_deg", d.sensor_half_angle_deg, positive=True
+        ),
     )
     section.finish()
+    if settings.sensor_half_angle_deg > 90.0:
+        raise ConfigError("flight.sensor_half_angle_deg",
+                          f"expected at most 90 degrees, found {settings.sensor_half_angle_deg:g}")
     if settings.horizon > 4:
         raise ConfigError(
             "flight.horizon", f"expected at most 4 funnels ahead, found {settings.horizon}"
@@ -201,6 +210,43 @@ def parse_flight_settings(data) -> FlightSettings:
     return settings
 
 
+def forest_dimension_of(data) -> int:
+    """How many position coordinates the config's ``model:`` flies in (2 without one)."""
+    from funnelkit.models import MODELS
+
+    name = data.get("model", "plane2d") if isinstance(data, dict) else "plane2d"
+    return len(MODELS[name].position) if name in MODELS else 2
+
+
+def parse_forest3d_settings(data):
+    """The ``forest:`` section of a 3-D model's config: the fields of
+    :class:`~funnelkit.online.world.forest3d.Forest3DSettings` (which validates them)."""
+    import dataclasses
+
+    from funnelkit.online.world.forest3d import Forest3DSettings
+
+    section = _Section(data, "forest")
+    values = {}
+    for f in dataclasses.fields(Forest3DSettings):
+        default = f.default
+        if isinstance(default, tuple):
+            values[f.name] = _range(section, f.name, default, integer=isinstance(default[0], int))
+        elif f.name == "goal_m":
+            if "goal_m" in (data or {}):
+                values[f.name] = section.number("goal_m", 1.0, positive=True)
+        else:
+            values[f.name] = section.number(f.name, default, nonnegative=True)
+    section.finish()
+    return Forest3DSettings(**values)
+
+
+def parse_forest_section(data: dict):
+    """The ``forest:`` section of a whole config, 2-D or 3-D by its ``model:``."""
+    if forest_dimension_of(data) == 3:
+        return parse_forest3d_settings(data.get("forest"))
+    return parse_forest_settings(data.get("forest"))
+
+
 def settings_from_config_text(
     text: str, where: str = "<the config stored in the library>"
 ) -> tuple[ForestSettings, FlightSettings]:
@@ -212,4 +258,4 @@ def settings_from_config_text(
         data = {}
     if not isinstance(data, dict):
         raise ConfigError("<root>", "expected a mapping")
-    return parse_forest_settings(data.get("forest")), parse_flight_settings(data.get("flight"))
+    return parse_forest_section(data), parse_flight_settings(data.get("flight"))
