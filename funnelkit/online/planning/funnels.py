@@ -43,6 +43,7 @@ from funnelkit.arrays import wrap_angle
 from funnelkit.choices import PREVIEW_CHAINS
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
+from funnelkit.online.planning.collision import CollisionChecker
 from funnelkit.online.planning.placement import Placement, place, pose_of
 from funnelkit.online.planning.sections import (
     MERGE_TOL,
@@ -50,34 +51,34 @@ from funnelkit.online.planning.sections import (
     LibrarySections,
     library_sections,
 )
+from funnelkit.online.planning.swept_checker import SweptCollisionChecker, SweptLibrary
 from funnelkit.online.planning.tracking import PlacedTrack
 
 #: Slack on the inlet test ``V <= rho``: zero, the test is exact.
 INLET_TOL = 0.0
 
 
-def place_batch(sections: LibrarySections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
+def place_batch(sections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
                 heading: int | None):
-    """Placements of ``funnel (n,)`` with their starts at world poses ``pose (n, 3)``
+    """Placements of ``funnel (n,)`` with their starts at world poses ``pose (n, d + 1)``
     (position and heading value, :func:`placement.pose_of`): arrays ``turn (n,)``,
-    own ``start (n, 2)``, world ``position (n, 2)``, and the nominal world end
-    pose ``(n, 3)`` (see :mod:`placement`).  ``heading``: the model's heading
+    own ``start (n, d)``, world ``position (n, d)``, and the nominal world end
+    pose ``(n, d + 1)`` (see :mod:`placement`: a turn acts on the first two
+    position coordinates, the rest only shift).  ``heading``: the model's heading
     coordinate."""
+    d = pose.shape[1] - 1
     start = sections.start[funnel]
     end = sections.end[funnel]
     rotate = rotate and heading is not None
-    turn = wrap_angle(pose[:, 2] - start[:, heading]) if rotate else np.zeros(len(funnel))
+    turn = wrap_angle(pose[:, d] - start[:, heading]) if rotate else np.zeros(len(funnel))
     c, s = np.cos(turn), np.sin(turn)
-    rel = end[:, :2] - start[:, :2]
-    end_pose = np.stack(  # R(-turn) (p - start) + position
-        [
-            c * rel[:, 0] + s * rel[:, 1] + pose[:, 0],
-            -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1],
-            (end[:, heading] if heading is not None else np.zeros(len(funnel))) + turn,
-        ],
-        axis=1,
-    )
-    return turn, start[:, :2], pose[:, :2], end_pose
+    rel = end[:, :d] - start[:, :d]
+    end_pose = np.empty((len(funnel), d + 1))
+    end_pose[:, 0] = c * rel[:, 0] + s * rel[:, 1] + pose[:, 0]  # R(-turn) (p - start) + P
+    end_pose[:, 1] = -s * rel[:, 0] + c * rel[:, 1] + pose[:, 1]
+    end_pose[:, 2:d] = rel[:, 2:] + pose[:, 2:d]
+    end_pose[:, d] = (end[:, heading] if heading is not None else np.zeros(len(funnel))) + turn
+    return turn, start[:, :d], pose[:, :d], end_pose
 
 
 class FunnelGeometry:
@@ -93,6 +94,13 @@ class FunnelGeometry:
         self.library = library
         self.model = model
         self.count = F
+        #: The workspace's dimension: the model's position coordinates (the
+        #: leading states, :mod:`placement`).
+        self.dimension = d = len(model.position)
+        if tuple(model.position) != tuple(range(d)):
+            raise ValueError(f"the {model.name} model's position must be its leading states")
+        self.body_radius = float(getattr(model, "body_radius", 0.0))
+        self.vertical_axis = getattr(model, "vertical_axis", None)
         self.heading = model.heading_index
         self.axis = model.progress_axis  # progress is measured along this position axis
         self.rotate = library.placement == "shift-xy-heading" and self.heading is not None
@@ -102,7 +110,7 @@ class FunnelGeometry:
         self.x00 = np.array([f.x0[0] for f in funnels])
         A = np.array([f.S[0] / f.rho[0] for f in funnels])
         # offset[f] @ dev: the start's position deviation c* of funnel f (zero: slice).
-        self.offset = np.zeros((F, 2, n))
+        self.offset = np.zeros((F, d, n))
         if self.projection:
             pos, free = list(model.position), ~self.shifted
             if set(np.flatnonzero(self.shifted)) != set(pos):
@@ -123,9 +131,26 @@ class FunnelGeometry:
         # Nominal start offset of j after i: c* of j at i's nominal end.
         ends = np.array([f.x0[-1] for f in funnels])
         self.chain_offset = np.einsum("jcn,ijn->ijc", self.offset, self._deviation(ends))
-        start_error = self.start_error if self.projection else None
-        self.sections = library_sections(library, tol, tol_look_ahead, start_error)
+        if d == 2:
+            start_error = self.start_error if self.projection else None
+            self.sections = library_sections(library, tol, tol_look_ahead, start_error)
+        else:  # the swept-shadow check of any dimension (module swept_checker)
+            if self.rotate:
+                raise ValueError("a turning placement is not supported in 3-D yet")
+            self.sections = SweptLibrary(library, model.position, self.body_radius,
+                                         self.position_start_error)
         self.composable = library.composable
+
+    def positions(self, x) -> np.ndarray:
+        """The position coordinates of states ``x (..., n)``."""
+        return np.asarray(x, dtype=float)[..., list(self.model.position)]
+
+    def checker(self, mode: str = "prune"):
+        """The collision checker for this library's placed funnels: the 2-D QP (7)
+        checker, or the swept-shadow check of any dimension."""
+        if self.dimension == 2:
+            return CollisionChecker(self.sections, mode=mode)
+        return SweptCollisionChecker(self.sections, self.vertical_axis)
 
     # -- the inlet ---------------------------------------------------------------
     def _deviation(self, x: np.ndarray) -> np.ndarray:
@@ -150,10 +175,11 @@ class FunnelGeometry:
     def first_poses(self, x: np.ndarray, funnel: np.ndarray) -> np.ndarray:
         """World poses ``(k, 3)`` at which funnels ``funnel (k,)`` start when
         placed for state ``x`` (module docstring)."""
-        pose = np.tile(np.array(pose_of(x, self.heading)), (len(funnel), 1))
+        d = self.dimension
+        pose = np.tile(np.array(pose_of(x, self.heading, d)), (len(funnel), 1))
         if self.projection:
             dev = self._deviation(x)[funnel]
-            pose[:, :2] -= np.einsum("kcn,kn->kc", self.offset[funnel], dev)
+            pose[:, :d] -= np.einsum("kcn,kn->kc", self.offset[funnel], dev)
         return pose
 
     def child_poses(self, end_pose: np.ndarray, parent: np.ndarray, child: np.ndarray):
@@ -162,7 +188,7 @@ class FunnelGeometry:
         if not self.projection:
             return end_pose
         pose = np.array(end_pose, dtype=float, copy=True)
-        pose[:, :2] -= self.chain_offset[parent, child]
+        pose[:, : self.dimension] -= self.chain_offset[parent, child]
         return pose
 
     def place_batch(self, pose: np.ndarray, funnel: np.ndarray):
@@ -191,6 +217,16 @@ class FunnelGeometry:
         if chain == "composable":
             return self.composable
         return np.array([self.admits(f.x0[-1]) for f in self.library.funnels])
+
+    def position_start_error(self, i: int, j: int) -> np.ndarray:
+        """``Sigma (d, d)``: the start position errors of funnel ``j`` placed for any
+        state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
+        f = self.library.funnels[i]
+        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        P = np.zeros((self.dimension, len(self.shifted)))
+        P[np.arange(self.dimension), list(self.model.position)] = 1.0
+        P -= self.offset[j]
+        return P @ outlet @ P.T
 
     def start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed

@@ -1,6 +1,9 @@
 """Placing a funnel in the world by a rigid motion of its cyclic coordinates.
 
-The position is the first two states.  A model with a heading coordinate
+The position is the leading states, as many as the workspace has dimensions
+(``len(start)``: two for the plane, three for the 3-D quadrotor).  A turn acts
+on the first two position coordinates: the plane, or the horizontal ones of a
+3-D workspace whose vertical axis is the third (z up).  A model with a heading coordinate
 (:attr:`Model.heading_index`, the plane's psi) may be placed with a turn;
 otherwise (the quadrotor, whose gravity breaks rotation) placements only
 translate, ``turn = 0``.
@@ -37,58 +40,89 @@ class Placement:
     coordinate the turn adds to (None: the model has none, and ``turn`` is 0)."""
 
     turn: float
-    start: tuple[float, float]
-    position: tuple[float, float]
+    start: tuple[float, ...]
+    position: tuple[float, ...]
     heading: int | None
 
     @property
+    def dimension(self) -> int:
+        return len(self.start)
+
+    def _rotation(self, angle: float) -> np.ndarray:
+        """``rotation(angle)`` on the first two position coordinates, identity else."""
+        R = np.eye(self.dimension)
+        R[:2, :2] = rotation(angle)
+        return R
+
+    @property
     def to_world_rotation(self) -> np.ndarray:
-        return rotation(-self.turn)
+        return self._rotation(-self.turn)
+
+    def motion(self, vertical_axis: int | None = None):
+        """This placement as a :class:`~funnelkit.core.RigidMotion` (own -> world)."""
+        from funnelkit.core.rigid import RigidMotion
+
+        R = self._rotation(-self.turn)
+        t = np.asarray(self.position) - R @ np.asarray(self.start)
+        return RigidMotion(t, -self.turn, vertical_axis if self.dimension == 3 else None)
 
     def to_world(self, x: np.ndarray) -> np.ndarray:
-        """Own-frame states ``(..., n)`` (or positions ``(..., 2)``) to world."""
+        """Own-frame states ``(..., n)`` (or positions ``(..., d)``) to world."""
         x = np.asarray(x, dtype=float)
+        d = self.dimension
         out = x.copy()
-        out[..., :2] = (x[..., :2] - self.start) @ rotation(-self.turn).T + self.position
-        if x.shape[-1] > 2 and self.heading is not None:
+        out[..., :d] = (x[..., :d] - self.start) @ self._rotation(-self.turn).T + self.position
+        if x.shape[-1] > d and self.heading is not None:
             out[..., self.heading] = x[..., self.heading] + self.turn
         return out
 
     def to_own(self, x: np.ndarray) -> np.ndarray:
-        """World states ``(..., n)`` (or positions ``(..., 2)``) to the own frame."""
+        """World states ``(..., n)`` (or positions ``(..., d)``) to the own frame."""
         x = np.asarray(x, dtype=float)
+        d = self.dimension
         out = x.copy()
-        out[..., :2] = (x[..., :2] - self.position) @ rotation(self.turn).T + self.start
-        if x.shape[-1] > 2 and self.heading is not None:
+        out[..., :d] = (x[..., :d] - self.position) @ self._rotation(self.turn).T + self.start
+        if x.shape[-1] > d and self.heading is not None:
             out[..., self.heading] = x[..., self.heading] - self.turn
         return out
 
     def vector_to_world(self, v: np.ndarray) -> np.ndarray:
-        """A free vector in the x-y plane (wind, velocity) from own frame to world."""
-        return np.asarray(v, dtype=float) @ rotation(-self.turn).T
+        """A free vector of the position space (wind, velocity) from own frame to world
+        (a 2-vector turns in the plane; a 3-vector about the vertical axis)."""
+        v = np.asarray(v, dtype=float)
+        R = np.eye(v.shape[-1])
+        R[:2, :2] = rotation(-self.turn)
+        return v @ R.T
 
     def vector_to_own(self, v: np.ndarray) -> np.ndarray:
-        return np.asarray(v, dtype=float) @ rotation(self.turn).T
+        v = np.asarray(v, dtype=float)
+        R = np.eye(v.shape[-1])
+        R[:2, :2] = rotation(self.turn)
+        return v @ R.T
 
 
 def place(start: np.ndarray, pose, mode: str, heading: int | None) -> Placement:
     """The placement putting a funnel that starts at own-frame state ``start``
-    at the world pose ``pose = (x, y, heading value)`` (:func:`pose_of`)."""
+    at the world pose ``pose = (position..., heading value)`` (:func:`pose_of`;
+    ``d + 1`` entries)."""
     if mode not in PLACEMENTS:
         raise ValueError(f"unknown placement {mode!r}")
+    d = len(pose) - 1
     rotate = mode == "shift-xy-heading" and heading is not None
-    turn = float(wrap_angle(pose[2] - start[heading])) if rotate else 0.0
+    turn = float(wrap_angle(pose[d] - start[heading])) if rotate else 0.0
     return Placement(
         turn=turn,
-        start=(float(start[0]), float(start[1])),
-        position=(float(pose[0]), float(pose[1])),
+        start=tuple(float(v) for v in start[:d]),
+        position=tuple(float(v) for v in pose[:d]),
         heading=heading,
     )
 
 
-def pose_of(x: np.ndarray, heading: int | None) -> tuple[float, float, float]:
-    """``(position, heading value)`` of a state (heading 0 for a model without one)."""
-    return float(x[0]), float(x[1]), float(x[heading]) if heading is not None else 0.0
+def pose_of(x: np.ndarray, heading: int | None, dimension: int = 2) -> tuple[float, ...]:
+    """``(position..., heading value)`` of a state (heading 0 for a model without
+    one); ``dimension`` position coordinates, the leading states."""
+    return (*(float(v) for v in x[:dimension]),
+            float(x[heading]) if heading is not None else 0.0)
 
 
 def halfplanes_to_own(placement: Placement, normals: np.ndarray, offsets: np.ndarray):

@@ -108,11 +108,12 @@ def composable_sequences(library: FunnelLibrary, horizon: int) -> list[tuple[int
     return seqs
 
 
-def sequence_reach(sections: LibrarySections, depth: int) -> float:
+def sequence_reach(sections: LibrarySections, depth: int, dimension: int = 2) -> float:
     """A bound (m) on how far from its start any funnel of a ``depth``-long
     sequence reaches, in any check row, with every pose error of the
     look-ahead (``shift``, ``turn``; see :meth:`FunnelPlanner.sequence_tree`)."""
-    length = float(np.max(np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)))
+    d = dimension
+    length = float(np.max(np.linalg.norm(sections.end[:, :d] - sections.start[:, :d], axis=1)))
     reach = float(np.max(np.where(sections.valid, sections.reach, 0.0)))
     shift, turn = float(np.max(sections.outlet_shift)), float(np.max(sections.outlet_turn))
     # Each level's start is within `length` of its predecessor's nominal one,
@@ -128,8 +129,8 @@ def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]
     for nodes in reversed(levels):
         placement = Placement(
             turn=float(nodes["turn"][k]),
-            start=(float(nodes["start"][k, 0]), float(nodes["start"][k, 1])),
-            position=(float(nodes["position"][k, 0]), float(nodes["position"][k, 1])),
+            start=tuple(float(v) for v in nodes["start"][k]),
+            position=tuple(float(v) for v in nodes["position"][k]),
             heading=heading,
         )
         steps.append(
@@ -173,7 +174,8 @@ class FunnelPlanner:
         self._heading = geometry.heading
         self._axis = geometry.axis
         self._turn_err = sections.outlet_turn if geometry.rotate else np.zeros(sections.count)
-        self._length = np.linalg.norm(sections.end[:, :2] - sections.start[:, :2], axis=1)
+        d = geometry.dimension
+        self._length = np.linalg.norm(sections.end[:, :d] - sections.start[:, :d], axis=1)
         self._chain = geometry.preview_relation(preview_chain)
         # Number of sequences of `horizon` funnels starting with each funnel.
         paths = np.ones(sections.count)
@@ -183,7 +185,7 @@ class FunnelPlanner:
         self._paths = paths.astype(int)
         # From the state: the sequence's reach from its first start, and how far
         # that start may lie from the state.
-        self.reach = sequence_reach(sections, horizon + preview) + geometry.start_offset
+        self.reach = sequence_reach(sections, horizon + preview, d) + geometry.start_offset
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)
@@ -257,7 +259,7 @@ class FunnelPlanner:
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
-        trees = trees.near(x[:2], self.reach)  # no checked funnel reaches the others
+        trees = trees.near(self.geometry.positions(x), self.reach)  # no checked funnel reaches the others
         inlet = self.geometry.admits(x)
         levels = self.sequence_tree(x, inlet)
         H = self.horizon

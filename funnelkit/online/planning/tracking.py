@@ -23,6 +23,9 @@ class PlacedTrack:
         self.times = [float(t) for t in funnel.t]
         self.angular = [k for k, a in enumerate(funnel.angular) if a]
         self.cos, self.sin = math.cos(placement.turn), math.sin(placement.turn)
+        # The coordinates beyond the turned pair only shift (a 3-D workspace's vertical).
+        self.shift = [(k, placement.start[k] - placement.position[k])
+                      for k in range(2, len(placement.start))]
 
     def own(self, x) -> np.ndarray:
         """World state -> own frame (see :mod:`placement`)."""
@@ -31,6 +34,8 @@ class PlacedTrack:
         out = np.array(x, dtype=float)
         out[0] = self.cos * rx - self.sin * ry + p.start[0]
         out[1] = self.sin * rx + self.cos * ry + p.start[1]
+        for k, offset in self.shift:
+            out[k] = x[k] + offset
         if p.heading is not None:
             out[p.heading] = x[p.heading] - p.turn
         return out
