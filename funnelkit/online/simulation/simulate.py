@@ -35,7 +35,7 @@ import numpy as np
 
 from funnelkit.integrate import rk4_step
 from funnelkit.library import FunnelLibrary
-from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+from funnelkit.online.planning.collision import PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.nominal import NominalPlanner
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
@@ -44,7 +44,11 @@ from funnelkit.online.settings import FlightSettings
 from funnelkit.online.simulation.wind import Wind
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.geometry import distance_to_polygon
+from funnelkit.online.planning.swept_checker import ObstacleSet
+from funnelkit.online.simulation.contact import BodyContact
 from funnelkit.online.world.sensing import Sensor
+from funnelkit.online.world.sensing3d import Sensor3D
+from funnelkit.online.world.workspace import Workspace, check_forest_for_model, forest_dimension
 
 OUTCOMES = ("goal", "collision", "left_forest", "no_safe_plan", "timeout")
 PLANNERS = ("funnel", "nominal")
@@ -55,8 +59,10 @@ START_STATE = (0.0, 0.0, math.pi / 2, 0.0)
 
 def start_state(library: FunnelLibrary) -> np.ndarray:
     """Where a flight starts: the library's first funnel's start, moved to the origin."""
+    from funnelkit.models import MODELS
+
     x = np.array(library.funnels[0].x0[0], dtype=float)
-    x[:2] = 0.0
+    x[list(MODELS[library.model].position)] = 0.0
     return x
 
 
@@ -66,7 +72,7 @@ def csv_columns(model) -> tuple[str, ...]:
     heading = () if model.heading_index is None else (f"placement_{names[model.heading_index]}",)
     return (
         "t", *names, *model.input_names, *model.uncertainty.names, *model.disturbance_names,
-        "funnel", f"placement_{names[0]}", f"placement_{names[1]}", *heading,
+        "funnel", *(f"placement_{names[i]}" for i in model.position), *heading,
         "funnel_time", "V_over_rho", *(f"{u}_demand" for u in model.input_names),
     )
 
@@ -159,8 +165,14 @@ class Flight:
         self.geometry = geometry or FunnelGeometry(library)
         self.model = self.geometry.model
         self.sections = self.geometry.sections
-        self.checker = CollisionChecker(self.sections, mode=settings.collision_check)
-        sizes = np.unique(forest.edge_mask.sum(axis=1)) if len(forest) else []
+        self.dimension = self.geometry.dimension
+        if forest_dimension(forest) != self.dimension:
+            check_forest_for_model(forest, self.model)  # one line: the dimensions differ
+        self.workspace = Workspace.of(self.model, forest) if self.dimension == 3 else None
+        self.contact = BodyContact(self.geometry.body_radius)
+        self.checker = self.geometry.checker(settings.collision_check)
+        sizes = (np.unique(forest.edge_mask.sum(axis=1)) if len(forest) and self.dimension == 2
+                 else [])
         self.checker.prepare(sizes, settings.margin_cap)
         objective = objective or settings.objective
         if planner == "funnel":
@@ -185,7 +197,11 @@ class Flight:
         self.wind = Wind(
             wind, self.model, seed, settings.wind_correlation_s, settings.wind_bias
         )
-        self.sensor = Sensor(forest, settings.sensor_range_m, self.model)
+        if self.dimension == 2:
+            self.sensor = Sensor(forest, settings.sensor_range_m, self.model)
+        else:
+            self.sensor = Sensor3D(forest, settings.sensor_range_m,
+                                   math.radians(settings.sensor_half_angle_deg), self.model)
         self.log = FlightLog(planner, wind, seed, objective)
         self.log.columns = csv_columns(self.model)
         self.log.max_abs_input = [0.0] * self.model.n_inputs
@@ -198,8 +214,10 @@ class Flight:
             )
 
     # -- planning -------------------------------------------------------------
-    def _trees(self) -> TreeSet:
-        return TreeSet.of(self.forest, self.sensor.indices)
+    def _trees(self):
+        if self.dimension == 2:
+            return TreeSet.of(self.forest, self.sensor.indices)
+        return ObstacleSet.of(self.forest, self.sensor.indices)
 
     def _replan(self, x):
         result = self.planner.replan(x, self._trees())
@@ -338,7 +356,8 @@ class Flight:
         theta = self.wind.theta(t, x, (track, tau))
         self._record(t, x, u, demand, theta, step, tau, ratio)
         # Trees that can set the clearance (or be hit) during this control step.
-        close = nearby(x[:2], log.min_clearance + 1.5 * h * self.model.speed_bound(x), x)
+        close = nearby(self.geometry.positions(x),
+                       log.min_clearance + 1.5 * h * self.model.speed_bound(x), x)
         outcome = self._integrate(course, track, tau, tuple(float(v) for v in u), h, n, close)
         log.time = course.t
         return outcome
@@ -351,7 +370,8 @@ class Flight:
         for k in range(n):
             theta = self.wind.theta(t, x, (track, tau + k * h / n))
             x_new = self._rk4(x, u_hold, theta, h / n)
-            log.distance += math.hypot(x_new[0] - x[0], x_new[1] - x[1])
+            log.distance += float(np.linalg.norm(self.geometry.positions(x_new)
+                                                 - self.geometry.positions(x)))
             x = x_new
             t += h / n
             fine = track.evaluate(x, tau + (k + 1) * h / n)[0]
@@ -388,6 +408,18 @@ class Flight:
         can neither be the nearest during the step nor be hit."""
         grid = self.forest.grid
         rate = self.settings.control_rate_hz
+        if self.dimension == 3:
+            forest = self.forest
+
+            def nearby3(position, radius, x):
+                if not len(forest):
+                    return np.zeros(0, dtype=int)
+                if not math.isfinite(radius):
+                    far = np.linalg.norm(forest.centers - position, axis=1) + forest.radii
+                    radius = float(far.min()) + 2.0 * 1.5 * self.model.speed_bound(x) / rate
+                return forest.within(position, radius + self.geometry.body_radius)
+
+            return nearby3
 
         def nearby(position, radius, x):
             if not math.isfinite(radius):
@@ -398,6 +430,8 @@ class Flight:
         return nearby
 
     def _judge(self, x, t, close):
+        if self.dimension == 3:
+            return self._judge_ball(x, t, close)
         log = self.log
         position = x[:2]
         for i in close:
@@ -416,6 +450,26 @@ class Flight:
         if x[forest.progress_axis] < forest.progress_bounds()[0]:
             return "left_forest"
         if x[forest.progress_axis] >= forest.goal:
+            return "goal"
+        if t >= self.settings.max_time_s - TIME_TOL:
+            return "timeout"
+        return None
+
+    def _judge_ball(self, x, t, close):
+        """The body ball against the obstacles near it and the workspace's walls
+        (floor, ceiling, sides and start edge): touching any is a collision."""
+        log, ws = self.log, self.workspace
+        position = ws.positions(x)
+        for i in close:
+            gap = self.contact.clearance(self.forest.obstacles[i], position)
+            log.min_clearance = min(log.min_clearance, gap)
+            if gap <= 0.0:
+                return "collision"
+        wall = float(ws.wall_distance(position)) - ws.body_radius
+        log.min_wall_clearance = min(log.min_wall_clearance, wall)
+        if wall <= 0.0:
+            return "collision"
+        if ws.reached_goal(position):
             return "goal"
         if t >= self.settings.max_time_s - TIME_TOL:
             return "timeout"

@@ -36,11 +36,18 @@ class SmoothSignal:
         return float(np.dot(self.a, np.sin(self.omega * t + self.phi)))
 
 
-def right_of(progress_axis: int) -> np.ndarray:
-    """The unit vector to the right of the direction of progress (clockwise by 90 deg)."""
-    forward = np.zeros(2)
+def right_of(progress_axis: int, dimension: int = 2, vertical_axis: int | None = None
+             ) -> np.ndarray:
+    """The unit vector to the right of the direction of progress: clockwise by 90
+    degrees in the plane; in 3-D, ``forward x up`` (horizontal, to the right seen
+    from above)."""
+    forward = np.zeros(dimension)
     forward[progress_axis] = 1.0
-    return np.array([forward[1], -forward[0]])
+    if dimension == 2:
+        return np.array([forward[1], -forward[0]])
+    up = np.zeros(3)
+    up[vertical_axis] = 1.0
+    return np.cross(forward, up)
 
 
 class Wind:
@@ -60,7 +67,10 @@ class Wind:
         self.bias = bias
         rng = np.random.default_rng(seed)
         self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.dim)]
-        side = right_of(model.progress_axis)
+        if self.set.disturbance_dim == 3:  # a 3-D disturbance vector: right of progress, about the vertical
+            side = right_of(model.progress_axis, 3, getattr(model, "vertical_axis", 2))
+        else:
+            side = right_of(model.progress_axis)
         self.push = side if mode == "right" else -side if mode == "left" else None
 
     def theta(self, t: float, x, flying=None) -> tuple[float, ...]:
