@@ -93,6 +93,7 @@ def trim_library(duration: float = 1.5, samples: int = 7, rho0: float = 1.2,
             S=np.tile(P, (samples, 1, 1)), Sdot=np.zeros((samples, 12, 12)), rho=rho,
             verified=False, angular=model.angular,
         ))
+    funnels.sort(key=lambda f: f.name != "straight")  # a flight starts on the first's start
     free = np.ones(12, dtype=bool)
     free[list(model.position)] = False
     comp = np.array([[_composes(P, rho[-1], fi.x0[-1], P, rho[0], fj.x0[0], free)

@@ -61,17 +61,27 @@ def _seed_of(option: str, spec: str):
     return seed
 
 
-def _forest(spec: str, settings, progress_axis: int = 1):
+def _generate(settings, seed: int, progress_axis: int):
+    """The seeded forest of ``settings``: 2-D, or 3-D for a 3-D model's settings."""
+    from funnelkit.online.world.forest3d import Forest3DSettings, generate_forest3d
+
+    if isinstance(settings, Forest3DSettings):
+        return generate_forest3d(settings, seed)
     from funnelkit.online.world.forest import generate_forest
+
+    return generate_forest(settings, seed, progress_axis)
+
+
+def _forest(spec: str, settings, progress_axis: int = 1, dimension: int = 2):
     from funnelkit.online.world.forestio import AXES, load_forest
 
     seed = _seed_of("--forest", spec)
     if seed is not None:
-        return generate_forest(settings, seed, progress_axis), spec
+        return _generate(settings, seed, progress_axis), spec
     path = Path(spec)
     if path.suffix.lower() != ".json" and not path.exists():
         raise ConfigError("--forest", f"expected seedN or a forest .json file, found {shown(spec)}")
-    forest = load_forest(path)
+    forest = load_forest(path, dimension=dimension)
     if forest.progress_axis != progress_axis:
         raise ConfigError("--forest", f"{path.name} is a forest progressing along "
                           f"{AXES[forest.progress_axis]}, but this library's model flies along "
@@ -129,7 +139,6 @@ def forest_command(
 ) -> None:
     """Write the forest that ``fly --forest seedN`` would fly through."""
     with guarded():
-        from funnelkit.online.world.forest import generate_forest
         from funnelkit.online.world.forestio import save_forest
         from funnelkit.outputs import check_output_file
 
@@ -140,9 +149,11 @@ def forest_command(
         library, config = _resolved(library, config)
         forest_settings, _ = _settings(library, config)
         axis = _progress_axis(library, config)
-        forest = generate_forest(forest_settings, seed, axis)
+        forest = _generate(forest_settings, seed, axis)
         save_forest(forest, out)
-        typer.echo(f"{out}: {len(forest)} trees, goal at {'xy'[axis]} = {forest.goal:g} m")
+        what = "obstacles (3-D)" if getattr(forest, "dimension", 2) == 3 else "trees"
+        typer.echo(f"{out}: {len(forest)} {what}, goal at {'xyz'[forest.progress_axis]} = "
+                   f"{forest.goal:g} m")
 
 
 def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
@@ -261,9 +272,13 @@ def _fly(
     from funnelkit.outputs import check_output_folder
 
     forest_settings, flight_settings = _settings(library_path, config, library)
+    from funnelkit.models import MODELS
+
     forest, forest_label = _forest(
-        forest_spec, forest_settings, _progress_axis(library_path, library=library)
+        forest_spec, forest_settings, _progress_axis(library_path, library=library),
+        len(MODELS[library.model].position),
     )
+    three_d = getattr(forest, "dimension", 2) == 3
     folder = Path(out) if out is not None else _new_run_folder(planner, wind, forest_label, seed)
     check_output_folder(folder, "run", force)
     flight = Flight(library, forest, flight_settings, planner, wind, seed, objective)
@@ -273,7 +288,7 @@ def _fly(
         "sim_step_s": flight_settings.sim_step_s,
         "horizon": flight_settings.horizon,
         "sensor_range_m": flight_settings.sensor_range_m,
-        "goal_y": forest.goal_y,
+        **({"goal": forest.goal} if three_d else {"goal_y": forest.goal_y}),
         "input_min": list(library.input_min),
         "input_max": list(library.input_max),
         "unverified_funnels": unverified,

@@ -48,7 +48,6 @@ from funnelkit.online.planning.placement import Placement, place, pose_of
 from funnelkit.online.planning.sections import (
     MERGE_TOL,
     MERGE_TOL_LOOK_AHEAD,
-    LibrarySections,
     library_sections,
 )
 from funnelkit.online.planning.swept_checker import SweptCollisionChecker, SweptLibrary

@@ -17,13 +17,55 @@ import time
 
 import numpy as np
 
+from funnelkit.core.rigid import RigidMotion
 from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.planner import Plan, PlanStep, ReplanResult, steps_of
+from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows
 
+#: The smallest ball (m) swept along a nominal path in the 3-D check (a point body).
+MIN_BALL_M = 1e-3
 #: Clearance cap (m) of preview levels: only "is the path clear" is asked there.
 PREVIEW_CAP = 1e-3
+
+
+class SweptPaths:
+    """The nominal paths of a library in any dimension, with the body ball (radius
+    ``r``, at least ``MIN_BALL_M``) swept along them: the swept-shadow check
+    (:mod:`swept_shadow`) of shadows of shape ``r^2 I``.  Its touch value ``v``
+    against an obstacle is ``(distance / r)^2``, so the clearance of the ball is
+    ``r (sqrt(v) - 1)``, exact up to the check's certified lower bound."""
+
+    def __init__(self, geometry: FunnelGeometry):
+        self.radius = max(geometry.body_radius, MIN_BALL_M)
+        self.vertical_axis = geometry.vertical_axis
+        d = geometry.dimension
+        self.shadows = []
+        for f in geometry.library.funnels:
+            p = f.x0[:, list(geometry.model.position)]
+            N = len(p)
+            W = np.tile(self.radius**2 * np.eye(d), (N - 1, 1, 1))
+            lo = np.minimum(p[:-1], p[1:]) - self.radius
+            hi = np.maximum(p[:-1], p[1:]) + self.radius
+            self.shadows.append(SweptShadows(np.arange(N - 1), p[:-1].copy(), np.diff(p, axis=0),
+                                             W, lo, hi, self.radius))
+        self.checker = SweptShadowChecker()
+
+    def clearance(self, funnel, turn, start, position, trees, cap: float,
+                  first_interval: int = 0) -> np.ndarray:
+        """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall)."""
+        r = self.radius
+        value_cap = ((cap + r) / r) ** 2
+        out = np.zeros(len(funnel))
+        for q in range(len(funnel)):
+            motion = RigidMotion(np.asarray(position[q]) - np.asarray(start[q]), 0.0,
+                                 self.vertical_axis)
+            verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
+                                         trees.walls, value_cap, first_interval)
+            if verdict.clear:
+                out[q] = min(cap, r * (np.sqrt(verdict.margin) - 1.0))
+        return out
 
 
 class NominalPlanner:
@@ -46,9 +88,12 @@ class NominalPlanner:
         self.cap = float(clearance_cap)
         self._heading = geometry.heading
         self._axis = geometry.axis
+        self._tails = {}  # (funnel, first sample) -> simplified path from that sample on
+        if geometry.dimension != 2:
+            self._swept = SweptPaths(geometry)
+            return
         self._paths = padded_paths([simplified_path(f.x0[:, :2]) for f in library.funnels])
         self._samples = [f.x0[:, :2] for f in library.funnels]
-        self._tails = {}  # (funnel, first sample) -> simplified path from that sample on
 
     def _world(self, funnel, turn, start, position, paths=None) -> np.ndarray:
         """Placed nominal paths ``(Q, P, 2)`` of ``funnel (Q,)`` (or of ``paths``)."""
@@ -64,6 +109,10 @@ class NominalPlanner:
         """Distance (m, capped) from the placed nominal path (from sample
         ``first_interval`` on) to the known trees and the walls (0: the path
         meets a tree or reaches a wall)."""
+        if self.geometry.dimension != 2:
+            return float(self._swept.clearance(
+                np.array([funnel]), np.array([turn]), np.asarray(start, float)[None],
+                np.asarray(position, float)[None], trees, self.cap, first_interval)[0])
         key = (int(funnel), int(first_interval))
         if key not in self._tails:  # flights ask again at every newly sensed tree
             self._tails[key] = simplified_path(self._samples[funnel][first_interval:])
@@ -89,7 +138,10 @@ class NominalPlanner:
             # The plan's levels need their clearance; preview levels only whether
             # their path is clear (a small cap keeps that cheap).
             cap = self.cap if level < H else PREVIEW_CAP
-            clear = path_clearance(self._world(funnel, turn, start, position), trees, cap)
+            if self.geometry.dimension == 2:
+                clear = path_clearance(self._world(funnel, turn, start, position), trees, cap)
+            else:
+                clear = self._swept.clearance(funnel, turn, start, position, trees, cap)
             score = np.minimum(clear, above) if level < H else clear
             zeros = np.zeros(len(funnel))
             ok = (score > 0.0) if level < H else (clear > 0.0) & (above > 0.0)

@@ -259,7 +259,8 @@ class FunnelPlanner:
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
-        trees = trees.near(self.geometry.positions(x), self.reach)  # no checked funnel reaches the others
+        # No checked funnel reaches the others.
+        trees = trees.near(self.geometry.positions(x), self.reach)
         inlet = self.geometry.admits(x)
         levels = self.sequence_tree(x, inlet)
         H = self.horizon

@@ -39,13 +39,13 @@ from funnelkit.online.planning.collision import PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.nominal import NominalPlanner
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
+from funnelkit.online.planning.swept_checker import ObstacleSet
 from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.settings import FlightSettings
+from funnelkit.online.simulation.contact import BodyContact
 from funnelkit.online.simulation.wind import Wind
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.geometry import distance_to_polygon
-from funnelkit.online.planning.swept_checker import ObstacleSet
-from funnelkit.online.simulation.contact import BodyContact
 from funnelkit.online.world.sensing import Sensor
 from funnelkit.online.world.sensing3d import Sensor3D
 from funnelkit.online.world.workspace import Workspace, check_forest_for_model, forest_dimension

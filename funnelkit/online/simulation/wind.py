@@ -67,7 +67,7 @@ class Wind:
         self.bias = bias
         rng = np.random.default_rng(seed)
         self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.dim)]
-        if self.set.disturbance_dim == 3:  # a 3-D disturbance vector: right of progress, about the vertical
+        if self.set.disturbance_dim == 3:  # a 3-D vector: right of progress, seen from above
             side = right_of(model.progress_axis, 3, getattr(model, "vertical_axis", 2))
         else:
             side = right_of(model.progress_axis)
