@@ -43,7 +43,6 @@ forest:
   length_m: 30.0
   width_m: 10.0
   height_m: 6.0
-  density_per_m2: 0.05
 """
 
 
