@@ -24,9 +24,9 @@ import pytest
 from scipy.optimize import nnls
 
 from funnelkit.libio import write_library
+from funnelkit.online.planning.collision import PlacedFunnel
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
-from funnelkit.online.planning.collision import PlacedFunnel
 from funnelkit.online.planning.swept_checker import ObstacleSet
 from funnelkit.online.settings import settings_from_config_text
 from funnelkit.online.simulation.simulate import Flight, csv_columns
@@ -187,3 +187,14 @@ def test_cli_forest_and_fly_in_3d(trim3d, tmp_path):
     refused = _cli("fly", "--forest", "f3.json", "--no-plot", "--out", "r2", cwd=tmp_path)
     assert refused.returncode == 2
     assert len(refused.stderr.strip().splitlines()) == 1 and "2-D" in refused.stderr
+
+
+def test_plot_of_a_3d_flight(trim3d, geometry3d, tmp_path):
+    from funnelkit.plots.flight import plot_flight
+
+    library, _ = trim3d
+    forest_settings, fl = _settings(library, max_time_s=3.0)
+    forest = generate_forest3d(dataclasses.replace(forest_settings, length_m=10.0), 0)
+    log = Flight(library, forest, fl, "funnel", "zero", 0, geometry=geometry3d).run()
+    plot_flight(tmp_path / "flight.png", library, forest, log)
+    assert (tmp_path / "flight.png").stat().st_size > 10_000

@@ -51,6 +51,10 @@ def plot_flight(path, library: FunnelLibrary, forest, log, title: str = "") -> N
     The picture is the position plane of the library's model (the plane's x-y,
     the quadrotor's x-z), with the progress axis up for the plane and to the
     right for the quadrotor."""
+    if getattr(forest, "dimension", 2) == 3:
+        from funnelkit.plots.flight3d import plot_flight3d
+
+        return plot_flight3d(path, library, forest, log, title)
     from funnelkit.models import MODELS
 
     model = MODELS[library.model]
