@@ -63,13 +63,9 @@ def _seed_of(option: str, spec: str):
 
 def _generate(settings, seed: int, progress_axis: int):
     """The seeded forest of ``settings``: 2-D, or 3-D for a 3-D model's settings."""
-    from funnelkit.online.world.forest3d import Forest3DSettings, generate_forest3d
+    from funnelkit.online.world.forest3d import generate_any_forest
 
-    if isinstance(settings, Forest3DSettings):
-        return generate_forest3d(settings, seed)
-    from funnelkit.online.world.forest import generate_forest
-
-    return generate_forest(settings, seed, progress_axis)
+    return generate_any_forest(settings, seed, progress_axis)
 
 
 def _forest(spec: str, settings, progress_axis: int = 1, dimension: int = 2):

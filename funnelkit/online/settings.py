@@ -131,9 +131,11 @@ def parse_forest_settings(data) -> ForestSettings:
     return settings
 
 
-def expected_trees(settings: ForestSettings) -> float:
-    """The mean tree count of a forest generated with ``settings``."""
-    area = settings.corridor_width_m * (settings.length_m - settings.clear_zone_m)
+def expected_trees(settings) -> float:
+    """The mean tree (obstacle) count of a forest generated with ``settings`` (2-D
+    :class:`ForestSettings` or 3-D ``Forest3DSettings``: density per m^2 of floor)."""
+    width = getattr(settings, "corridor_width_m", None) or settings.width_m
+    area = width * (settings.length_m - settings.clear_zone_m)
     return settings.density_per_m2 * area
 
 
@@ -144,10 +146,11 @@ def check_forest_size(settings: ForestSettings, key: str) -> None:
     # so a forest these settings pass is (almost surely) one a forest file may hold.
     mean = expected_trees(settings)
     trees = mean + 6.0 * math.sqrt(mean)
+    width = getattr(settings, "corridor_width_m", None) or settings.width_m
     if trees > MAX_TREES:
         raise ConfigError(
             key,
-            f"a {settings.corridor_width_m:g} m x {settings.length_m:g} m forest at "
+            f"a {width:g} m x {settings.length_m:g} m forest at "
             f"{settings.density_per_m2:g} trees/m^2 holds about {mean:.3g} trees; the limit "
             f"is {MAX_TREES:,}",
         )

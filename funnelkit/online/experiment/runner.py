@@ -126,7 +126,7 @@ def simulate_flight(library, forest, flight_settings, planner: str, wind: str, s
 def fly_once(job: FlightJob) -> dict:
     """Fly ``job`` and return its ``results.csv`` row (a dict of RESULT_COLUMNS)."""
     from funnelkit.online.simulation.report import flight_metrics
-    from funnelkit.online.world.forest import generate_forest
+    from funnelkit.online.world.forest3d import generate_any_forest
 
     started = time.perf_counter()
     loaded = load_library(job.library_path)
@@ -136,7 +136,7 @@ def fly_once(job: FlightJob) -> dict:
     from funnelkit.models import MODELS
 
     axis = MODELS[loaded.library.model].progress_axis
-    forest = generate_forest(job.forest_settings, job.forest_seed, axis)
+    forest = generate_any_forest(job.forest_settings, job.forest_seed, axis)
     log, error = simulate_flight(loaded.library, forest, loaded.flight_settings, job.planner,
                                  job.wind, job.wind_seed, loaded.geometry)
     metrics = flight_metrics(log, forest=f"seed{job.forest_seed}", library_sha256=loaded.sha256,
@@ -180,11 +180,14 @@ def certify_flown(library, forest, flown) -> list[bool]:
     """For each funnel a flight entered (``log.flown``: index, placement, ...), whether
     the funnel checker certifies it, as placed, to miss every tree and wall of the
     forest."""
-    from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
+    from funnelkit.online.planning.collision import PlacedFunnel, TreeSet
     from funnelkit.online.planning.funnels import FunnelGeometry
+    from funnelkit.online.planning.swept_checker import ObstacleSet
 
     if not flown:
         return []
-    checker = CollisionChecker(FunnelGeometry(library).sections)
+    geometry = FunnelGeometry(library)
+    checker = geometry.checker()
+    known = TreeSet.of(forest) if geometry.dimension == 2 else ObstacleSet.of(forest)
     placed = [PlacedFunnel(int(entry[0]), entry[1]) for entry in flown]
-    return [r.clear for r in checker.check(placed, TreeSet.of(forest))]
+    return [r.clear for r in checker.check(placed, known)]

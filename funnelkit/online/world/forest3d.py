@@ -240,3 +240,13 @@ def generate_forest3d(settings: Forest3DSettings, seed: int) -> Forest3D:
         source=f"seed{seed}",
         progress_axis=0,
     )
+
+
+def generate_any_forest(settings, seed: int, progress_axis: int):
+    """The seeded forest of ``settings``: a 3-D one for :class:`Forest3DSettings`
+    (which progresses along +x), else the 2-D corridor along ``progress_axis``."""
+    if isinstance(settings, Forest3DSettings):
+        return generate_forest3d(settings, seed)
+    from funnelkit.online.world.forest import generate_forest
+
+    return generate_forest(settings, seed, progress_axis)
