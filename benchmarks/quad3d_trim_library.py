@@ -28,7 +28,7 @@ from funnelkit.models.quad3d import Quad3D
 
 #: The cruise speed (m/s) along +x and the sideways / vertical velocities (m/s).
 SPEED = 2.0
-OFFSETS = (-0.4, 0.0, 0.4)
+OFFSETS = (-0.6, 0.0, 0.6)
 #: Fraction of the linear closed loop's guaranteed decay rate rho follows.
 RATE_FRACTION = 0.8
 
@@ -70,8 +70,8 @@ def _composes(Pi, rho_T, ci, Pj, rho_0, cj, free) -> bool:
     return float(np.sqrt(c @ A @ c) + np.sqrt(np.linalg.eigvalsh(L.T @ W @ L)[-1])) <= 1.0
 
 
-def trim_library(duration: float = 1.5, samples: int = 7, rho0: float = 1.2,
-                 offsets=OFFSETS, diagonals: bool = False) -> FunnelLibrary:
+def trim_library(duration: float = 1.5, samples: int = 7, rho0: float = 2.0,
+                 offsets=OFFSETS, diagonals: bool = True) -> FunnelLibrary:
     model = Quad3D()
     u0, K, P, rate = _lqr(model)
     t = np.linspace(0.0, duration, samples)
@@ -84,9 +84,9 @@ def trim_library(duration: float = 1.5, samples: int = 7, rho0: float = 1.2,
         x0 = np.zeros((samples, 12))
         x0[:, :3] = t[:, None] * v
         x0[:, 6:9] = v
-        name = {(0, 0): "straight", (1, 0): "left", (-1, 0): "right", (0, 1): "up",
-                (0, -1): "down"}.get((int(np.sign(vy)), int(np.sign(vz))),
-                                     f"vy{vy:+.1f}_vz{vz:+.1f}")
+        side = {1: "left", 0: "", -1: "right"}[int(np.sign(vy))]
+        level = {1: "up", 0: "", -1: "down"}[int(np.sign(vz))]
+        name = "-".join(p for p in (side, level) if p) or "straight"
         funnels.append(Funnel(
             name=name, t=t, x0=x0, u0=np.tile(u0, (samples, 1)), K=np.tile(K, (samples, 1, 1)),
             S=np.tile(P, (samples, 1, 1)), Sdot=np.zeros((samples, 12, 12)), rho=rho,

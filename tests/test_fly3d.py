@@ -120,7 +120,9 @@ def test_wall_with_a_gap_above_makes_the_plan_climb(trim3d, geometry3d):
     positions = _positions(log)
     over = positions[(positions[:, 0] > 12.0 - 0.3) & (positions[:, 0] < 12.6 + 0.3)]
     assert len(over) and np.all(over[:, 2] > top + geometry3d.body_radius)
-    assert "up" in log.funnels_flown
+    up = geometry3d.model.position[geometry3d.vertical_axis]
+    climbs = {f.name for f in library.funnels if f.x0[-1, up] > f.x0[0, up]}
+    assert climbs & set(log.funnels_flown)
 
 
 def _verdicts(geometry, obstacles, bounds, placements):
