@@ -200,3 +200,14 @@ def test_plot_of_a_3d_flight(trim3d, geometry3d, tmp_path):
     log = Flight(library, forest, fl, "funnel", "zero", 0, geometry=geometry3d).run()
     plot_flight(tmp_path / "flight.png", library, forest, log)
     assert (tmp_path / "flight.png").stat().st_size > 10_000
+
+
+def test_right_of_progress_in_3d_is_horizontal_and_to_the_right(geometry3d):
+    from funnelkit.online.simulation.wind import Wind, right_of
+
+    assert np.allclose(right_of(0, 3, 2), [0.0, -1.0, 0.0])  # flying +x, z up: -y
+    wind = Wind("right", geometry3d.model, seed=3)
+    pushes = np.array([wind.theta(t, None) for t in np.linspace(0.0, 10.0, 200)])
+    radius = geometry3d.model.uncertainty.disturbance_radius
+    assert np.all(np.linalg.norm(pushes, axis=1) <= radius * (1 + 1e-12))
+    assert np.all(pushes[:, 1] < 0.0)  # always a push to the right
