@@ -12,6 +12,7 @@ interval is three LMIs of size ``1 + n + p + k`` (``k`` rows with a remainder).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,6 +42,129 @@ def shell_radii(max_step_change: float) -> tuple[float, float]:
     return 1.0 / (1.0 + max_step_change) ** 2, (1.0 + max_step_change) ** 2
 
 
+@dataclass
+class _QuadraticSweep:
+    """What the sweep has certified so far: the times, the shapes ``M`` (stored
+    ``S``, with ``rho = 1``), the end points, and each interval's diagnostics."""
+
+    times: list
+    M: list
+    ends: list
+    diag: dict = field(default_factory=lambda: {
+        k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")})
+    statuses: list = field(default_factory=list)
+    multipliers: list = field(default_factory=list)
+    attempts: int = 0
+
+    def accept(self, t_b, M_b, b, solution, check) -> None:
+        self.M.append(M_b)
+        self.multipliers.append(solution.multipliers)
+        self.times.append(t_b)
+        self.ends.append(b)
+        self.statuses.append(solution.status)
+        for key, value in (("solve_time_s", solution.solve_time_s),
+                           ("gram_min_eig", check.min_eig), ("residual", check.tolerance),
+                           ("remainder", check.remainder), ("slack", check.slack)):
+            self.diag[key].append(value)
+
+
+def _inlet(model, trajectory, controller, config, where):
+    """``(M_0, rho0, invariant_target)``: the inlet's shape, its level and, for the
+    invariant inlet, the sweep's objective shape."""
+    x0_des = np.asarray(config.x0_des, float)
+    invariant_target = None
+    if config.inlet == "invariant":
+        x0_des, invariant = invariant_inlet(
+            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
+            config.inlet_scale, where=where,
+        )
+        invariant_target = np.linalg.inv(invariant)
+    if config.shape == "free":
+        return x0_des, 1.0, invariant_target
+    rho0 = solve_inlet(controller.S[0], x0_des, where).rho0
+    return controller.S[0] / rho0, rho0, invariant_target
+
+
+def _input_room(nominal, a, M_a, t_a, t_b, limits, knots, knot_step, where):
+    """The room each input has on ``[t_a, t_b]`` (UNLIMITED without limits);
+    NumericalError when the funnel already needs more than the limits allow."""
+    input_min, input_max = limits
+    if input_max is None:
+        return np.full(len(a.u0), UNLIMITED)
+    room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
+    room = np.where(np.isfinite(room), room, UNLIMITED)
+    if np.any(room <= 0.0) or np.any(input_half_width(a.K, M_a) > room + 1e-9):
+        raise NumericalError(
+            where, f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
+            hint="widen the input limits, raise trajectories.input_margin, or lower the "
+            "controller's gains",
+        )
+    return room
+
+
+def _target(model, nominal, config, b, t_b, invariant_target):
+    """The shape the step's objective measures the next funnel against."""
+    if config.shape != "free":
+        return nominal.riccati_shape(t_b)
+    if invariant_target is not None:
+        return invariant_target
+    return model.path_weight(b.x0, np.diag(config.shape_weights))
+
+
+def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where):
+    """One interval's program, solved and re-checked: ``(M_b, solution, check)``,
+    with ``check`` None when the solver found nothing."""
+    r_in, r_out = shell
+    try:
+        program = build_quadratic_interval(
+            model, a, b, M_a, h, r_in=r_in, r_out=r_out, margin=config.gram_margin,
+            target=target, limit_rows=rows, limit_room=room, shape=config.shape,
+        )
+    except (RemainderError, ZeroDivisionError, ValueError) as exc:
+        raise NumericalError(where, f"no remainder bound on [{t_a:.4f}, {t_b:.4f}] s: {exc}",
+                             hint="use funnel.certificate: interval for this model") from None
+    solution = solve_quadratic_interval(program, config.shape)
+    if not solution.found:
+        return None, solution, None
+    M_b = T_inv_sandwich(program.T, solution.Y)
+    check = check_quadratic_interval(model, a, b, M_a, M_b, h, solution.multipliers,
+                                     r_in=r_in, r_out=r_out)
+    return M_b, solution, check
+
+
+def _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock) -> Funnel:
+    """The stored funnel (``S = M``, ``rho = 1``, ``Sdot`` the chords' slopes) with
+    its diagnostics; verified when every interval's slack and the input range are."""
+    input_min, input_max = limits
+    t, M = np.array(sweep.times), np.array(sweep.M)
+    S, rho = M, np.ones(len(t))
+    slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
+    Sdot = np.concatenate([slopes, slopes[-1:]])
+    Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
+    x0 = np.array([e.x0 for e in sweep.ends])
+    u0 = np.array([e.u0 for e in sweep.ends])
+    K = np.array([e.K for e in sweep.ends])
+    within = True
+    if input_max is not None:
+        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
+        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
+    diagnostics = {k: np.array(v) for k, v in sweep.diag.items()}
+    diagnostics.update(
+        solve_status=sweep.statuses, seconds=time.perf_counter() - start_clock,
+        remainder_bound=True, uncertainty_method=config.uncertainty_method, taylor_order=1,
+        certificate="quadratic", shape=config.shape,
+        max_step_change=float(config.max_step_change), sdp_attempts=int(sweep.attempts),
+        inlet_rho0=float(rho0), certificates=np.array(sweep.multipliers),
+    )
+    verified = bool(np.all(diagnostics["slack"] >= 0)) and within
+    return Funnel(
+        name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified,
+        min_gram_eig=float(np.min(diagnostics["gram_min_eig"])),
+        max_residual=float(np.max(diagnostics["residual"])),
+        angular=model.angular, diagnostics=diagnostics,
+    )
+
+
 def fit_funnel_quadratic(
     model,
     trajectory: Trajectory,
@@ -59,79 +183,36 @@ def fit_funnel_quadratic(
     start_clock = time.perf_counter()
     nominal = _Nominal(model, trajectory, controller)
     knots = trajectory.t
-    n = model.n_states
-    r_in, r_out = shell_radii(config.max_step_change)
+    shell = shell_radii(config.max_step_change)
     limited = config.input_limits
-    input_min = np.asarray(model.input_min, float) if limited else None
-    input_max = np.asarray(model.input_max, float) if limited else None
-    x0_des = np.asarray(config.x0_des, float)
-    invariant_target = None
-    if config.inlet == "invariant":
-        x0_des, invariant = invariant_inlet(
-            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
-            config.inlet_scale, where=where,
-        )
-        invariant_target = np.linalg.inv(invariant)
-    if config.shape == "free":
-        M, rho0 = [x0_des], 1.0
-    else:
-        rho0 = solve_inlet(controller.S[0], x0_des, where).rho0
-        M = [controller.S[0] / rho0]
+    limits = (np.asarray(model.input_min, float) if limited else None,
+              np.asarray(model.input_max, float) if limited else None)
+    M_0, rho0, invariant_target = _inlet(model, trajectory, controller, config, where)
     non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
     if not config.chain_margin > 0.0:
         non_cyclic = non_cyclic[:0]
-    chain_rows = np.eye(n)[non_cyclic]
-    chain_room = 1.0 / np.sqrt(np.diag(M[0])[non_cyclic])
-    times, ends = [float(knots[0])], [nominal.end(knots[0])]
-    diag = {k: [] for k in ("solve_time_s", "gram_min_eig", "residual", "remainder", "slack")}
-    statuses, multipliers = [], []
+    chain_rows = np.eye(model.n_states)[non_cyclic]
+    chain_room = 1.0 / np.sqrt(np.diag(M_0)[non_cyclic])
+    sweep = _QuadraticSweep([float(knots[0])], [M_0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
     h_next = float(knots[1] - knots[0]) / 8.0
-    attempts = 0
-    while times[-1] < knots[-1] - 1e-12:
-        t_a = times[-1]
+    while sweep.times[-1] < knots[-1] - 1e-12:
+        t_a = sweep.times[-1]
         following = knots[knots > t_a + 1e-12][0]
         h = min(h_next, following - t_a)
         if following - (t_a + h) < 0.25 * h:
             h = following - t_a
         t_b = t_a + h
-        a, b = ends[-1], nominal.end(t_b)
-        if input_max is not None:
-            room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
-            room = np.where(np.isfinite(room), room, UNLIMITED)
-            if np.any(room <= 0.0) or np.any(input_half_width(a.K, M[-1]) > room + 1e-9):
-                raise NumericalError(
-                    where, f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
-                    hint="widen the input limits, raise trajectories.input_margin, or lower the "
-                    "controller's gains",
-                )
-        else:
-            room = np.full(model.n_inputs, UNLIMITED)
+        a, b = sweep.ends[-1], nominal.end(t_b)
+        room = _input_room(nominal, a, sweep.M[-1], t_a, t_b, limits, knots, knot_step, where)
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
         rows = np.vstack([b.K, chain_rows])
         room = np.concatenate([room, taper * chain_room])
-        if config.shape != "free":
-            target = nominal.riccati_shape(t_b)
-        elif invariant_target is not None:
-            target = invariant_target
-        else:
-            target = model.path_weight(b.x0, np.diag(config.shape_weights))
-        try:
-            program = build_quadratic_interval(
-                model, a, b, M[-1], h, r_in=r_in, r_out=r_out, margin=config.gram_margin,
-                target=target, limit_rows=rows, limit_room=room, shape=config.shape,
-            )
-        except (RemainderError, ZeroDivisionError, ValueError) as exc:
-            raise NumericalError(where, f"no remainder bound on [{t_a:.4f}, {t_b:.4f}] s: {exc}",
-                                 hint="use funnel.certificate: interval for this model") from None
-        solution = solve_quadratic_interval(program, config.shape)
-        attempts += 1
-        check = None
-        if solution.found:
-            M_b = T_inv_sandwich(program.T, solution.Y)
-            check = check_quadratic_interval(model, a, b, M[-1], M_b, h, solution.multipliers,
-                                             r_in=r_in, r_out=r_out)
+        target = _target(model, nominal, config, b, t_b, invariant_target)
+        M_b, solution, check = _certify_step(model, a, b, sweep.M[-1], h, t_a, t_b, config,
+                                             shell, target, rows, room, where)
+        sweep.attempts += 1
         if check is None or not check.verified:
             if STEP_SHRINK * h < h_min:
                 raise NumericalError(
@@ -142,45 +223,11 @@ def fit_funnel_quadratic(
                 )
             h_next = STEP_SHRINK * h
             continue
-        M.append(M_b)
-        multipliers.append(solution.multipliers)
-        times.append(t_b)
-        ends.append(b)
-        statuses.append(solution.status)
-        for key, value in (("solve_time_s", solution.solve_time_s),
-                           ("gram_min_eig", check.min_eig), ("residual", check.tolerance),
-                           ("remainder", check.remainder), ("slack", check.slack)):
-            diag[key].append(value)
+        sweep.accept(t_b, M_b, b, solution, check)
         h_next = min(STEP_GROWTH * h, knot_step)
         if progress is not None:
             progress(float(t_b / knots[-1]))
-    t, M = np.array(times), np.array(M)
-    S, rho = M, np.ones(len(t))
-    slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
-    Sdot = np.concatenate([slopes, slopes[-1:]])
-    Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
-    x0 = np.array([e.x0 for e in ends])
-    u0 = np.array([e.u0 for e in ends])
-    K = np.array([e.K for e in ends])
-    within = True
-    if input_max is not None:
-        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
-        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
-    diagnostics = {k: np.array(v) for k, v in diag.items()}
-    diagnostics.update(
-        solve_status=statuses, seconds=time.perf_counter() - start_clock, remainder_bound=True,
-        uncertainty_method=config.uncertainty_method, taylor_order=1, certificate="quadratic",
-        shape=config.shape, max_step_change=float(config.max_step_change),
-        sdp_attempts=int(attempts), inlet_rho0=float(rho0),
-        certificates=np.array(multipliers),
-    )
-    verified = bool(np.all(diagnostics["slack"] >= 0)) and within
-    return Funnel(
-        name=name, t=t, x0=x0, u0=u0, K=K, S=S, Sdot=Sdot, rho=rho, verified=verified,
-        min_gram_eig=float(np.min(diagnostics["gram_min_eig"])),
-        max_residual=float(np.max(diagnostics["residual"])),
-        angular=model.angular, diagnostics=diagnostics,
-    )
+    return _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock)
 
 
 def recheck_funnel_quadratic(model, funnel: Funnel, multipliers, max_step_change: float,
