@@ -340,3 +340,40 @@ def test_the_prune_agrees_with_qp7_solved_for_every_pair(lib, sections, seed):
         # QP_REL of it, the prune's within MARGIN_GAP.
         assert pruned.margin <= solved.margin * (1 + QP_REL) + QP_ABS
         assert pruned.margin >= solved.margin * (1 - MARGIN_GAP) - QP_ABS
+
+
+@given(seeds, st.sampled_from(["prune", "qp"]))
+@settings(max_examples=30, deadline=None)
+def test_the_verdict_does_not_depend_on_the_margin_cap(lib, sections, seed, mode):
+    """The margin cap only scales the boxes: hit or clear is the same with any cap
+    as without one (the boxes bound the same pushed-out polygon as QP (7)).
+    Triangles (sharp corners) near grown look-ahead rows, one tree at a time."""
+    rng = np.random.default_rng(seed)
+    F = len(lib.funnels)
+    f = int(rng.integers(F))
+    funnel = lib.funnels[f]
+    pose = (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-math.pi, math.pi))
+    placement = place(funnel.x0[0], pose, lib.placement, PLANE_HEADING)
+    row = int(sections.look_ahead(int(rng.integers(F)), f)) if rng.random() < 0.7 else f
+    placed = [PlacedFunnel(row, placement, shift=rng.uniform(0, 1.0), turn=rng.uniform(0, 0.1))]
+    checker = CollisionChecker(sections, mode=mode)
+    for _ in range(6):
+        t = rng.uniform(funnel.t[0], funnel.t[-1])
+        centre = placement.to_world(funnel.interpolate("x0", t)[:2]) + rng.normal(size=2) * 1.5
+        tree = random_polygon(rng, centre, rng.uniform(0.1, 0.8), k=3)
+        trees = TreeSet.of(Forest(0, OPEN, [tree]))
+        verdict = checker.check(placed, trees)[0].clear
+        for cap in (1.0, 2.0, 9.0):
+            result = checker.check(placed, trees, margin_cap=cap)[0]
+            assert result.clear == verdict, (cap, tree)
+            assert not result.clear or 1.0 <= result.margin <= cap
+
+
+def test_a_sharp_corner_pushed_out_lies_beyond_the_grown_bounding_disc(lib, sections):
+    """A triangle's corners move by ``eps / cos(half the turn)`` when its edges are
+    pushed out by ``eps``: the boxes' disc must reach them."""
+    tree = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.2]])
+    trees = TreeSet.of(Forest(0, OPEN, [tree]))
+    bx, by = trees.pack[0, :3, 5], trees.pack[0, :3, 6]
+    assert trees.stretch[0] == pytest.approx(np.max(np.hypot(bx, by)))
+    assert trees.stretch[0] > 2.0  # the corners at 0 and 1 turn by about 158 degrees

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from test_online_collision import funnel_min_ratio, random_polygon
 
@@ -131,6 +131,8 @@ def brute_force_keys(lib, sections, checker, x, trees, cap, look_ahead, preview,
 
 
 @given(seeds)
+@example(seed=2017)  # the look-ahead verdict used to depend on the margin cap
+@example(seed=3100047)
 @settings(max_examples=15, deadline=None)
 def test_the_choice_is_the_best_acceptable_sequence_by_brute_force(lib, geometry, sections, seed):
     rng = np.random.default_rng(seed)
@@ -265,3 +267,26 @@ def test_the_inlet_test_is_the_funnel_placed_at_the_state(lib, geometry, seed):
     for f, value in zip(lib.funnels, values):
         placement = place(f.x0[0], tuple(x[:3]), lib.placement, PLANE_HEADING)
         assert np.isclose(value, f.value(placement.to_own(x), 0.0) / f.rho[0], rtol=1e-9)
+
+
+def test_seed_2017_look_ahead_verdict_is_the_same_with_and_without_a_margin_cap(
+    lib, geometry, sections
+):
+    """Regression (seed 2017 of the brute-force test): funnel 2 after 2, look-ahead
+    row 14, was clear with no cap or cap 1 and a hit on tree 0 with cap 2, 4 or 9,
+    because the boxes padded by a disc of radius r + eps while QP (7) used the tree
+    with its edges pushed out by eps, whose corners lie beyond that disc."""
+    rng = np.random.default_rng(2017)
+    x = random_state(rng)
+    trees = TreeSet.of(random_forest(rng, x, int(rng.integers(2, 9))))
+    first = place(lib.funnels[2].x0[0], tuple(x[:3]), lib.placement, PLANE_HEADING)
+    end = first.to_world(lib.funnels[2].x0[-1])
+    second = PlacedFunnel(
+        int(sections.look_ahead(2, 2)),
+        place(lib.funnels[2].x0[0], end[:3], lib.placement, PLANE_HEADING),
+    )
+    for mode in ("prune", "qp"):
+        checker = CollisionChecker(sections, mode=mode)
+        verdicts = {cap: checker.check([second], trees, cap)[0].clear
+                    for cap in (None, 1.0, 2.0, 4.0, 9.0)}
+        assert len(set(verdicts.values())) == 1, (mode, verdicts)

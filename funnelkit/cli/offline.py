@@ -74,7 +74,11 @@ def build(
         None, "-o", "--output", help="output .h5 (default: libraries/<config name>.h5)"
     ),
     jobs: int = typer.Option(
-        1, "--jobs", "-j", parser=ascii_int(1, MAX_JOBS), help="build funnels in N parallel processes"
+        1,
+        "--jobs",
+        "-j",
+        parser=ascii_int(1, MAX_JOBS),
+        help="build funnels in N parallel processes",
     ),
     resume: bool = typer.Option(
         False, "--resume", help="reuse funnels an interrupted build finished"

@@ -3,11 +3,15 @@
 Every decision is exact or conservative, never a guess (``V*`` is the least
 ``V`` over the tree, QP (7); a pair is clear iff ``V*/rho >= 1``):
 
-1. *Boxes.*  A tree's bounding disc, moved into the funnel's own frame, is
-   tested against the bounding box of the whole funnel and then of each swept
-   section (:mod:`sections`).  Pairs whose boxes miss are clear (for the
-   margin objective, boxes are scaled by ``sqrt(margin_cap)``, so a miss means
-   ``V*/rho >= margin_cap``).
+1. *Boxes.*  A disc containing the tree with its edges pushed out by ``eps``
+   (the polygon every later stage works on, see below), moved into the
+   funnel's own frame, is tested against the bounding box of the whole funnel
+   and then of each swept section (:mod:`sections`).  Pairs whose boxes miss
+   are clear (for the margin objective, boxes are scaled by
+   ``sqrt(margin_cap)``, so a miss means ``V*/rho >= margin_cap``; a
+   candidate that only the scaled box lets through is clear for the same
+   reason at scale 1, so it can lower a margin but never be a hit: the
+   verdict does not depend on ``margin_cap``).
 2. *Separating half-planes.*  Each edge of the tree gives a half-plane that
    contains it; :func:`qp.halfplane_bound` turns it into a lower bound on
    ``V*/rho``.  Bound ``>= 1``: clear.
@@ -48,7 +52,13 @@ distance ``r`` by ``2 r sin(turn / 2) <= r turn``).  If the grown section
 misses ``tree (+) disc(eps)``, every placement within those errors misses the
 tree.  Every stage works on one and the same polygon, the tree with its
 edges pushed out by ``eps`` (a superset of the grown tree; its corners move
-to ``v_k + eps b_k``), so the prune and QP (7) answer the same question.
+to ``v_k + eps b_k``), so the boxes, the prune and QP (7) answer the same
+question.  The boxes' disc is the tree's bounding disc grown by
+``eps * stretch`` (``stretch = max_k |b_k| >= 1``, :attr:`TreeSet.stretch`),
+not by ``eps``: a pushed corner lies ``eps |b_k|`` from its corner, and
+``|b_k| = 1 / cos(half the turn at corner k) > 1``, so with ``disc(r + eps)``
+a section could miss the disc and still meet the polygon, and whether a pair
+was a hit depended on how large the boxes were (on ``margin_cap``).
 """
 
 from __future__ import annotations
@@ -203,6 +213,16 @@ class TreeSet:
         """The number of known trees (the walls are not counted)."""
         return len(self.index)
 
+    @property
+    def stretch(self) -> np.ndarray:
+        """``(T,)``: ``max_k |b_k|``, how far a corner moves when every edge is
+        pushed out by 1; the tree with its edges pushed out by ``eps`` lies in
+        its bounding disc grown by ``eps * stretch``."""
+        if not len(self.index):
+            return np.ones(0)
+        push = np.hypot(self.pack[..., 5], self.pack[..., 6])
+        return np.max(np.where(self.edge_mask, push, 1.0), axis=1)
+
 
 @dataclass(frozen=True)
 class CheckResult:
@@ -343,12 +363,15 @@ class CollisionChecker:
         """Trees: boxes, then the cheap bounds of stages A-C, then QPs (stage D)."""
         want_margin = margin_cap is not None
         threshold = cap if want_margin else 1.0
-        box, whole = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
+        scale = float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0
+        box, whole = self._boxes(scale)
         near = self._near_pairs(batch, trees, whole)
         if near is None:
             return
         qi, ti, cx, cy = near
-        fq, sp, eps, pi, mi = self._candidate_sections(batch, trees, qi, ti, cx, cy, box)
+        fq, sp, eps, pi, mi, beyond = self._candidate_sections(
+            batch, trees, qi, ti, cx, cy, box, self._boxes(1.0)[0] if scale > 1.0 else None
+        )
         if not len(pi):
             return
         own = trees_in_own_frame(batch, trees, qi, ti)
@@ -356,18 +379,22 @@ class CollisionChecker:
         if self.mode == "qp":
             self._solve_all(
                 pi, mi, cand.q, cand.tree, fq, cand.nx, cand.ny, cand.beta, cand.mask, cand.dx,
-                cand.dy, margin_cap, margin, hit, worst,
+                cand.dy, margin_cap, margin, hit, worst, beyond,
             )
             return
         spread, lb_edge, lower, inside = segment_and_edge_bounds(cand)
-        self._mark_hits(inside, cand.q, cand.tree, cand.section, hit, worst)
+        # Candidates beyond the unscaled boxes are certified clear by them:
+        # V*/rho >= 1 (rounding in the other bounds must not make them hits).
+        lower = np.where(beyond, np.maximum(lower, 1.0), lower)
+        self._mark_hits(inside[~beyond[inside]], cand.q, cand.tree, cand.section, hit, worst)
         keep = np.flatnonzero(~hit[cand.q] & (lower < threshold))
         if not len(keep):
             return
         cand = cand.take(keep)
-        spread, lb_edge, lower = spread[keep], lb_edge[keep], lower[keep]
+        spread, lb_edge, lower, beyond = spread[keep], lb_edge[keep], lower[keep], beyond[keep]
         lower, upper = vertex_and_foot_bounds(cand, own, spread, lb_edge, lower)
-        self._mark_hits(np.flatnonzero(upper < 1.0), cand.q, cand.tree, cand.section, hit, worst)
+        self._mark_hits(np.flatnonzero((upper < 1.0) & ~beyond), cand.q, cand.tree, cand.section,
+                        hit, worst)
         self._solve_undecided(cand, fq[cand.pair], lower, upper, threshold, want_margin, margin,
                               hit, worst)
 
@@ -383,10 +410,9 @@ class CollisionChecker:
         ry = trees.centers[None, :, 1] - py[:, None]
         cx = cos[:, None] * rx - sin[:, None] * ry + sx[:, None]  # (Q, T)
         cy = sin[:, None] * rx + cos[:, None] * ry + sy[:, None]
-        pad = (
-            trees.radii[None, :]
-            + (self._grow_max[f] + batch.shift + batch.spin * self._reach_max[f])[:, None]
-        )
+        pad = trees.radii[None, :] + trees.stretch[None, :] * (
+            self._grow_max[f] + batch.shift + batch.spin * self._reach_max[f]
+        )[:, None]
         w = whole[f]
         near = (
             (cx >= w[:, 0, None] - pad)
@@ -400,29 +426,35 @@ class CollisionChecker:
             return None
         return qi, ti, cx, cy
 
-    def _candidate_sections(self, batch, trees, qi, ti, cx, cy, box):
-        """The sections of each near pair whose box (grown by ``eps``, the
-        placement's shift and spin) meets the tree disc, from the first interval
-        on: ``(fq, sp, eps, pi, mi)``, the pairs' rows, packed sections and
-        ``eps`` ``(P, M)``, and the candidates' pair and section indices."""
+    def _candidate_sections(self, batch, trees, qi, ti, cx, cy, box, unscaled=None):
+        """The sections of each near pair whose box meets the tree's disc grown
+        by ``eps * stretch`` (``eps``: the row's growth, the placement's shift and
+        spin), from the first interval on: ``(fq, sp, eps, pi, mi, beyond)``, the
+        pairs' rows, packed sections and ``eps`` ``(P, M)``, the candidates' pair
+        and section indices, and ``(C,)`` whether the ``unscaled`` boxes (if
+        given) miss the disc: those candidates are clear, ``V*/rho >= 1``."""
         f = batch.row
         fq = f[qi]
         M = int(self._count[fq].max())  # sections beyond are padding for these rows
         sp = self._pack[fq, :M]  # (P, M, columns)
         eps = sp[..., GROW] + batch.shift[qi, None] + batch.spin[qi, None] * sp[..., REACH]
-        pad_s = trees.radii[ti][:, None] + eps
-        b = box[fq, :M]
+        pad_s = trees.radii[ti][:, None] + trees.stretch[ti][:, None] * eps
         ccx, ccy = cx[qi, ti][:, None], cy[qi, ti][:, None]
-        cand = (
-            (ccx >= b[..., 0] - pad_s)
-            & (ccx <= b[..., 2] + pad_s)
-            & (ccy >= b[..., 1] - pad_s)
-            & (ccy <= b[..., 3] + pad_s)
-            & (sp[..., IEND] >= batch.first_interval[qi][:, None])
-        )
+
+        def meets(b):
+            return (
+                (ccx >= b[..., 0] - pad_s)
+                & (ccx <= b[..., 2] + pad_s)
+                & (ccy >= b[..., 1] - pad_s)
+                & (ccy <= b[..., 3] + pad_s)
+            )
+
+        cand = meets(box[fq, :M]) & (sp[..., IEND] >= batch.first_interval[qi][:, None])
         pi, mi = np.nonzero(cand)
         self.stats.candidates += len(pi)
-        return fq, sp, eps, pi, mi
+        if unscaled is None:
+            return fq, sp, eps, pi, mi, np.zeros(len(pi), dtype=bool)
+        return fq, sp, eps, pi, mi, ~meets(unscaled[fq, :M])[pi, mi]
 
     def _solve_undecided(self, cand: Candidates, cf, lower, upper, threshold, want_margin,
                          margin, hit, worst):
@@ -537,10 +569,12 @@ class CollisionChecker:
                 worst[todo[q]] = (T + k, m)
 
     def _solve_all(
-        self, pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst
+        self, pi, mi, cq, ct, fq, nxc, nyc, beta, mask, dx, dy, margin_cap, margin, hit, worst,
+        beyond,
     ):
         """Mode ``qp``: QP (7) with OSQP for every pair the boxes leave (no other
-        shortcut), each verdict from its certificate."""
+        shortcut), each verdict from its certificate (``beyond``: clear by the
+        unscaled boxes, at least 1)."""
         for c in range(len(pi)):
             q = cq[c]
             if hit[q]:
@@ -555,6 +589,8 @@ class CollisionChecker:
                 np.array([dx[c, 0], dy[c, 0]]),
                 certify=True,
             )
+            if beyond[c]:
+                value = max(value, 1.0)
             if value < 1.0:
                 hit[q] = True
                 worst[q] = (ct[c], mi[c])
