@@ -1,9 +1,10 @@
 """What a funnel library must satisfy, however it was stored: the cross-field
 checks of the schema (README, "The library file") on a :class:`FunnelLibrary`.
 
-:func:`funnelkit.libschema.library_from_raw` runs them after the typed reading
-of a file, and :func:`funnelkit.libio.write_library` before writing one, so
-nothing is written that the reader would refuse.  Each failure is one
+:func:`funnelkit.libio.read_library` runs them after the typed reading of a
+file (:func:`funnelkit.libschema.library_from_raw`), and
+:func:`funnelkit.libio.write_library` before writing one, so nothing is
+written that the reader would refuse.  Each failure is one
 LibraryFormatError naming the field.
 """
 
@@ -14,8 +15,8 @@ import hashlib
 import numpy as np
 
 from funnelkit.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.libfields import attr_label
 from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.libschema import attr_label
 from funnelkit.limits import MAX_YAML_CHARS
 
 

@@ -209,6 +209,7 @@ def read_library(path) -> FunnelLibrary:
     one-line LibraryFormatError naming the field."""
     import h5py
 
+    from funnelkit.libcheck import check_library
     from funnelkit.libschema import library_from_raw
 
     path = Path(path)
@@ -228,7 +229,9 @@ def read_library(path) -> FunnelLibrary:
         raise
     except (KeyError, OSError, ValueError, TypeError, RuntimeError) as exc:
         raise LibraryFormatError(path, f"unreadable library ({exc})".replace("\n", " ")) from None
-    return library_from_raw(root, path)
+    library = library_from_raw(root, path)
+    check_library(library, path)
+    return library
 
 
 def _is_text_list(value) -> bool:

@@ -12,20 +12,23 @@ text as text; nothing is coerced (the string ``"False"`` is not false, and
 required, and nothing outside the schema is accepted, except scalar
 diagnostics on a funnel and numeric ``/extras``.
 
-:func:`funnelkit.libcheck.check_library` then checks what does not depend on
-how the file typed its values; :func:`funnelkit.libio.write_library` runs it
-too, so nothing is written that the reader would refuse.
+:func:`funnelkit.libio.read_library` then runs
+:func:`funnelkit.libcheck.check_library`, the checks that do not depend on how
+the file typed its values (this module does not: it only reads);
+:func:`funnelkit.libio.write_library` runs them too, so nothing is written that
+the reader would refuse.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError, checked_array
+from funnelkit.arrays import ArrayValidationError
 from funnelkit.errors import LibraryFormatError, shown
+from funnelkit.libfields import Fields as _Fields
+from funnelkit.libfields import RawDataset, RawGroup, attr_label, kind_of
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
 
@@ -54,135 +57,6 @@ DIAGNOSTIC_ATTRS = {
 }
 NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 SHA256 = re.compile(r"^[0-9a-f]{64}$")
-
-
-@dataclass
-class RawDataset:
-    """An HDF5 dataset, read: its value and attributes."""
-
-    value: np.ndarray
-    attrs: dict = field(default_factory=dict)
-
-
-@dataclass
-class RawGroup:
-    """An HDF5 group, read: its attributes and members (groups or datasets)."""
-
-    attrs: dict = field(default_factory=dict)
-    members: dict = field(default_factory=dict)
-
-
-# -- typed values ------------------------------------------------------------------
-
-
-def _kind(value) -> str:
-    """How a stored value looks, for "expected ..., found ..." (never a whole array)."""
-    if isinstance(value, np.ndarray) and value.ndim > 0:
-        return f"an array of shape {value.shape} ({value.dtype})"
-    if isinstance(value, RawGroup):
-        return "a group"
-    if isinstance(value, (bool, np.bool_)):
-        return f"the boolean {bool(value)}"
-    if isinstance(value, (bytes, np.bytes_)):
-        return f"bytes {shown(bytes(value))}"
-    if isinstance(value, np.generic):
-        value = value.item()
-    return f"{type(value).__name__} {shown(value)}"
-
-
-def attr_label(owner: str, key: str) -> str:
-    """How messages name an attribute: ``'/model' attribute 'wind_set'``."""
-    return f"'{owner}' attribute '{key}'"
-
-
-class _Fields:
-    """Typed getters whose errors name the file and the field."""
-
-    def __init__(self, where):
-        self.where = where
-
-    def fail(self, name: str, problem: str) -> LibraryFormatError:
-        return LibraryFormatError(self.where, f"{name}: {problem}")
-
-    def attr(self, node, key: str, owner: str):
-        label = attr_label(owner, key)
-        if key not in node.attrs:
-            raise LibraryFormatError(self.where, f"missing {label} (the schema requires it)")
-        return node.attrs[key], label
-
-    def text(self, value, name: str, choices=None) -> str:
-        if isinstance(value, (bytes, np.bytes_)):
-            try:
-                value = bytes(value).decode("utf-8")
-            except UnicodeDecodeError:
-                raise self.fail(name, "expected UTF-8 text") from None
-        if not isinstance(value, str):
-            raise self.fail(name, f"expected text, found {_kind(value)}")
-        if choices is not None and value not in choices:
-            raise self.fail(name, f"expected one of {', '.join(choices)}, found {shown(value)}")
-        return str(value)
-
-    def boolean(self, value, name: str) -> bool:
-        if isinstance(value, np.ndarray) and value.shape == () and value.dtype == bool:
-            value = value[()]
-        if not isinstance(value, (bool, np.bool_)):
-            raise self.fail(name, f"expected a boolean (HDF5 bool), found {_kind(value)}")
-        return bool(value)
-
-    def integer(self, value, name: str, minimum=None) -> int:
-        if isinstance(value, np.ndarray) and value.shape == ():
-            value = value[()]
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-            raise self.fail(name, f"expected an integer, found {_kind(value)}")
-        if minimum is not None and value < minimum:
-            raise self.fail(name, f"expected an integer >= {minimum}, found {int(value)}")
-        return int(value)
-
-    def real(self, value, name: str, *, finite: bool = True, minimum=None) -> float:
-        if isinstance(value, np.ndarray) and value.shape == ():
-            value = value[()]
-        if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (int, float, np.integer, np.floating)
-        ):
-            raise self.fail(name, f"expected a number, found {_kind(value)}")
-        value = float(value)
-        if finite and not np.isfinite(value):
-            raise self.fail(name, f"expected a finite number, found {value}")
-        if minimum is not None and not value >= minimum:
-            raise self.fail(name, f"expected a number >= {minimum:g}, found {value:g}")
-        return value
-
-    def reals(self, value, name: str, shape: tuple, *, finite: bool = True, **checks) -> np.ndarray:
-        """A real array (float or integer dtype, not bool or text) of ``shape``."""
-        if isinstance(value, RawDataset):
-            value = value.value
-        if not isinstance(value, np.ndarray):
-            value = np.asarray(value) if isinstance(value, (int, float, np.number)) else value
-        if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu":
-            raise self.fail(name, f"expected real numbers, found {_kind(value)}")
-        try:
-            return checked_array(name, value, shape, finite=finite, **checks)
-        except ArrayValidationError as exc:
-            raise LibraryFormatError(self.where, str(exc)) from None
-
-    def strings(self, value, name: str) -> list[str]:
-        if isinstance(value, RawDataset):
-            value = value.value
-        if not isinstance(value, np.ndarray) or value.ndim != 1 or value.dtype.kind not in "OSU":
-            raise self.fail(name, f"expected a list of text, found {_kind(value)}")
-        return [self.text(v, f"{name}[{k}]") for k, v in enumerate(value)]
-
-    def dataset(self, group: RawGroup, key: str, owner: str) -> RawDataset:
-        node = group.members.get(key)
-        if not isinstance(node, RawDataset):
-            found = "missing" if node is None else "a group, not a dataset"
-            raise self.fail(f"{owner}/{key}", f"{found} (the schema requires a dataset)")
-        return node
-
-    def only(self, names, allowed, owner: str, what: str) -> None:
-        unknown = sorted(set(names) - set(allowed))
-        if unknown:
-            raise self.fail(f"'{owner}' {what} '{unknown[0]}'", "not part of the library schema")
 
 
 # -- the file ---------------------------------------------------------------------
@@ -313,7 +187,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
     angular_value, angular_name = f.attr(group, "angular", owner)
     if not isinstance(angular_value, np.ndarray) or angular_value.dtype.kind not in "biu" \
             or angular_value.shape != (n,) or not np.all(np.isin(angular_value, (0, 1))):
-        raise f.fail(angular_name, f"expected {n} flags 0 or 1, found {_kind(angular_value)}")
+        raise f.fail(angular_name, f"expected {n} flags 0 or 1, found {kind_of(angular_value)}")
     diagnostics = {}
     for key, value in group.attrs.items():
         if key in FUNNEL_ATTRS:
@@ -322,7 +196,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
         if key in DIAGNOSTIC_ATTRS:
             diagnostics[key] = _diagnostic_attr(f, value, label, key)
         elif isinstance(value, np.ndarray) and value.ndim > 0:
-            raise f.fail(label, f"expected a scalar diagnostic, found {_kind(value)}")
+            raise f.fail(label, f"expected a scalar diagnostic, found {kind_of(value)}")
         else:
             diagnostics[key] = value.item() if hasattr(value, "item") else value
     for key, node in group.members.items():
@@ -331,7 +205,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
         label = f"{owner}/{key}"
         if not isinstance(node, RawDataset) or node.value.ndim != 1 or len(node.value) > N:
             raise f.fail(label, f"expected a per-step diagnostic of at most {N} entries, found "
-                                f"{_kind(node.value if isinstance(node, RawDataset) else node)}")
+                                f"{kind_of(node.value if isinstance(node, RawDataset) else node)}")
         if key in DIAGNOSTIC_DATASETS or node.value.dtype.kind in "fiu":
             diagnostics[key] = f.reals(node, label, (None,), finite=False)
         else:
@@ -380,7 +254,7 @@ def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
             if node.value.dtype.kind not in "biu" or node.value.shape != (F, F) \
                     or not np.all(np.isin(node.value, (0, 1))):
                 raise f.fail(name, f"expected ({F}, {F}) entries 0 or 1, found "
-                                   f"{_kind(node.value)}")
+                                   f"{kind_of(node.value)}")
             out[key] = node.value
         elif key == "composable_margin":
             out[key] = f.reals(node, name, (F, F), finite=False)
@@ -390,7 +264,8 @@ def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
 
 
 def library_from_raw(root: RawGroup, where) -> FunnelLibrary:
-    """The validated library of a file read into raw nodes (see the module docstring)."""
+    """The typed library of a file read into raw nodes (see the module docstring);
+    the cross-field checks are :func:`funnelkit.libcheck.check_library`'s."""
     f = _Fields(where)
     version = _header(f, root)
     model = _model_fields(f, root)
@@ -408,7 +283,4 @@ def library_from_raw(root: RawGroup, where) -> FunnelLibrary:
         )
     except ArrayValidationError as exc:
         raise LibraryFormatError(where, f"/model: {exc}") from None
-    from funnelkit.libcheck import check_library
-
-    check_library(library, where)
     return library

@@ -213,7 +213,7 @@ class Model(ABC):
     @abstractmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The model's parameters from a build config's ``parameters:`` and
-        ``uncertainty:`` sections (:class:`funnelkit.config._Section` objects:
+        ``uncertainty:`` sections (:class:`funnelkit.config_section.Section` objects:
         ``number``, ``integer``, ``choice``; unknown keys are refused after)."""
 
     # -- geometry -------------------------------------------------------------------

@@ -84,7 +84,7 @@ class Quad2D(Model):
     @classmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The ``parameters:`` and ``uncertainty:`` sections of a build config
-        (:class:`funnelkit.config._Section`), read and checked."""
+        (:class:`funnelkit.config_section.Section`), read and checked."""
         out = {key: parameters.number(key, DEFAULTS[key], positive=True)
                for key in ("m", "l", "J", "g")}
         out["disturbance_radius"] = uncertainty.number(

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
-from funnelkit.config import _Section
+from funnelkit.config_section import Section as _Section
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import (
     MAX_COORDINATE_M,

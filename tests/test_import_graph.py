@@ -1,0 +1,130 @@
+"""funnelkit's modules import each other without cycles (docs: LAYOUT.md).
+
+The graph is read from the source with :mod:`ast`, not by importing: an edge
+``a -> b`` for every ``import`` or ``from ... import`` in module ``a`` that names
+module ``b`` (or a name defined in ``b``), at the top level or inside a
+function.  Importing a package's submodule runs the package's ``__init__``
+first; that implicit edge is left out (funnelkit's ``__init__`` files import
+nothing of funnelkit's that would close a loop, and the explicit edges from
+them are in the graph).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "funnelkit"
+
+
+def module_names() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _is_type_checking(node) -> bool:
+    test = node.test
+    return isinstance(node, ast.If) and (
+        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
+
+
+def _imports(tree: ast.Module, top_level_only: bool):
+    """The import statements that run: ``if TYPE_CHECKING:`` blocks never do,
+    function bodies only when called (left out with ``top_level_only``)."""
+    found = []
+
+    def visit(node):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            found.append(node)
+            return
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if top_level_only and isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            return
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def import_graph(top_level_only: bool = False) -> dict[str, set[str]]:
+    modules = module_names()
+    graph = {name: set() for name in modules}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        tree = ast.parse(path.read_text(), str(path))
+        for node in _imports(tree, top_level_only):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            else:
+                base = node.module or ""
+                if node.level:
+                    anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(anchor + ([base] if base else []))
+                targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+                           for alias in node.names]
+            for target in targets:
+                while target and target not in modules:  # a name inside a module
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` as a list of modules (first repeated last), or None."""
+    state, stack = {}, []
+
+    def visit(node):
+        state[node] = "open"
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "open":
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = "done"
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None
+
+
+def test_the_graph_is_read_correctly():
+    graph = import_graph()
+    assert "funnelkit.errors" in graph["funnelkit.config"]
+    assert "funnelkit.config_section" in graph["funnelkit.online.settings"]
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_cycle_at_the_top_level():
+    assert find_cycle(import_graph(top_level_only=True)) is None
+
+
+def test_no_import_cycle_even_through_imports_inside_functions():
+    assert find_cycle(import_graph()) is None
+
+
+def test_the_two_cycles_layout_names_are_cut():
+    graph = import_graph()
+    assert "funnelkit.config" not in graph["funnelkit.online.settings"]
+    assert "funnelkit.libschema" not in graph["funnelkit.libcheck"]
+    assert "funnelkit.libcheck" not in graph["funnelkit.libschema"]
