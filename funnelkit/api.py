@@ -4,7 +4,7 @@ inside it and which input to apply.
 
     library = load("plane2d")              # a shipped library by name, or a path
     planner = Planner(library)
-    plan = planner.replan(state, obstacles, walls=(-15.0, 15.0))   # None: no safe plan
+    plan = planner.replan(state, obstacles, walls=(-15.0, 15.0), start_edge=0.0)  # None: none
     u = plan.first.control(state, t)        # t: seconds since entering the funnel
 
 This module is a thin layer over the stages the CLI uses: :func:`build` runs
@@ -51,7 +51,7 @@ from funnelkit.online.settings import (
     settings_from_config_text,
 )
 from funnelkit.online.world.forest import Forest
-from funnelkit.online.world.walls import wall_halfplanes
+from funnelkit.online.world.walls import start_edge_halfplane, wall_halfplanes
 
 #: A time this far (s) outside ``[0, duration]`` is taken as the nearer end.
 TIME_TOL = 1e-9
@@ -351,12 +351,15 @@ class Plan:
         return tuple(f.name for f in self.funnels)
 
 
-def known_obstacles(obstacles, walls=None, axis: int = 0) -> TreeSet:
+def known_obstacles(obstacles, walls=None, axis: int = 0, start_edge=None) -> TreeSet:
     """Obstacles as the collision checker reads them: ``obstacles``, convex
-    polygons listed counter-clockwise (``(k, 2)`` vertex arrays, metres), and
+    polygons listed counter-clockwise (``(k, 2)`` vertex arrays, metres),
     ``walls = (lo, hi)``, the half-planes ``p[axis] <= lo`` and ``p[axis] >= hi``
     (``None``: no walls; ``axis`` 0 for the plane's sides, 1 for the
-    quadrotor's floor and ceiling, the model's lateral axis)."""
+    quadrotor's floor and ceiling, the model's lateral axis), and
+    ``start_edge``, the start edge on the other axis (the direction of
+    progress): what reaches behind it is refused, as ``funnelkit fly`` refuses
+    it at its forest's lower bound (``None``: no start edge)."""
     if isinstance(obstacles, (str, bytes)):
         obstacles = None  # a string is iterable, but no list of polygons
     try:
@@ -377,7 +380,12 @@ def known_obstacles(obstacles, walls=None, axis: int = 0) -> TreeSet:
                                 f"{shown(list(walls))}")
         bounds = (x_min, x_max, 0.0, 1.0) if axis == 0 else (0.0, 1.0, x_min, x_max)
         rows = wall_halfplanes(bounds, axis)
-    return dataclasses.replace(trees, walls=rows)
+    edge = np.zeros((0, 3))
+    if start_edge is not None:
+        (start,) = checked_array("start_edge", [start_edge], (1,))
+        edge = start_edge_halfplane((start, start, start, start), 1 - axis)
+    # The placeholder forest's own start edge (its bounds) is not the caller's.
+    return dataclasses.replace(trees, walls=rows, start_edge=edge)
 
 
 class Planner:
@@ -420,13 +428,16 @@ class Planner:
             s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
         )
 
-    def replan(self, state, obstacles, walls=None) -> Plan | None:
+    def replan(self, state, obstacles, walls=None, start_edge=None) -> Plan | None:
         """The preferred acceptable sequence of funnels from world state ``state``
-        around ``obstacles`` and ``walls`` (see :func:`known_obstacles`), or
-        ``None`` when no sequence is acceptable (the state is in no funnel's
-        inlet, or every sequence meets an obstacle)."""
+        around ``obstacles``, ``walls`` and ``start_edge`` (see
+        :func:`known_obstacles`; with a forest's side bounds and lower progress
+        bound, the plan ``funnelkit fly`` makes there), or ``None`` when no
+        sequence is acceptable (the state is in no funnel's inlet, or every
+        sequence meets an obstacle)."""
         x = self.library.checked_state(state)
-        result = self._planner.replan(x, known_obstacles(obstacles, walls, self._lateral))
+        trees = known_obstacles(obstacles, walls, self._lateral, start_edge)
+        result = self._planner.replan(x, trees)
         plan = result.plan
         if plan is None:
             return None
@@ -437,10 +448,11 @@ class Planner:
         return Plan(tuple(funnels), plan.guaranteed, plan.depth, plan.progress, plan.margin,
                     result.seconds)
 
-    def is_clear(self, funnel: PlannedFunnel, obstacles, walls=None, t: float = 0.0) -> bool:
-        """Is ``funnel``, exactly where it is placed, clear of ``obstacles`` and
-        ``walls`` from the sample interval holding time ``t`` on (the part still
-        to fly)?  Certified: ``True`` holds between samples too."""
+    def is_clear(self, funnel: PlannedFunnel, obstacles, walls=None, t: float = 0.0,
+                 start_edge=None) -> bool:
+        """Is ``funnel``, exactly where it is placed, clear of ``obstacles``,
+        ``walls`` and ``start_edge`` from the sample interval holding time ``t``
+        on (the part still to fly)?  Certified: ``True`` holds between samples too."""
         if not isinstance(funnel, PlannedFunnel) or funnel.library is not self.library:
             raise ArgumentError(
                 "funnel", "expected a PlannedFunnel of this planner's library (from replan or "
@@ -450,7 +462,7 @@ class Planner:
         times = funnel.funnel.t
         interval = int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
         step = PlanStep(funnel.index, funnel.placement)
-        trees = known_obstacles(obstacles, walls, self._lateral)
+        trees = known_obstacles(obstacles, walls, self._lateral, start_edge)
         return self._planner.check_plan([step], trees, interval)[0]
 
 

@@ -378,3 +378,44 @@ def test_the_cli_builds_through_the_same_function(library, tmp_path, monkeypatch
     assert code == 0 and out.exists() and f"wrote {out}" in stdout
     assert f"warning: unverified funnel(s): {funnels[1].name}" in stderr
     assert not funnelkit.load(out).data.funnels[1].verified
+
+
+# -- the start edge: the API plans as fly does -------------------------------------
+
+
+def test_replan_with_walls_and_start_edge_plans_as_fly_does(library, planner):
+    """``fly`` checks against ``TreeSet.of(forest)``: the forest's trees, its side
+    walls and its start edge.  ``replan(walls=, start_edge=)`` with the forest's
+    bounds must choose the same funnels at the same placements; without a
+    start edge nothing is refused for reaching behind it (the placeholder
+    forest's own bounds do not leak in)."""
+    from funnelkit.online.planning.collision import TreeSet
+    from funnelkit.online.world.forest import Forest
+
+    forest = Forest(goal_y=60.0, bounds=(*WALLS, 0.0, 60.0), obstacles=tuple(OBSTACLES))
+    trees = TreeSet.of(forest)
+    assert len(trees.start_edge) == 1
+    fly_planner = planner._planner
+    edge_mattered = False
+    for x in (START, [2.0, 0.5, 0.0, 0.0], [-3.0, 0.2, math.pi, 0.0],
+              [1.0, 0.0, math.pi / 2 - 0.3, 0.0], [0.0, 3.0, math.pi / 2, 0.0],
+              [0.0, -1.0, math.pi / 2, 0.0]):
+        x = np.array(x, dtype=float)
+        expected = fly_planner.replan(x, trees).plan
+        plan = planner.replan(x, OBSTACLES, walls=WALLS, start_edge=0.0)
+        if expected is None:
+            assert plan is None
+        else:
+            assert [f.index for f in plan.funnels] == [s.funnel for s in expected.steps]
+            for f, s in zip(plan.funnels, expected.steps):
+                assert f.placement == s.placement
+            assert plan.guaranteed == expected.guaranteed and plan.depth == expected.depth
+            assert planner.is_clear(plan.first, OBSTACLES, walls=WALLS, start_edge=0.0)
+        free = planner.replan(x, OBSTACLES, walls=WALLS)
+        edge_mattered |= (free is None) != (plan is None) or (
+            plan is not None and [f.index for f in free.funnels] != [f.index for f in plan.funnels]
+        )
+    assert edge_mattered  # behind the edge: fly refuses every plan, the API did not
+    assert not len(funnelkit.api.known_obstacles(OBSTACLES, WALLS).start_edge)
+    with pytest.raises(funnelkit.FunnelkitError, match="start_edge"):
+        planner.replan(START, OBSTACLES, walls=WALLS, start_edge=float("nan"))
