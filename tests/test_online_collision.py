@@ -377,3 +377,16 @@ def test_a_sharp_corner_pushed_out_lies_beyond_the_grown_bounding_disc(lib, sect
     bx, by = trees.pack[0, :3, 5], trees.pack[0, :3, 6]
     assert trees.stretch[0] == pytest.approx(np.max(np.hypot(bx, by)))
     assert trees.stretch[0] > 2.0  # the corners at 0 and 1 turn by about 158 degrees
+
+
+def test_near_keeps_a_tree_whose_pushed_out_corners_reach_in(lib, sections):
+    """``TreeSet.near`` drops only trees no check can meet: with trees grown by
+    ``eps``, a tree's pushed-out corners reach ``eps * (stretch - 1)`` beyond
+    its bounding disc grown by ``eps`` (the planner's radius includes ``eps``)."""
+    tree = np.array([[5.0, 0.0], [6.0, 0.0], [5.5, 0.2]])
+    trees = TreeSet.of(Forest(0, OPEN, [tree]))
+    position = np.zeros(2)
+    radius = float(np.hypot(*trees.centers[0])) - trees.radii[0] - 0.05  # just short of it
+    assert trees.stretch[0] > 2.0
+    assert len(trees.near(position, radius)) == 0
+    assert len(trees.near(position, radius, eps=0.1)) == 1

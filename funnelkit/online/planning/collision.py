@@ -196,11 +196,13 @@ class TreeSet:
             start_edge=forest.start_edge,
         )
 
-    def near(self, position, radius: float) -> TreeSet:
+    def near(self, position, radius: float, eps: float = 0.0) -> TreeSet:
         """The trees whose bounding discs come within ``radius`` of ``position``
-        (the walls are kept): what a check that reaches no further needs."""
+        (the walls are kept): what a check that reaches no further, its trees
+        grown by at most ``eps`` (included in ``radius``), needs.  A tree's
+        pushed-out corners reach ``eps * (stretch - 1)`` beyond that."""
         gap = np.hypot(self.centers[:, 0] - position[0], self.centers[:, 1] - position[1])
-        keep = np.flatnonzero(gap - self.radii <= radius)
+        keep = np.flatnonzero(gap - self.radii - eps * (self.stretch - 1.0) <= radius)
         if len(keep) == len(self.index):
             return self
         return TreeSet(

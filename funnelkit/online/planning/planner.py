@@ -121,6 +121,17 @@ def sequence_reach(sections: LibrarySections, depth: int) -> float:
     return (depth - 1) * length + reach + errors
 
 
+def largest_eps(sections: LibrarySections, levels) -> float:
+    """The largest distance ``eps`` (m) any check of ``levels`` grows a tree by
+    (:mod:`collision`: the row's ``grow`` plus ``shift + spin * reach``)."""
+    grow = np.max(np.where(sections.valid, sections.grow, 0.0), axis=1)
+    reach = np.max(np.where(sections.valid, sections.reach, 0.0), axis=1)
+    rows = [(lv["row"], lv["shift"], lv["spin"]) for lv in levels]
+    rows += [levels[0]["next"]] if levels and "next" in levels[0] else []
+    return max((float(np.max(grow[r] + sh + sp * reach[r])) for r, sh, sp in rows if len(r)),
+               default=0.0)
+
+
 def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]:
     """The plan steps from the root to ``leaf`` of the last level (parent links)."""
     steps = []
@@ -257,9 +268,10 @@ class FunnelPlanner:
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
-        trees = trees.near(x[:2], self.reach)  # no checked funnel reaches the others
         inlet = self.geometry.admits(x)
         levels = self.sequence_tree(x, inlet)
+        # No checked funnel reaches the others, not even their pushed-out corners.
+        trees = trees.near(x[:2], self.reach, largest_eps(self.sections, levels))
         H = self.horizon
         plan, acceptable = None, 0
         if len(levels) >= H and len(levels[H - 1]["funnel"]):
