@@ -218,10 +218,12 @@ def test_the_nominal_baseline_prefers_clearance_and_ignores_funnels(lib, geometr
 
 
 @given(seeds)
+@example(seed=23607)  # the path goes behind the start edge (y < -10)
 @settings(max_examples=40, deadline=None)
 def test_path_clearance_against_dense_sampling(seed):
     """The vectorised clearance of a polyline is its distance to the trees and
-    walls minus PATH_TOL, by dense sampling of the polyline (an independent oracle)."""
+    walls minus PATH_TOL, by dense sampling of the polyline (an independent
+    oracle); 0 if it goes behind the start edge."""
     rng = np.random.default_rng(seed)
     polygons = [
         random_polygon(rng, rng.normal(size=2) * 2, rng.uniform(0.3, 1.5)) for _ in range(3)
@@ -235,6 +237,8 @@ def test_path_clearance_against_dense_sampling(seed):
     dense = np.concatenate([a + s * (b - a) for a, b in zip(path[:-1], path[1:])])
     wall = np.min(np.minimum(dense[:, 0] + 6.0, 6.0 - dense[:, 0]))
     truth = max(0.0, min(wall, min(distance_to_polygon(p, dense).min() for p in polygons)))
+    if dense[:, 1].min() < -10.0:  # behind the start edge: refused, not ranked
+        truth = 0.0
     got = path_clearance(path[None], trees, cap=100.0)[0]
     assert abs(got - max(truth - PATH_TOL, 0.0)) < 2e-3 * (1 + np.abs(path).max())
 
