@@ -552,10 +552,17 @@ class CollisionChecker:
         """Mode ``qp``: QP (7) with OSQP (one row) for every section whose box
         meets the wall pushed out by ``eps``, each verdict from its certificate."""
         want_margin = margin_cap is not None
-        box, _ = self._boxes(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
         origin = np.concatenate([col[OX], col[OY], col[OX], col[OY]], axis=-1)
-        rel = box[f, : origin.shape[1]] - origin  # (Q, M, 4): lo x, lo y, hi x, hi y
-        lowest = box_support_min(nxm, nym, rel[..., None, :])  # (Q, M, W)
+
+        def lowest_at(scale):
+            box, _ = self._boxes(scale)
+            rel = box[f, : origin.shape[1]] - origin  # (Q, M, 4): lo x, lo y, hi x, hi y
+            return box_support_min(nxm, nym, rel[..., None, :])  # (Q, M, W)
+
+        lowest = lowest_at(float(np.sqrt(max(cap, 1.0))) if want_margin else 1.0)
+        # Sections whose unscaled box misses the wall are clear (V*/rho >= 1) by
+        # the box alone: with a cap they may lower the margin, never be hits.
+        beyond = lowest_at(1.0) > beta if want_margin else np.zeros_like(lowest, dtype=bool)
         mask = np.ones(1, dtype=bool)
         for q, m, k in zip(*np.nonzero(active[..., None] & (lowest <= beta))):
             if hit[todo[q]]:
@@ -563,6 +570,8 @@ class CollisionChecker:
             normal = np.array([[nxm[q, 0, k], nym[q, 0, k]]])
             value = self._solve(f[q], m, normal, beta[q, m, k : k + 1], mask,
                                 np.array([col[DX][q, m, 0], col[DY][q, m, 0]]), certify=True)
+            if beyond[q, m, k]:
+                value = max(value, 1.0)
             if value < 1.0:
                 hit[todo[q]] = True
                 worst[todo[q]] = (T + k, m)
