@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
-from funnelkit.config import _Section
+from funnelkit.config_section import Section as _Section
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import (
     MAX_COORDINATE_M,
@@ -213,6 +213,50 @@ def parse_flight_settings(data) -> FlightSettings:
     return settings
 
 
+@dataclass(frozen=True)
+class Forest3DSettings:
+    """A generated 3-D forest (metres).  The flight starts at the origin,
+    ``start_height_m`` above the floor; obstacles stand in ``x in [clear_zone_m,
+    length_m]`` (progress along +x), ``|y| <= width_m / 2``.  ``density_per_m2``:
+    obstacles per m^2 of that floor, a ``trunk_fraction`` of them trunks."""
+
+    length_m: float = 40.0
+    width_m: float = 12.0
+    height_m: float = 6.0
+    start_height_m: float = 3.0
+    clear_zone_m: float = 4.0
+    start_margin_m: float = 2.0
+    density_per_m2: float = 0.08
+    trunk_fraction: float = 0.5
+    trunk_radius_m: tuple[float, float] = (0.2, 0.5)
+    vertices: tuple[int, int] = (5, 8)
+    branch_length_m: tuple[float, float] = (1.5, 4.0)
+    branch_thickness_m: tuple[float, float] = (0.2, 0.6)
+    goal_m: float | None = None
+
+    def __post_init__(self):
+        def need(ok, key, problem):
+            if not ok:
+                raise ConfigError(f"forest.{key}", problem)
+
+        for key in ("length_m", "width_m", "height_m", "start_height_m", "start_margin_m"):
+            value = getattr(self, key)
+            need(math.isfinite(value) and value > 0, key, f"expected a positive number, "
+                 f"found {value!r}")
+        need(0 <= self.clear_zone_m < self.length_m, "clear_zone_m",
+             "expected 0 <= clear_zone_m < length_m")
+        need(self.start_height_m < self.height_m, "start_height_m",
+             "expected the start below the ceiling (start_height_m < height_m)")
+        need(0 <= self.density_per_m2 <= 100, "density_per_m2", "expected 0 to 100 per m^2")
+        need(0 <= self.trunk_fraction <= 1, "trunk_fraction", "expected a fraction in [0, 1]")
+        for key in ("trunk_radius_m", "branch_length_m", "branch_thickness_m"):
+            lo, hi = getattr(self, key)
+            need(0 < lo <= hi, key, f"expected 0 < low <= high, found [{lo!r}, {hi!r}]")
+        need(3 <= self.vertices[0] <= self.vertices[1] <= 64, "vertices",
+             "expected 3 <= low <= high <= 64")
+        need(self.goal_m is None or 0 < self.goal_m, "goal_m", "expected a goal ahead (> 0)")
+
+
 def forest_dimension_of(data) -> int:
     """How many position coordinates the config's ``model:`` flies in (2 without one)."""
     from funnelkit.models import MODELS
@@ -225,8 +269,6 @@ def parse_forest3d_settings(data):
     """The ``forest:`` section of a 3-D model's config: the fields of
     :class:`~funnelkit.online.world.forest3d.Forest3DSettings` (which validates them)."""
     import dataclasses
-
-    from funnelkit.online.world.forest3d import Forest3DSettings
 
     section = _Section(data, "forest")
     values = {}

@@ -13,21 +13,16 @@ from matplotlib.patches import Patch
 
 from funnelkit.library import FunnelLibrary
 from funnelkit.plots.common import WALL_BAND_M, WALL_COLOR, draw_walls, save_figure
+from funnelkit.plots.flight_style import (
+    DPI,
+    FUNNEL_ALPHA,
+    FUNNEL_COLOR,
+    KNOWN_COLOR,
+    OUTCOME_COLORS,
+    PATH_COLOR,
+    UNKNOWN_COLOR,
+)
 from funnelkit.plots.library import projected_ellipse
-
-DPI = 130
-FUNNEL_COLOR = "tab:blue"
-FUNNEL_ALPHA = 0.12
-KNOWN_COLOR = "0.25"
-UNKNOWN_COLOR = "0.8"
-PATH_COLOR = "tab:red"
-OUTCOME_COLORS = {
-    "goal": "tab:green",
-    "collision": "tab:red",
-    "left_forest": "tab:brown",
-    "no_safe_plan": "tab:orange",
-    "timeout": "tab:purple",
-}
 
 
 def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:

@@ -13,7 +13,7 @@ from scipy.spatial import ConvexHull
 
 from funnelkit.library import FunnelLibrary
 from funnelkit.plots.common import save_figure
-from funnelkit.plots.flight import (
+from funnelkit.plots.flight_style import (
     DPI,
     FUNNEL_ALPHA,
     FUNNEL_COLOR,

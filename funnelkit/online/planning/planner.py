@@ -122,6 +122,17 @@ def sequence_reach(sections: LibrarySections, depth: int, dimension: int = 2) ->
     return (depth - 1) * length + reach + errors
 
 
+def largest_eps(sections: LibrarySections, levels) -> float:
+    """The largest distance ``eps`` (m) any check of ``levels`` grows a tree by
+    (:mod:`collision`: the row's ``grow`` plus ``shift + spin * reach``)."""
+    grow = np.max(np.where(sections.valid, sections.grow, 0.0), axis=1)
+    reach = np.max(np.where(sections.valid, sections.reach, 0.0), axis=1)
+    rows = [(lv["row"], lv["shift"], lv["spin"]) for lv in levels]
+    rows += [levels[0]["next"]] if levels and "next" in levels[0] else []
+    return max((float(np.max(grow[r] + sh + sp * reach[r])) for r, sh, sp in rows if len(r)),
+               default=0.0)
+
+
 def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]:
     """The plan steps from the root to ``leaf`` of the last level (parent links)."""
     steps = []
@@ -259,10 +270,11 @@ class FunnelPlanner:
         started = time.perf_counter()
         margin_mode = self.objective == "margin"
         cap = self.margin_cap if margin_mode else None
-        # No checked funnel reaches the others.
-        trees = trees.near(self.geometry.positions(x), self.reach)
         inlet = self.geometry.admits(x)
         levels = self.sequence_tree(x, inlet)
+        # No checked funnel reaches the others, not even their pushed-out corners.
+        eps = largest_eps(self.sections, levels) if self.sections.grows_trees else 0.0
+        trees = trees.near(self.geometry.positions(x), self.reach, eps)
         H = self.horizon
         plan, acceptable = None, 0
         if len(levels) >= H and len(levels[H - 1]["funnel"]):

@@ -70,6 +70,9 @@ class LibrarySections:
     ``duration`` and the outlet extents are per library funnel.
     """
 
+    #: The checks grow the trees (by ``eps``), not the funnels: see :func:`planner.largest_eps`.
+    grows_trees = True
+
     names: tuple[str, ...]
     start: np.ndarray  # (F, 4) x0[0] of each funnel (per library funnel)
     end: np.ndarray  # (F, 4) x0[-1]

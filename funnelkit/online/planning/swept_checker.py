@@ -51,8 +51,10 @@ class ObstacleSet:
                    np.asarray(forest.centers, float)[idx].reshape(-1, d),
                    np.asarray(forest.radii, float)[idx], np.asarray(forest.walls, float))
 
-    def near(self, position, radius: float) -> ObstacleSet:
-        """The obstacles whose bounding spheres come within ``radius`` of ``position``."""
+    def near(self, position, radius: float, eps: float = 0.0) -> ObstacleSet:
+        """The obstacles whose bounding spheres come within ``radius`` of ``position``.
+        ``eps`` is the 2-D tree set's growth: the swept check grows the funnel's
+        shadows instead (:class:`SweptLibrary`), never an obstacle, so it is 0 here."""
         gap = np.linalg.norm(self.centers - np.asarray(position, float), axis=1) - self.radii
         keep = np.flatnonzero(gap <= radius)
         if len(keep) == len(self.index):
@@ -70,6 +72,9 @@ class SweptLibrary:
     ``reach (F, 1)`` (``valid`` all true): how far any point of a row's shadow
     lies from its start (m); ``outlet_shift (F,)``: the largest position error of
     a successor's start; ``outlet_turn``: zeros (no turning placement)."""
+
+    #: The look-ahead grows the shadows, not the obstacles (unlike :class:`LibrarySections`).
+    grows_trees = False
 
     def __init__(self, library, position, body_radius: float, start_error):
         funnels = library.funnels
