@@ -95,6 +95,9 @@ class FunnelConfig:
     #: (it replaces x0_des; :func:`funnelkit.offline.inlet.invariant_inlet`).
     inlet: str = "box"
     inlet_scale: float = 2.0
+    #: Per state: a push added to the invariant inlet's disturbance directions
+    #: (state units / s; None: none), for states the disturbance does not reach.
+    inlet_floor: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -426,6 +429,8 @@ def _parse_funnel(fu: _Section, cls) -> FunnelConfig:
         mirror=fu.boolean("mirror", True),
         inlet=fu.choice("inlet", ("box", "invariant"), "box"),
         inlet_scale=fu.number("inlet_scale", 2.0, positive=True),
+        inlet_floor=(tuple(fu.vector("inlet_floor", n, [0.0] * n))
+                     if "inlet_floor" in fu.data else None),
     )
     if min(funnel.shape_weights) <= 0:
         raise ConfigError("funnel.shape_weights", "expected positive weights")

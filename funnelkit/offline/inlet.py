@@ -77,7 +77,7 @@ def disturbance_matrix(model, x0: np.ndarray) -> np.ndarray:
 
 
 def invariant_inlet(model, x0, u0, K, weights, scale: float,
-                    where: str = "inlet") -> tuple[np.ndarray, np.ndarray]:
+                    where: str = "inlet", floor=None) -> tuple[np.ndarray, np.ndarray]:
     """The inlet shape ``P`` (``X0_des = {xbar' P xbar <= 1}``) from the robust
     invariant ellipsoid of the linearised closed loop at ``(x0, u0)``, gain ``K``.
 
@@ -90,6 +90,10 @@ def invariant_inlet(model, x0, u0, K, weights, scale: float,
     funnel certifies is decided, and re-checked, by the sweep.  (Keeping only
     the non-position block, or rounding the ellipsoid, let the pitch grow in
     the quadrotor's sweep.)
+    ``floor`` (per state, state units / s, or None) adds a push of that size
+    on each state's derivative to ``E``: the quadrotor's yaw is not reached by
+    the disturbance, so without it the ellipsoid is flat there.
+
     Returns ``(P, X)``: the inlet's shape and the invariant ellipsoid's ``X``.
     """
     import cvxpy as cp
@@ -98,6 +102,9 @@ def invariant_inlet(model, x0, u0, K, weights, scale: float,
     A, B, _ = model.linearize(np.asarray(x0, float), np.asarray(u0, float))
     Acl = A - B @ np.asarray(K, float)
     E = disturbance_matrix(model, x0)
+    if floor is not None and np.any(np.asarray(floor, float) > 0.0):
+        floor = np.asarray(floor, float)
+        E = np.hstack([E, np.diag(floor)[:, floor > 0.0]])
     W = np.diag(np.asarray(weights, float))
     best = None
     for alpha in INVARIANT_ALPHAS:

@@ -69,7 +69,7 @@ def fit_funnel_quadratic(
     if config.inlet == "invariant":
         x0_des, invariant = invariant_inlet(
             model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
-            config.inlet_scale, where=where,
+            config.inlet_scale, where=where, floor=config.inlet_floor,
         )
         invariant_target = np.linalg.inv(invariant)
     if config.shape == "free":

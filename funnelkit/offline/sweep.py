@@ -194,7 +194,7 @@ def _inlet_shape(model, trajectory: Trajectory, controller: Controller, config, 
     if config.inlet == "invariant":
         x0_des, invariant = invariant_inlet(
             model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
-            config.inlet_scale, where=where,
+            config.inlet_scale, where=where, floor=config.inlet_floor,
         )
         # Half-widths measured along the invariant ellipsoid's axes: the funnel
         # is kept near the shape that the closed loop can hold.

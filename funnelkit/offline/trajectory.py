@@ -84,15 +84,18 @@ def build_collocation(
     """Assemble the collocation problem for one library entry (no solver involved).
 
     The initial guess interpolates the states on a straight line and takes
-    ``T`` = chord length / nominal speed, clipped to ``duration_bounds``.
+    ``T`` = chord length / nominal speed, clipped to ``duration_bounds``; the
+    chord is measured over the model's position axes, however many.
     """
     start = np.asarray(config.start, dtype=float)
     end = np.asarray(spec.end, dtype=float)
     N = config.samples
     theta = np.asarray(model.nominal_theta(), dtype=float)
     speed = float(model.guess_speed(start, end))
-    i, j = model.position
-    chord = float(np.hypot(end[i] - start[i], end[j] - start[j]))
+    # Any number of position axes; np.hypot.reduce of two is np.hypot itself,
+    # so the 2-D libraries are unchanged to the bit.
+    axes = list(model.position)
+    chord = float(np.hypot.reduce(end[axes] - start[axes]))
     lo, hi = config.duration_bounds
     T_guess = float(np.clip(chord / speed, lo, hi))
     s = np.linspace(0.0, 1.0, N)[:, None]
