@@ -13,7 +13,7 @@ model: quad3d
 
 uncertainty:
   # m/s^2, a world-frame ball (see the README, "How the 3-D library is made").
-  disturbance_radius: 0.1
+  disturbance_radius: 0.05
 
 trajectories:
   start: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -22,7 +22,7 @@ trajectories:
   input_min: [0.0, 0.0, 0.0, 0.0]
   input_max: [3.8, 3.8, 3.8, 3.8]
   input_margin: 0.2
-  state_bounds: {roll: 0.5, pitch: 0.5}
+  state_bounds: {roll: 0.25, pitch: 0.25, rolldot: 1.0, pitchdot: 1.0}
   duration_bounds: [2.0, 3.0]   # at least 4 m at 2 m/s: straight flight is the trim
   defect_tol: 1.0e-6
   library:
