@@ -12,7 +12,8 @@
 model: quad3d
 
 uncertainty:
-  # m/s^2, a world-frame ball (see the README, "How the 3-D library is made").
+  # m/s^2, a world-frame ball (README, "The 12-state quadrotor's library": the
+  # lane changes are refused at 0.1 with 21 knots, certified at 0.05).
   disturbance_radius: 0.05
 
 trajectories:
@@ -31,10 +32,6 @@ trajectories:
     - {name: right05,    end: [4.0, -0.5,  0.0, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
     - {name: left10,     end: [4.0,  1.0,  0.0, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
     - {name: right10,    end: [4.0, -1.0,  0.0, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
-    - {name: up05,       end: [4.0,  0.0,  0.5, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
-    - {name: down05,     end: [4.0,  0.0, -0.5, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
-    - {name: left05up05, end: [4.0,  0.5,  0.5, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
-    - {name: right05down05, end: [4.0, -0.5, -0.5, 0, 0, 0, 2.0, 0, 0, 0, 0, 0]}
 
 controller:
   Q: [10.0, 10.0, 10.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]
