@@ -32,8 +32,10 @@ from funnelkit.offline.sweep import (
     UNLIMITED,
     T_inv_sandwich,
     _Nominal,
+    chord_arrays,
     input_half_width,
     input_room,
+    inputs_within,
 )
 
 
@@ -135,19 +137,8 @@ def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, ro
 def _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock) -> Funnel:
     """The stored funnel (``S = M``, ``rho = 1``, ``Sdot`` the chords' slopes) with
     its diagnostics; verified when every interval's slack and the input range are."""
-    input_min, input_max = limits
-    t, M = np.array(sweep.times), np.array(sweep.M)
-    S, rho = M, np.ones(len(t))
-    slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
-    Sdot = np.concatenate([slopes, slopes[-1:]])
-    Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
-    x0 = np.array([e.x0 for e in sweep.ends])
-    u0 = np.array([e.u0 for e in sweep.ends])
-    K = np.array([e.K for e in sweep.ends])
-    within = True
-    if input_max is not None:
-        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
-        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
+    t, x0, u0, K, S, Sdot, rho = chord_arrays(sweep.times, sweep.M, sweep.ends)
+    within = inputs_within(name, (t, x0, u0, K, S, Sdot, rho), *limits)
     diagnostics = {k: np.array(v) for k, v in sweep.diag.items()}
     diagnostics.update(
         solve_status=sweep.statuses, seconds=time.perf_counter() - start_clock,

@@ -288,24 +288,37 @@ def _certify_interval(model, config, st, a: EndPoint, b: EndPoint, M_a, h: float
     return program, solution, M_b, check
 
 
-def _swept_funnel(name, model, config, sweep: _Sweep, rho0: float, input_min, input_max,
-                  start_clock: float) -> Funnel:
-    """The certified samples as a :class:`Funnel`, with the sweep's diagnostics."""
-    t = np.array(sweep.times)
-    M = np.array(sweep.M)
-    # What is certified is M(t), linear between samples; S = M and rho = 1
-    # store exactly that (S and rho both linear with S / rho = M would not be).
-    S, rho = M, np.ones(len(t))
+def chord_arrays(times, M, ends) -> tuple:
+    """``(t, x0, u0, K, S, Sdot, rho)`` of a sweep's certified shapes ``M`` at
+    ``times`` and their end points.  What is certified is ``M(t)``, linear between
+    samples; ``S = M`` and ``rho = 1`` store exactly that (``S`` and ``rho`` both
+    linear with ``S / rho = M`` would not be), and ``Sdot`` is each chord's slope."""
+    t = np.array(times)
+    S = np.array(M)
+    rho = np.ones(len(t))
     slopes = np.diff(S, axis=0) / np.diff(t)[:, None, None]
     Sdot = np.concatenate([slopes, slopes[-1:]])
     Sdot = 0.5 * (Sdot + np.swapaxes(Sdot, 1, 2))
-    x0 = np.array([e.x0 for e in sweep.ends])
-    u0 = np.array([e.u0 for e in sweep.ends])
-    K = np.array([e.K for e in sweep.ends])
-    within = True
-    if input_max is not None:
-        lo, hi = Funnel(name, t, x0, u0, K, S, Sdot, rho).input_range()
-        within = bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
+    x0 = np.array([e.x0 for e in ends])
+    u0 = np.array([e.u0 for e in ends])
+    K = np.array([e.K for e in ends])
+    return t, x0, u0, K, S, Sdot, rho
+
+
+def inputs_within(name, arrays, input_min, input_max) -> bool:
+    """Whether the funnel of ``arrays`` (:func:`chord_arrays`) demands only inputs
+    within the limits on every interval (True without limits)."""
+    if input_max is None:
+        return True
+    lo, hi = Funnel(name, *arrays).input_range()
+    return bool(np.all(lo >= input_min - 1e-9) and np.all(hi <= input_max + 1e-9))
+
+
+def _swept_funnel(name, model, config, sweep: _Sweep, rho0: float, input_min, input_max,
+                  start_clock: float) -> Funnel:
+    """The certified samples as a :class:`Funnel`, with the sweep's diagnostics."""
+    t, x0, u0, K, S, Sdot, rho = chord_arrays(sweep.times, sweep.M, sweep.ends)
+    within = inputs_within(name, (t, x0, u0, K, S, Sdot, rho), input_min, input_max)
     diagnostics = {k: np.array(v) for k, v in sweep.diag.items()}
     diagnostics.update(
         solve_status=sweep.statuses,
