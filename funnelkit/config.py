@@ -119,9 +119,6 @@ class BuildConfig:
         return hashlib.sha256(self.text.encode()).hexdigest()
 
 
-# The typed getters live in funnelkit.config_section (shared with online.settings).
-_Section = Section
-
 
 # -- the loader -----------------------------------------------------------------
 
@@ -135,7 +132,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     from funnelkit.yamltext import load_yaml
 
     data = load_yaml(text, where)
-    root = _Section(data, "")
+    root = Section(data, "")
     model = root.choice("model", MODELS, "plane2d")
     cls = MODEL_CLASSES[model]
     parameters = _parse_parameters(root, cls)
@@ -163,7 +160,7 @@ def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     )
 
 
-def _parse_parameters(root: _Section, cls) -> dict:
+def _parse_parameters(root: Section, cls) -> dict:
     """The model's parameters from ``uncertainty:`` and ``parameters:``."""
     unc = root.sub("uncertainty", {})
     par = root.sub("parameters", {})
@@ -178,7 +175,7 @@ def _parse_parameters(root: _Section, cls) -> dict:
     return parameters
 
 
-def _parse_trajectories(tr: _Section, cls, model: str) -> TrajectoryConfig:
+def _parse_trajectories(tr: Section, cls, model: str) -> TrajectoryConfig:
     n, m = len(cls.state_names), len(cls.input_names)
     defaults = cls.config_defaults
     specs = _parse_trajectory_specs(tr, n)
@@ -205,7 +202,7 @@ def _parse_trajectories(tr: _Section, cls, model: str) -> TrajectoryConfig:
     return trajectories
 
 
-def _parse_trajectory_specs(tr: _Section, n: int) -> list[TrajectorySpec]:
+def _parse_trajectory_specs(tr: Section, n: int) -> list[TrajectorySpec]:
     """``trajectories.library``: named trajectory ends, names simple and unique."""
     library = tr.get("library")
     if not isinstance(library, list) or not library:
@@ -217,7 +214,7 @@ def _parse_trajectory_specs(tr: _Section, n: int) -> list[TrajectorySpec]:
         )
     specs, names = [], set()
     for k, item in enumerate(library):
-        s = _Section(item, f"trajectories.library[{k}]")
+        s = Section(item, f"trajectories.library[{k}]")
         name = s.get("name")
         if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
             raise ConfigError(
@@ -232,7 +229,7 @@ def _parse_trajectory_specs(tr: _Section, n: int) -> list[TrajectorySpec]:
     return specs
 
 
-def _parse_input_limits(tr: _Section, m: int) -> tuple[list, list]:
+def _parse_input_limits(tr: Section, m: int) -> tuple[list, list]:
     """``input_bound`` (symmetric, the default) or ``input_min`` and ``input_max``."""
     if "input_bound" in tr.data or not ("input_min" in tr.data or "input_max" in tr.data):
         bound = tr.number("input_bound", 20.0, positive=True)
@@ -243,14 +240,14 @@ def _parse_input_limits(tr: _Section, m: int) -> tuple[list, list]:
     return input_min, input_max
 
 
-def _parse_state_bounds(tr: _Section, cls, model: str) -> dict:
+def _parse_state_bounds(tr: Section, cls, model: str) -> dict:
     """``trajectories.state_bounds`` by state name, then the model's own keys
     (e.g. ``psidot_bound``) for the states it bounds and the mapping does not."""
     bounds_data = tr.get("state_bounds", {})
     if not isinstance(bounds_data, dict):
         raise ConfigError("trajectories.state_bounds", "expected a mapping of state names to "
                           "bounds")
-    sb = _Section(bounds_data, "trajectories.state_bounds")
+    sb = Section(bounds_data, "trajectories.state_bounds")
     state_bounds = {}
     for name in sorted(bounds_data, key=str):
         if name not in cls.state_names:
@@ -264,7 +261,7 @@ def _parse_state_bounds(tr: _Section, cls, model: str) -> dict:
     return state_bounds
 
 
-def _parse_controller(co: _Section, cls) -> ControllerConfig:
+def _parse_controller(co: Section, cls) -> ControllerConfig:
     n, m = len(cls.state_names), len(cls.input_names)
     defaults = cls.config_defaults
     controller = ControllerConfig(
@@ -280,7 +277,7 @@ def _parse_controller(co: _Section, cls) -> ControllerConfig:
     return controller
 
 
-def _parse_x0_des(fu: _Section, n: int, default: list) -> np.ndarray:
+def _parse_x0_des(fu: Section, n: int, default: list) -> np.ndarray:
     """``funnel.x0_des``: half-widths (a diagonal shape) or a full matrix."""
     x0_des = fu.get("x0_des", default)
     if (
@@ -295,7 +292,7 @@ def _parse_x0_des(fu: _Section, n: int, default: list) -> np.ndarray:
     return fu.matrix("x0_des", n)
 
 
-def _parse_funnel(fu: _Section, cls) -> FunnelConfig:
+def _parse_funnel(fu: Section, cls) -> FunnelConfig:
     n = len(cls.state_names)
     defaults = cls.config_defaults
     rho0 = fu.get("rho0", None)
@@ -370,7 +367,7 @@ def _check_choices_agree(cls, model: str, parameters: dict, funnel: FunnelConfig
         )
 
 
-def _passthrough_sections(root: _Section) -> dict:
+def _passthrough_sections(root: Section) -> dict:
     """The ``forest:`` and ``flight:`` mappings, kept as written for the library."""
     extra = {}
     for name in PASSTHROUGH_SECTIONS:

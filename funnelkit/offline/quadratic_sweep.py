@@ -18,7 +18,6 @@ import numpy as np
 
 from funnelkit.errors import NumericalError
 from funnelkit.library import Controller, Funnel, Trajectory
-from funnelkit.offline.inlet import invariant_inlet, solve_inlet
 from funnelkit.offline.quadratic import (
     build_quadratic_interval,
     check_quadratic_interval,
@@ -29,13 +28,15 @@ from funnelkit.offline.sweep import (
     MIN_STEP_FRACTION,
     STEP_GROWTH,
     STEP_SHRINK,
-    UNLIMITED,
     T_inv_sandwich,
+    _chain_limits,
+    _inlet_shape,
     _Nominal,
+    _shape_target,
+    _step_length,
     chord_arrays,
-    input_half_width,
-    input_room,
     inputs_within,
+    interval_input_room,
 )
 
 
@@ -68,49 +69,6 @@ class _QuadraticSweep:
                            ("gram_min_eig", check.min_eig), ("residual", check.tolerance),
                            ("remainder", check.remainder), ("slack", check.slack)):
             self.diag[key].append(value)
-
-
-def _inlet(model, trajectory, controller, config, where):
-    """``(M_0, rho0, invariant_target)``: the inlet's shape, its level and, for the
-    invariant inlet, the sweep's objective shape."""
-    x0_des = np.asarray(config.x0_des, float)
-    invariant_target = None
-    if config.inlet == "invariant":
-        x0_des, invariant = invariant_inlet(
-            model, trajectory.x[0], trajectory.u[0], controller.K[0], config.shape_weights,
-            config.inlet_scale, where=where, floor=config.inlet_floor,
-        )
-        invariant_target = np.linalg.inv(invariant)
-    if config.shape == "free":
-        return x0_des, 1.0, invariant_target
-    rho0 = solve_inlet(controller.S[0], x0_des, where).rho0
-    return controller.S[0] / rho0, rho0, invariant_target
-
-
-def _input_room(nominal, a, M_a, t_a, t_b, limits, knots, knot_step, where):
-    """The room each input has on ``[t_a, t_b]`` (UNLIMITED without limits);
-    NumericalError when the funnel already needs more than the limits allow."""
-    input_min, input_max = limits
-    if input_max is None:
-        return np.full(len(a.u0), UNLIMITED)
-    room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
-    room = np.where(np.isfinite(room), room, UNLIMITED)
-    if np.any(room <= 0.0) or np.any(input_half_width(a.K, M_a) > room + 1e-9):
-        raise NumericalError(
-            where, f"the funnel at t = {t_a:.3f} s needs more input than the limits allow",
-            hint="widen the input limits, raise trajectories.input_margin, or lower the "
-            "controller's gains",
-        )
-    return room
-
-
-def _target(model, nominal, config, b, t_b, invariant_target):
-    """The shape the step's objective measures the next funnel against."""
-    if config.shape != "free":
-        return nominal.riccati_shape(t_b)
-    if invariant_target is not None:
-        return invariant_target
-    return model.path_weight(b.x0, np.diag(config.shape_weights))
 
 
 def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where):
@@ -178,29 +136,22 @@ def fit_funnel_quadratic(
     limited = config.input_limits
     limits = (np.asarray(model.input_min, float) if limited else None,
               np.asarray(model.input_max, float) if limited else None)
-    M_0, rho0, invariant_target = _inlet(model, trajectory, controller, config, where)
-    non_cyclic = np.flatnonzero(~np.asarray(model.cyclic))
-    if not config.chain_margin > 0.0:
-        non_cyclic = non_cyclic[:0]
-    chain_rows = np.eye(model.n_states)[non_cyclic]
-    chain_room = 1.0 / np.sqrt(np.diag(M_0)[non_cyclic])
+    M_0, rho0, invariant_target = _inlet_shape(model, trajectory, controller, config, where)
+    chain_rows, chain_room = _chain_limits(model, config, M_0)
     sweep = _QuadraticSweep([float(knots[0])], [M_0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
     h_next = float(knots[1] - knots[0]) / 8.0
     while sweep.times[-1] < knots[-1] - 1e-12:
         t_a = sweep.times[-1]
-        following = knots[knots > t_a + 1e-12][0]
-        h = min(h_next, following - t_a)
-        if following - (t_a + h) < 0.25 * h:
-            h = following - t_a
+        h = _step_length(t_a, h_next, knots)
         t_b = t_a + h
         a, b = sweep.ends[-1], nominal.end(t_b)
-        room = _input_room(nominal, a, sweep.M[-1], t_a, t_b, limits, knots, knot_step, where)
+        room = interval_input_room(nominal, a, sweep.M[-1], t_a, t_b, limits, knots, where)
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
         rows = np.vstack([b.K, chain_rows])
         room = np.concatenate([room, taper * chain_room])
-        target = _target(model, nominal, config, b, t_b, invariant_target)
+        target = _shape_target(model, nominal, config, invariant_target, b, t_b)
         M_b, solution, check = _certify_step(model, a, b, sweep.M[-1], h, t_a, t_b, config,
                                              shell, target, rows, room, where)
         sweep.attempts += 1

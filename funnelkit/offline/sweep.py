@@ -153,12 +153,8 @@ def fit_funnel_intervals(
         h = _step_length(t_a, h_next, knots)
         t_b = t_a + h
         a, b = sweep.ends[-1], nominal.end(t_b)
-        if input_max is not None:
-            room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
-            room = np.where(np.isfinite(room), room, UNLIMITED)
-            _refuse_missing_input_room(room, a.K, sweep.M[-1], t_a, where)
-        else:
-            room = np.full(model.n_inputs, UNLIMITED)
+        room = interval_input_room(nominal, a, sweep.M[-1], t_a, t_b, (input_min, input_max),
+                                   knots, where)
         rows = np.vstack([b.K, chain_rows])
         # The allowance tapers from the inlet's extent to chain_margin of it at T.
         taper = 1.0 - (1.0 - config.chain_margin) * (t_b - knots[0]) / (knots[-1] - knots[0])
@@ -236,6 +232,21 @@ def _refuse_missing_input_room(room, K, M, t_a: float, where: str) -> None:
             hint="widen the input limits, raise trajectories.input_margin, or lower the "
             "controller's gains",
         )
+
+
+def interval_input_room(nominal, a: EndPoint, M_a, t_a: float, t_b: float, limits, knots,
+                        where: str) -> np.ndarray:
+    """The room each input has on ``[t_a, t_b]`` (looking one knot step past it;
+    UNLIMITED without limits); NumericalError when the funnel at ``t_a`` already
+    needs more than the limits allow."""
+    input_min, input_max = limits
+    if input_max is None:
+        return np.full(len(a.u0), UNLIMITED)
+    knot_step = float(np.max(np.diff(knots)))
+    room = input_room(nominal, t_a, min(t_b + knot_step, knots[-1]), input_min, input_max)
+    room = np.where(np.isfinite(room), room, UNLIMITED)
+    _refuse_missing_input_room(room, a.K, M_a, t_a, where)
+    return room
 
 
 def _shape_target(model, nominal: _Nominal, config, invariant_target, b: EndPoint, t_b: float):

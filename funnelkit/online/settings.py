@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
-from funnelkit.config_section import Section as _Section
+from funnelkit.config_section import Section
 from funnelkit.errors import ConfigError, shown
 from funnelkit.limits import (
     MAX_COORDINATE_M,
@@ -63,7 +63,7 @@ class FlightSettings:
     sensor_half_angle_deg: float = 90.0
 
 
-def _range(section: _Section, name: str, default, *, integer=False, positive=True):
+def _range(section: Section, name: str, default, *, integer=False, positive=True):
     value = section.get(name, list(default))
     key = section.key(name)
     kind = int if integer else (int, float)
@@ -85,7 +85,7 @@ def _range(section: _Section, name: str, default, *, integer=False, positive=Tru
 
 
 def parse_forest_settings(data) -> ForestSettings:
-    section = _Section(data, "forest")
+    section = Section(data, "forest")
     length = section.number("length_m", ForestSettings.length_m, positive=True)
     settings = ForestSettings(
         corridor_width_m=section.number(
@@ -163,7 +163,7 @@ def check_forest_size(settings: ForestSettings, key: str) -> None:
 
 
 def parse_flight_settings(data) -> FlightSettings:
-    section = _Section(data, "flight")
+    section = Section(data, "flight")
     d = FlightSettings
     settings = FlightSettings(
         control_rate_hz=section.number("control_rate_hz", d.control_rate_hz, positive=True),
@@ -270,7 +270,7 @@ def parse_forest3d_settings(data):
     :class:`~funnelkit.online.world.forest3d.Forest3DSettings` (which validates them)."""
     import dataclasses
 
-    section = _Section(data, "forest")
+    section = Section(data, "forest")
     values = {}
     for f in dataclasses.fields(Forest3DSettings):
         default = f.default
