@@ -86,13 +86,16 @@ def test_flight_never_touches_an_obstacle_or_wall(trim3d, geometry3d, seed, wind
     forest = generate_forest3d(forest_settings, seed)
     log = Flight(library, forest, fl, "funnel", wind, seed, geometry=geometry3d).run()
     assert log.outcome in ("goal", "no_safe_plan", "timeout")
-    radius = geometry3d.body_radius
-    positions = _positions(log)
+    _assert_ball_clear(forest, _positions(log), geometry3d.body_radius)
+
+
+def _assert_ball_clear(forest, positions, radius):
+    """Every logged position keeps the body ball off the floor, ceiling, sides and
+    start edge (the far end beyond the goal is no wall) and off every obstacle,
+    measured by an independent distance to the convex hull."""
     assert len(positions) > 50
     lo = np.array(forest.bounds[0::2])
     hi = np.array(forest.bounds[1::2])
-    # Inside the box, the ball clear of the floor, ceiling, sides and start edge
-    # (the far end beyond the goal is no wall).
     assert np.all(positions - lo > radius)
     assert np.all((hi - positions)[:, 1:] > radius)
     for p in positions:
@@ -157,8 +160,11 @@ def test_nominal_planner_flies_3d(trim3d, geometry3d):
     forest_settings, fl = _settings(library, max_time_s=6.0)
     forest = generate_forest3d(dataclasses.replace(forest_settings, length_m=12.0), 2)
     log = Flight(library, forest, fl, "nominal", "zero", 0, geometry=geometry3d).run()
-    assert log.outcome in ("goal", "collision", "no_safe_plan", "timeout")
-    assert log.replans >= 1 and len(log.rows) > 50
+    # Without wind the plant flies the nominal paths the baseline checked clear,
+    # so it must not touch anything, whatever else the flight ends in.
+    assert log.outcome in ("goal", "no_safe_plan", "timeout")
+    assert log.replans >= 1
+    _assert_ball_clear(forest, _positions(log), geometry3d.body_radius)
 
 
 def test_flight_csv_columns_name_every_state_and_disturbance(geometry3d):
