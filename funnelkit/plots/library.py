@@ -1,8 +1,9 @@
 """The paper's Figure 3: (a) the trajectory library, (b) its funnels projected
-onto the x-y plane.
+onto the position plane (x-y for the plane; in 3-D the top view x-y and the side
+view x-z, one row each).
 
-Funnels are 4-D ellipsoids; the plot shows their true shadow on (x, y), the
-projection, which is larger than the slice through the nominal heading.
+Funnels are ellipsoids in the state space; the plot shows their true shadow on
+each plane, the projection, which is larger than the slice through the nominal heading.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from scipy.spatial import ConvexHull
 from funnelkit.errors import ConfigError
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.plots.common import save_figure
+from funnelkit.plots.views import View, position_views
 
 DPI = 130
 FILL_ALPHA = 0.25
@@ -28,6 +30,7 @@ OUTLINE_ALPHA = 0.5
 UNVERIFIED_COLOR = "red"
 UNVERIFIED_HATCH = "////"
 ELLIPSE_POINTS = 64
+PANEL_LETTERS = "abcdefgh"
 
 
 def projected_ellipse(
@@ -82,29 +85,32 @@ def _swept_path(outlines: np.ndarray) -> MplPath:
     return MplPath(np.array(vertices), codes)
 
 
-def _draw_path(ax, funnel, color: str, linewidth: float) -> None:
-    """The nominal x-y path, its name at the end."""
-    ax.plot(funnel.x0[:, 0], funnel.x0[:, 1], color=color, linewidth=linewidth)
-    ax.annotate(funnel.name, funnel.x0[-1, :2], xytext=(3, 3), textcoords="offset points",
+def _draw_path(ax, funnel, color: str, linewidth: float, coords=(0, 1)) -> None:
+    """The nominal path in the plane of state indices ``coords``, its name at the end."""
+    i, j = coords
+    ax.plot(funnel.x0[:, i], funnel.x0[:, j], color=color, linewidth=linewidth)
+    ax.annotate(funnel.name, funnel.x0[-1, [i, j]], xytext=(3, 3), textcoords="offset points",
                 fontsize=8, color=color)
 
 
-def _draw_trajectories(ax, library: FunnelLibrary) -> None:
+def _draw_trajectories(ax, library: FunnelLibrary, view: View, title: str) -> None:
     for k, funnel in enumerate(library.funnels):
         color = f"C{k % 10}"
-        _draw_path(ax, funnel, color, linewidth=1.5)
-    starts = np.array([funnel.x0[0, :2] for funnel in library.funnels]).reshape(-1, 2)
+        _draw_path(ax, funnel, color, linewidth=1.5, coords=view.coords)
+    starts = np.array([funnel.x0[0, list(view.coords)] for funnel in library.funnels])
+    starts = starts.reshape(-1, 2)
     ax.plot(starts[:, 0], starts[:, 1], "ko", markersize=5, label="start")
     ax.legend(loc="lower right", fontsize=8)
-    ax.set_title("(a) Trajectory library")
+    ax.set_title(title)
 
 
-def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
+def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str], view: View,
+                  title: str) -> None:
     any_unverified = False
     for k, funnel in enumerate(library.funnels):
         if funnel.name not in names:
             continue
-        outlines = funnel_outlines(funnel)
+        outlines = funnel_outlines(funnel, view.coords)
         color = f"C{k % 10}" if funnel.verified else UNVERIFIED_COLOR
         if funnel.verified:
             patch = PathPatch(
@@ -122,7 +128,7 @@ def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
         ax.add_patch(patch)
         closed = np.concatenate([outlines, outlines[:, :1]], axis=1)
         ax.add_collection(LineCollection(closed, colors=color, linewidths=0.4, alpha=OUTLINE_ALPHA))
-        _draw_path(ax, funnel, color, linewidth=1.0)
+        _draw_path(ax, funnel, color, linewidth=1.0, coords=view.coords)
     handles = [Patch(facecolor="C0", alpha=FILL_ALPHA, label="funnel (position projection)")]
     if any_unverified:
         handles.append(
@@ -134,7 +140,49 @@ def _draw_funnels(ax, library: FunnelLibrary, names: Sequence[str]) -> None:
             )
         )
     ax.legend(handles=handles, loc="best", fontsize=8)
-    ax.set_title("(b) Funnels projected onto the position plane")
+    ax.set_title(title)
+
+
+def _titles(view: View, row: int, panels: int) -> tuple[str, str]:
+    """The panel titles of one view: the paper's in 2-D, lettered by row in 3-D."""
+    if not view.name:
+        return "(a) Trajectory library", "(b) Funnels projected onto the position plane"
+    a, b = PANEL_LETTERS[panels * row], PANEL_LETTERS[panels * row + 1]
+    where = f"{view.name} ({view.short})"
+    return f"({a}) Trajectory library, {where}", f"({b}) Funnels' shadows, {where}"
+
+
+def draw_library(
+    library: FunnelLibrary,
+    trajectories_only: bool = False,
+    *,
+    names: Sequence[str] | None = None,
+) -> Figure:
+    """The figure :func:`plot_library` writes: one row of panels per view of the
+    model's position space (:func:`~funnelkit.plots.views.position_views`)."""
+    from funnelkit.models import MODELS
+
+    chosen = library.names if names is None else list(names)
+    unknown = sorted(set(chosen) - set(library.names))
+    if unknown and not trajectories_only:
+        raise ConfigError("names", f"unknown funnels {unknown}; the library has {library.names}")
+    views = position_views(MODELS[library.model])
+    panels = 1 if trajectories_only else 2
+    width, height = (6.0, 6.0) if len(views) == 1 else (7.0, 4.0)
+    fig = Figure(figsize=(width * panels, height * len(views)), layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.subplots(len(views), panels, squeeze=False)
+    for row, (view, axes) in enumerate(zip(views, grid)):
+        titles = _titles(view, row, panels)
+        _draw_trajectories(axes[0], library, view, titles[0])
+        if not trajectories_only:
+            _draw_funnels(axes[1], library, chosen, view, titles[1])
+        for ax in axes:
+            ax.set_xlabel(view.labels[0])
+            ax.set_ylabel(view.labels[1])
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, linewidth=0.3, alpha=0.5)
+    return fig
 
 
 def plot_library(
@@ -146,32 +194,12 @@ def plot_library(
 ) -> Path:
     """Draw Figure 3 of the paper to the PNG file ``path`` and return its path.
 
-    Panel (a) holds the nominal x-y paths (m) with their starts and names;
-    panel (b), unless ``trajectories_only``, the funnels in ``names`` (all by
-    default) projected onto x-y, unverified ones hatched red.  Raises
-    :class:`~funnelkit.errors.OutputError` if ``path`` cannot be written.
+    Panel (a) holds the nominal paths (m) with their starts and names; panel
+    (b), unless ``trajectories_only``, the funnels in ``names`` (all by
+    default) projected onto the same plane, unverified ones hatched red.  A 2-D
+    model has one row, its position plane; a 3-D model two, the top view (x-y)
+    and the side view (x-z).  Raises :class:`~funnelkit.errors.OutputError` if
+    ``path`` cannot be written.
     """
-    path = Path(path)
-    panels = 1 if trajectories_only else 2
-    fig = Figure(figsize=(6.0 * panels, 6.0), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, panels, squeeze=False)[0]
-    _draw_trajectories(axes[0], library)
-    if not trajectories_only:
-        chosen = library.names if names is None else list(names)
-        unknown = sorted(set(chosen) - set(library.names))
-        if unknown:
-            raise ConfigError(
-                "names", f"unknown funnels {unknown}; the library has {library.names}"
-            )
-        _draw_funnels(axes[1], library, chosen)
-    from funnelkit.models import MODELS
-
-    labels = MODELS[library.model].position_labels
-    x_label, y_label = (label.replace("[m]", "(m)") for label in labels)
-    for ax in axes:
-        ax.set_xlabel(x_label)
-        ax.set_ylabel(y_label)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, linewidth=0.3, alpha=0.5)
-    return save_figure(fig, path, dpi=DPI, format="png")
+    fig = draw_library(library, trajectories_only, names=names)
+    return save_figure(fig, Path(path), dpi=DPI, format="png")
