@@ -129,7 +129,7 @@ def positions_of(log, position) -> np.ndarray:
         -1, len(columns))
 
 
-def _outline(vertices: np.ndarray, axes) -> np.ndarray:
+def polytope_outline(vertices: np.ndarray, axes) -> np.ndarray:
     """The outline of a polytope's shadow on the plane of ``axes``."""
     points = vertices[:, list(axes)]
     return points[ConvexHull(points).vertices]
@@ -139,13 +139,15 @@ def _bounds(forest) -> tuple[np.ndarray, np.ndarray]:
     return np.array(forest.bounds[0::2], dtype=float), np.array(forest.bounds[1::2], dtype=float)
 
 
-def draw_world_2d(ax, forest, known: np.ndarray, view: View) -> None:
-    """One plane of the world: the obstacles' outlines (sensed filled), the box's
-    walls and the goal region beyond the goal plane."""
+def draw_world_2d(ax, forest, known: np.ndarray | None, view: View) -> None:
+    """One plane of the world: the obstacles' outlines (sensed filled; ``known``
+    None: none drawn), the box's walls and the goal region beyond the goal plane."""
     a, b = view.axes
     for known_one, style in ((False, dict(facecolors="none", edgecolors=UNKNOWN_COLOR)),
                              (True, dict(facecolors=KNOWN_COLOR, edgecolors="black"))):
-        polys = [_outline(forest.obstacles[i].vertices, view.axes)
+        if known is None:
+            break
+        polys = [polytope_outline(forest.obstacles[i].vertices, view.axes)
                  for i in np.flatnonzero(known == known_one)]
         ax.add_collection(PolyCollection(polys, linewidths=0.6, alpha=0.8, **style))
     lo, hi = _bounds(forest)
