@@ -46,9 +46,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_world3d.py
 	$(BIN)/python benchmarks/bench_quad3d.py --build configs/quad3d.yaml
 
-# The paper's Figures 3, 4 and 5 into docs/figures/.
+# The paper's Figures 3, 4 and 5 into docs/figures/, and the 3-D figures: the
+# quad3d library, a flight through a seeded 3-D forest and its animation (GIF).
+LIBRARY3D := libraries/quad3d.h5
 figures: $(STAMP)
-	$(FUNNELKIT) figures --library $(LIBRARY) -o docs/figures
+	$(FUNNELKIT) figures --library $(LIBRARY) --library3d $(LIBRARY3D) -o docs/figures
 
 lint: $(STAMP)
 	$(BIN)/ruff check funnelkit tests benchmarks

@@ -19,7 +19,7 @@ from funnelkit.errors import OutputError
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: What a flight's run folder may hold (``funnelkit fly --out``).
-RUN_FILES = frozenset({"metrics.json", "flight.csv", "flight.png"})
+RUN_FILES = frozenset({"metrics.json", "flight.csv", "flight.png", "flight.gif"})
 #: What an evaluation folder may hold (``funnelkit evaluate -o``).
 EVALUATION_FILES = frozenset({"results.csv", "summary.csv", "run.json",
                               "success_vs_density.png", "latency.png", ".evaluate.lock"})
@@ -30,6 +30,11 @@ _JSON_PEEK = 64_000_000
 def _is_png(path: Path) -> bool:
     with open(path, "rb") as handle:
         return handle.read(len(PNG_MAGIC)) == PNG_MAGIC
+
+
+def _is_gif(path: Path) -> bool:
+    with open(path, "rb") as handle:
+        return handle.read(6) in (b"GIF87a", b"GIF89a")
 
 
 def _json_format(path: Path):
@@ -65,6 +70,7 @@ FILE_KINDS = {
     "library": ("a funnelkit library", _is_library),
     "forest": ("a funnelkit forest", _is_forest),
     "png": ("a PNG image", _is_png),
+    "gif": ("a GIF image", _is_gif),
 }
 
 

@@ -200,6 +200,10 @@ def fly_command(
     force: bool = typer.Option(
         False, "--force", help="Write into --out even if it is not a run folder."
     ),
+    animate: Optional[Path] = typer.Option(
+        None, "--animate", help="Also write an animation of the flight to this .gif file "
+        "(3-D libraries; about a minute for a 20 s flight)."
+    ),
 ) -> None:
     """Plan and fly through a forest with Algorithm 1; write metrics, CSV and a picture.
 
@@ -210,7 +214,7 @@ def fly_command(
     with guarded():
         code = _fly(
             library, forest, wind, planner, seed, out, objective, allow_unverified, config, plot,
-            force,
+            force, animate,
         )
     raise typer.Exit(code)
 
@@ -245,9 +249,32 @@ def _raise_crash(failure: Exception, t: float, error: str, metrics_path: Path) -
     ) from failure
 
 
+def _check_animation(animate, three_d: bool, force: bool):
+    """The ``--animate`` path, checked before the flight: a new (or our) .gif, 3-D only."""
+    if animate is None:
+        return None
+    from funnelkit.outputs import check_output_file
+
+    if not three_d:
+        raise ConfigError("--animate", "animations are drawn for 3-D flights only; this "
+                          "library's model flies in 2-D (flight.png shows the flight)")
+    if Path(animate).suffix.lower() != ".gif":
+        raise ConfigError("--animate", f"expected a .gif file, found {shown(str(animate))}")
+    return check_output_file(animate, "gif", force)
+
+
+def _write_animation(path, library, forest, log, flight_settings) -> None:
+    import math
+
+    from funnelkit.plots.animation import animate_flight
+
+    sensing = (flight_settings.sensor_range_m, math.radians(flight_settings.sensor_half_angle_deg))
+    animate_flight(path, library, forest, log, sensing=sensing)
+
+
 def _fly(
     library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
-    force=False,
+    force=False, animate=None,
 ) -> int:
     from funnelkit.choices import OBJECTIVES
     from funnelkit.libio import file_sha256, read_library
@@ -275,6 +302,7 @@ def _fly(
         len(MODELS[library.model].position),
     )
     three_d = getattr(forest, "dimension", 2) == 3
+    animate = _check_animation(animate, three_d, force)
     folder = Path(out) if out is not None else _new_run_folder(planner, wind, forest_label, seed)
     check_output_folder(folder, "run", force)
     flight = Flight(library, forest, flight_settings, planner, wind, seed, objective)
@@ -304,6 +332,8 @@ def _fly(
         log, forest=forest_label, library_sha256=sha, trees_total=len(forest), extra=extra
     )
     _write_run(folder, metrics, log, (library, forest) if plot else None)
+    if animate is not None and log.rows:
+        _write_animation(animate, library, forest, log, flight_settings)
     if failure is not None:
         _raise_crash(failure, log.time, extra["error"], folder / "metrics.json")
     for warning in log.warnings:
@@ -317,4 +347,6 @@ def _fly(
         f"t = {log.time:.2f} s, funnel exits {log.funnel_exits}, {log.replans} replans, "
         f"{timing} -> {folder}"
     )
+    if animate is not None and log.rows:
+        typer.echo(f"wrote {animate}")
     return EXIT_CODES[log.outcome]
