@@ -11,8 +11,9 @@ This module is a thin layer over the stages the CLI uses: :func:`build` runs
 the offline pipeline of ``funnelkit build`` (imported only when called, so the
 online side never loads CasADi or cvxpy); :class:`Planner` is
 :class:`~funnelkit.online.planning.planner.FunnelPlanner` over the library's
-:class:`~funnelkit.online.planning.funnels.FunnelGeometry` and a
-:class:`~funnelkit.online.planning.collision.CollisionChecker`; a
+:class:`~funnelkit.online.planning.funnels.FunnelGeometry` and its collision
+checker (:meth:`FunnelGeometry.checker`: QP (7) in 2-D, the swept-shadow check
+in 3-D, as ``fly`` uses them); a
 :class:`PlannedFunnel` evaluates the funnel as the flight does
 (:meth:`FunnelGeometry.track`) and clips the input with the model's
 ``saturate``.  Every error is a one-line :class:`~funnelkit.errors.FunnelkitError`.
@@ -41,10 +42,11 @@ from funnelkit.errors import ArgumentError, ConfigError, UnverifiedFunnelError, 
 from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.limits import MAX_JOBS
 from funnelkit.models import Model, model_for_library
-from funnelkit.online.planning.collision import CollisionChecker, TreeSet
+from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
+from funnelkit.online.planning.swept_checker import ObstacleSet
 from funnelkit.online.settings import (
     FlightSettings,
     parse_flight_settings,
@@ -55,6 +57,8 @@ from funnelkit.online.world.walls import start_edge_halfplane, wall_halfplanes
 
 #: A time this far (s) outside ``[0, duration]`` is taken as the nearer end.
 TIME_TOL = 1e-9
+#: The box of a 3-D obstacle set given no walls (its walls are dropped).
+PLACEHOLDER_BOX = (-1.0, 1.0, -1.0, 1.0, -1.0, 1.0)
 #: The planner settings a :class:`Planner` may override (the config's ``flight:`` keys).
 PLANNER_OPTIONS = ("horizon", "preview", "objective", "look_ahead", "collision_check",
                    "margin_cap")
@@ -351,6 +355,33 @@ class Plan:
         return tuple(f.name for f in self.funnels)
 
 
+def known_obstacles_3d(obstacles, walls=None, progress_axis: int = 0) -> ObstacleSet:
+    """Obstacles as the 3-D collision check reads them: ``obstacles``, each the
+    convex hull of its vertices (a ``(k, 3)`` array, metres, as in a 3-D forest
+    file), and ``walls = (xmin, xmax, ymin, ymax, zmin, zmax)``, the box of
+    ``funnelkit fly``'s 3-D forest: the floor, the ceiling, the two sides and the
+    start edge (the progress axis's minimum); the far end is open, as there.
+    ``None``: no walls."""
+    from funnelkit.online.world.forest3d import Forest3D
+
+    if isinstance(obstacles, (str, bytes)):
+        obstacles = None
+    try:
+        vertex_lists = tuple(obstacles)
+    except TypeError:
+        raise ArgumentError(
+            "obstacles", f"expected a list of (k, 3) vertex arrays, found {shown(obstacles)}"
+        ) from None
+    bounds = PLACEHOLDER_BOX if walls is None else checked_array("walls", walls, (6,))
+    if not np.all(np.asarray(bounds[0::2]) < np.asarray(bounds[1::2])):
+        raise ArgumentError("walls", "expected (xmin, xmax, ymin, ymax, zmin, zmax) with each "
+                            f"min below its max, found {shown(list(walls))}")
+    forest = Forest3D(goal=0.0, bounds=tuple(bounds), obstacles=vertex_lists,
+                      progress_axis=progress_axis)
+    known = ObstacleSet.of(forest)
+    return known if walls is not None else dataclasses.replace(known, walls=np.zeros((0, 4)))
+
+
 def known_obstacles(obstacles, walls=None, axis: int = 0, start_edge=None) -> TreeSet:
     """Obstacles as the collision checker reads them: ``obstacles``, convex
     polygons listed counter-clockwise (``(k, 2)`` vertex arrays, metres),
@@ -421,8 +452,9 @@ class Planner:
         self.settings = _planner_settings(library, {k: v for k, v in given.items()
                                                     if v is not None})
         s = self.settings
-        self._lateral = 1 - library.model.progress_axis  # the axis the walls bound
-        self.checker = CollisionChecker(library.geometry.sections, mode=s.collision_check)
+        self._lateral = 1 - library.model.progress_axis  # the axis the walls bound (2-D)
+        self.dimension = library.geometry.dimension
+        self.checker = library.geometry.checker(s.collision_check)
         self._planner = FunnelPlanner(
             library.geometry, self.checker, s.horizon, s.objective,
             s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
@@ -436,8 +468,7 @@ class Planner:
         sequence is acceptable (the state is in no funnel's inlet, or every
         sequence meets an obstacle)."""
         x = self.library.checked_state(state)
-        trees = known_obstacles(obstacles, walls, self._lateral, start_edge)
-        result = self._planner.replan(x, trees)
+        result = self._planner.replan(x, self._known(obstacles, walls, start_edge))
         plan = result.plan
         if plan is None:
             return None
@@ -462,8 +493,19 @@ class Planner:
         times = funnel.funnel.t
         interval = int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
         step = PlanStep(funnel.index, funnel.placement)
-        trees = known_obstacles(obstacles, walls, self._lateral, start_edge)
-        return self._planner.check_plan([step], trees, interval)[0]
+        return self._planner.check_plan([step], self._known(obstacles, walls, start_edge),
+                                        interval)[0]
+
+    def _known(self, obstacles, walls, start_edge):
+        """The obstacles as this library's checker reads them: 2-D polygons with
+        side walls and a start edge (:func:`known_obstacles`), or 3-D polytopes in
+        a box (:func:`known_obstacles_3d`)."""
+        if self.dimension == 2:
+            return known_obstacles(obstacles, walls, self._lateral, start_edge)
+        if start_edge is not None:
+            raise ArgumentError("start_edge", "in 3-D the start edge is the walls' progress "
+                                "minimum: pass walls=(xmin, xmax, ymin, ymax, zmin, zmax)")
+        return known_obstacles_3d(obstacles, walls, self.library.model.progress_axis)
 
 
 def _planner_settings(library: Library, given: dict) -> FlightSettings:
@@ -486,5 +528,6 @@ __all__ = [
     "Planner",
     "build",
     "known_obstacles",
+    "known_obstacles_3d",
     "load",
 ]

@@ -37,9 +37,8 @@ def figures_command(
     with guarded():
         from funnelkit.figures import FIGURE_FILES, make_figures
         from funnelkit.outputs import check_output_file
-        from funnelkit.shipped import resolve_library, scenarios_dir
-
         from funnelkit.plots.figures3d import FIGURES3D_FILES
+        from funnelkit.shipped import resolve_library, scenarios_dir
 
         library = resolve_library(library)
         library3d = _checked_library3d(resolve_library(library3d)) if three_d else None

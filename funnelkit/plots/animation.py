@@ -36,9 +36,9 @@ from funnelkit.plots.flight3d import (
     UNKNOWN_COLOR,
     FlightScene,
     draw_world_2d,
-    polytope_outline,
     draw_world_3d,
     legend_handles,
+    polytope_outline,
     scene_axes,
 )
 
