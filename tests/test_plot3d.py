@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import assert_one_line_error, funnelkit
 from matplotlib.path import Path as MplPath
 from PIL import Image
 
-from cli_helpers import assert_one_line_error, funnelkit
 from funnelkit.libio import read_library, write_library
 from funnelkit.online.settings import settings_from_config_text
 from funnelkit.online.simulation.report import write_flight_csv
