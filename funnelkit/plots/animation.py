@@ -151,7 +151,7 @@ def build_animation(library: FunnelLibrary, forest, log, *, frames: int = MAX_FR
                fontsize=7, framealpha=0.9)
     fig.suptitle(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
     clock = fig.text(0.02, 0.97, "", fontsize=9)
-    fig.subplots_adjust(left=0.08, right=0.97, top=0.93, bottom=0.1, hspace=0.3)
+    fig.subplots_adjust(left=0.08, right=0.97, top=0.88, bottom=0.1, hspace=0.3)
     return FlightAnimation(fig, scene, frame_rows(len(scene.rows), frames), known_by_row,
                            paths, obstacles, shadows, balls, ball_3d, clock)
 

@@ -299,7 +299,7 @@ def draw_flight3d(library: FunnelLibrary, forest, log, title: str = "") -> Figur
     fig.legend(handles=legend_handles(scene.body_radius), loc="lower center", ncol=3,
                fontsize=8, framealpha=0.9)
     fig.suptitle(title or f"{log.planner} planner, wind {log.wind}: {log.outcome}", fontsize=10)
-    fig.subplots_adjust(left=0.07, right=0.97, top=0.93, bottom=0.09, hspace=0.25)
+    fig.subplots_adjust(left=0.07, right=0.97, top=0.91, bottom=0.09, hspace=0.25)
     return fig
 
 
