@@ -23,6 +23,9 @@ RUN_FILES = frozenset({"metrics.json", "flight.csv", "flight.png"})
 #: What an evaluation folder may hold (``funnelkit evaluate -o``).
 EVALUATION_FILES = frozenset({"results.csv", "summary.csv", "run.json",
                               "success_vs_density.png", "latency.png", ".evaluate.lock"})
+#: What ``funnelkit capacity --out`` writes (``evaluation``: the flights it flew, a folder).
+CAPACITY_FILES = frozenset({"capacity.json", "capacity.csv", "capacity_vs_density.png",
+                            "evaluation"})
 #: Bytes of a JSON file read to recognise it.
 _JSON_PEEK = 64_000_000
 
@@ -106,7 +109,7 @@ def check_output_file(path, kind: str, force: bool = False) -> Path:
 
 def check_output_folder(path, kind: str, force: bool = False) -> Path:
     """Refuse folder ``path`` unless it is absent, empty, or already a ``kind``
-    folder ("run" or "evaluation"), or ``force``; returns it as a Path."""
+    folder ("run", "evaluation" or "capacity"), or ``force``; returns it as a Path."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{path}: exists and is not a folder")
@@ -121,7 +124,8 @@ def check_output_folder(path, kind: str, force: bool = False) -> Path:
     names = {p.name for p in path.iterdir() if not (p.name.startswith(".") and
                                                    p.name.endswith(".tmp"))}
     allowed, label = {"run": (RUN_FILES, "a flight's run folder"),
-                      "evaluation": (EVALUATION_FILES, "an evaluation folder")}[kind]
+                      "evaluation": (EVALUATION_FILES, "an evaluation folder"),
+                      "capacity": (CAPACITY_FILES, "a capacity folder")}[kind]
     foreign = sorted(names - allowed)
     ours = not foreign and (kind != "run" or "metrics.json" not in names
                             or _is_metrics(path / "metrics.json"))
