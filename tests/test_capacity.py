@@ -217,7 +217,7 @@ def test_capacity_is_at_least_the_funnel_planners_success(lib, geometry, search)
                               clear_zone_m=6.0)
     x = start_state(lib)
     reached = 0
-    for seed in range(4):
+    for seed in range(6):
         forest = generate_forest(settings, seed)
         log, error = simulate_flight(lib, forest, flight, "funnel", "random", seed, geometry)
         assert error is None
