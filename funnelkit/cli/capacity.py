@@ -162,7 +162,8 @@ def _one_forest(library_path, spec: str, bound: SearchBound, out, allow_unverifi
 def _percent(rate) -> str:
     if rate is None:
         return "-"
-    return f"{rate.count}/{rate.n} = {100 * rate.value:.0f}% [{100 * rate.lo:.0f}, {100 * rate.hi:.0f}]"
+    interval = f"[{100 * rate.lo:.0f}, {100 * rate.hi:.0f}]"
+    return f"{rate.count}/{rate.n} = {100 * rate.value:.0f}% {interval}"
 
 
 def print_capacity(summary, title: str) -> None:

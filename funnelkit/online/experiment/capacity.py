@@ -78,7 +78,8 @@ class SearchBound:
     def __post_init__(self):
         if self.nodes < 1 or self.depth < 1:
             raise ValueError("expected a node budget and a depth of at least 1")
-        if not (self.cell_m >= 0.0 and self.cell_deg >= 0.0) or math.isinf(self.cell_m + self.cell_deg):
+        cells = self.cell_m + self.cell_deg
+        if not (self.cell_m >= 0.0 and self.cell_deg >= 0.0) or math.isinf(cells):
             raise ValueError("expected finite cells >= 0")
 
     def as_record(self) -> dict:
@@ -230,7 +231,8 @@ class ChainSearch:
         if self.geometry.heading is None or bound.cell_deg == 0.0:
             return (int(self.classes[funnel]), *cell)
         heading = float(wrap_angle(end[d]))
-        return (int(self.classes[funnel]), *cell, int(math.floor(heading / math.radians(bound.cell_deg))))
+        turn = int(math.floor(heading / math.radians(bound.cell_deg)))
+        return (int(self.classes[funnel]), *cell, turn)
 
     def search(self, forest, x: np.ndarray, bound: SearchBound = SearchBound()) -> CapacityResult:
         """Best-first search for a chain from state ``x`` to ``forest``'s goal."""
