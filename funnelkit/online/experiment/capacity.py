@@ -27,20 +27,31 @@ It is exhaustive up to a bound, :class:`SearchBound`:
 - ``nodes``: at most this many placed funnels are expanded (their successors
   placed and checked);
 - ``depth``: chains longer than this are not extended;
-- ``cell_m``, ``cell_deg``: *pose pruning*.  A funnel is not expanded when an
-  expanded one of the same class (same successors, same start offsets: they
-  have the same continuations) ended in the same cell of (position, heading)
-  quantised by ``cell_m`` and ``cell_deg``.  Poses in one cell differ by up to
+- ``cell_m``, ``cell_deg``: *pose pruning*.  A clear funnel is not queued for
+  expansion when one of the same class (same successors, same start offsets:
+  the same continuations from the same pose) already was, ending in the same
+  cell of (position, heading) quantised by ``cell_m`` and ``cell_deg``
+  (``cell_deg = 0``: headings are not quantised, only equal ones share a cell).  Poses in one cell differ by up to
   a cell, and their continuations are checked at slightly different places, so
   pruning *may* lose a chain; it is part of the bound, and the merges are
   counted (``merged``).  ``cell_m = 0`` turns it off (then only the depth and
   the node budget bound the search, as in the brute-force test).
 
 ``bound_hit`` is true when the node budget or the depth stopped a search that
-found no chain.  A chain that is found is real whatever the bound (each of its
-funnels passed the exact check; :func:`validate_chain` checks it again, from
-scratch).  So ``traversable: false`` with ``bound_hit: false`` means: no chain
-on the pose graph quantised by the cells, and ``traversable: true`` is exact.
+found no chain; ``exact`` when the verdict holds whatever the pruning (a chain
+was found, or the search ran dry with no bound hit and no pose merged).  A
+chain that is found is real whatever the bound (each of its funnels passed the
+exact check; :func:`validate_chain` checks it again, from scratch).  So
+``traversable: false`` with ``bound_hit: false`` means: no chain on the pose
+graph quantised by the cells (and none at all when ``exact``), and
+``traversable: true`` is exact.
+
+*What capacity is not.*  A flight may switch funnels before a funnel's end
+(the planner replans when it senses new trees) and places the next funnel at
+the actual state, not at a nominal end; capacity chains switch only at ends,
+at nominal poses, which is what composability certifies.  So the online goal
+rate can exceed capacity on a forest; :func:`capacity_runs.capacity_exceeded`
+lists where it did.
 """
 
 from __future__ import annotations
@@ -118,9 +129,16 @@ class CapacityResult:
     best_progress_m: float  # the most nominal progress of a clear funnel's end
     seconds: float
 
+    @property
+    def exact(self) -> bool:
+        """The verdict holds for every chain, pruning aside: a chain was found, or
+        the search ran out of funnels to expand with no bound hit and no pose merged."""
+        return self.traversable or (not self.bound_hit and self.merged == 0)
+
     def as_record(self) -> dict:
         return {
             "traversable": self.traversable,
+            "exact": self.exact,
             "chain": [link.as_record() for link in self.chain],
             "bound_hit": self.bound_hit,
             "bound": self.bound.as_record(),
@@ -228,10 +246,10 @@ class ChainSearch:
     def _key(self, funnel: int, end: np.ndarray, bound: SearchBound):
         d = self.geometry.dimension
         cell = tuple(np.floor(end[:d] / bound.cell_m).astype(int))
-        if self.geometry.heading is None or bound.cell_deg == 0.0:
+        if self.geometry.heading is None:
             return (int(self.classes[funnel]), *cell)
         heading = float(wrap_angle(end[d]))
-        turn = int(math.floor(heading / math.radians(bound.cell_deg)))
+        turn = int(math.floor(heading / math.radians(bound.cell_deg))) if bound.cell_deg else heading
         return (int(self.classes[funnel]), *cell, turn)
 
     def search(self, forest, x: np.ndarray, bound: SearchBound = SearchBound()) -> CapacityResult:

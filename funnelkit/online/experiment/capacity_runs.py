@@ -45,7 +45,8 @@ class ForestVerdict:
     def as_record(self) -> dict:
         r = self.result
         return {"density": self.density, "forest": self.forest, "forest_seed": self.forest_seed,
-                "trees": self.trees, "traversable": r.traversable, "bound_hit": r.bound_hit,
+                "trees": self.trees, "traversable": r.traversable, "exact": r.exact,
+                "bound_hit": r.bound_hit,
                 "chain_length": len(r.chain), "chain": " ".join(link.name for link in r.chain),
                 "expanded": r.expanded, "checked": r.checked, "merged": r.merged,
                 "depth_cut": r.depth_cut, "deepest": r.deepest,
