@@ -31,11 +31,12 @@ It is exhaustive up to a bound, :class:`SearchBound`:
   expansion when one of the same class (same successors, same start offsets:
   the same continuations from the same pose) already was, ending in the same
   cell of (position, heading) quantised by ``cell_m`` and ``cell_deg``
-  (``cell_deg = 0``: headings are not quantised, only equal ones share a cell).  Poses in one cell differ by up to
-  a cell, and their continuations are checked at slightly different places, so
-  pruning *may* lose a chain; it is part of the bound, and the merges are
-  counted (``merged``).  ``cell_m = 0`` turns it off (then only the depth and
-  the node budget bound the search, as in the brute-force test).
+  (``cell_deg = 0``: headings are not quantised, only equal ones share a
+  cell).  Poses in one cell differ by up to a cell, and their continuations
+  are checked at slightly different places, so pruning *may* lose a chain; it
+  is part of the bound, and the merges are counted (``merged``).  ``cell_m =
+  0`` turns it off (then only the depth and the node budget bound the search,
+  as in the brute-force test).
 
 ``bound_hit`` is true when the node budget or the depth stopped a search that
 found no chain; ``exact`` when the verdict holds whatever the pruning (a chain
@@ -249,7 +250,9 @@ class ChainSearch:
         if self.geometry.heading is None:
             return (int(self.classes[funnel]), *cell)
         heading = float(wrap_angle(end[d]))
-        turn = int(math.floor(heading / math.radians(bound.cell_deg))) if bound.cell_deg else heading
+        if not bound.cell_deg:
+            return (int(self.classes[funnel]), *cell, heading)
+        turn = int(math.floor(heading / math.radians(bound.cell_deg)))
         return (int(self.classes[funnel]), *cell, turn)
 
     def search(self, forest, x: np.ndarray, bound: SearchBound = SearchBound()) -> CapacityResult:
