@@ -40,6 +40,11 @@ def _rate(rate) -> str:
     return f"{rate.count}/{rate.n} [{100 * rate.lo:.0f}, {100 * rate.hi:.0f}]%"
 
 
+def crashes(row) -> str:
+    """Collisions or walls of (funnel, baseline)."""
+    return ", ".join(str(row.crash[p].count) for p in PLANNERS if p in row.crash) or "-"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--library", default="plane2d")
@@ -66,12 +71,12 @@ def main() -> None:
     print(f"  bound: {bound.nodes} expansions, depth {bound.depth}, cells {bound.cell_m} m / "
           f"{bound.cell_deg} deg")
     print(f"  {'density':>8}  {'capacity':>16}  {'funnel: goal':>16}  {'baseline: goal':>16}  "
-          f"{'bound hit':>9}  {'pruned':>6}  {'search s (median / max)':>24}")
+          f"{'crashes':>9}  {'bound hit':>9}  {'pruned':>6}  {'search s (median / max)':>24}")
     for row in summarize_capacity(verdicts, rows):
         times = [v.result.seconds for v in verdicts if v.density == row.density]
         print(f"  {row.density:8g}  {_rate(row.capacity):>16}  "
               f"{_rate(row.goal.get('funnel')):>16}  {_rate(row.goal.get('nominal')):>16}  "
-              f"{row.bound_hits:>9}  {row.merged_forests:>6}  "
+              f"{crashes(row):>9}  {row.bound_hits:>9}  {row.merged_forests:>6}  "
               f"{statistics.median(times):11.3f} / {max(times):.3f}")
     print(f"  searches {searched:.1f} s in all ({len(verdicts)} forests), flights {flown:.1f} s "
           f"({len(rows)} flights, --jobs {args.jobs}); every chain re-checked: "

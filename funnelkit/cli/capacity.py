@@ -172,12 +172,13 @@ def print_capacity(summary, title: str) -> None:
 
     table = Table(title=title)
     for header in ("density", "capacity [95% CI]", "bound hit", "pruned", "funnel: goal",
-                   "baseline: goal"):
+                   "baseline: goal", "crashes (funnel, baseline)"):
         table.add_column(header, justify="right")
     for row in summary:
+        crashes = ", ".join(f"{row.crash[p].count}/{row.crash[p].n}" for p in row.crash) or "-"
         table.add_row(f"{row.density:g}", _percent(row.capacity), str(row.bound_hits),
                       str(row.merged_forests), _percent(row.goal.get("funnel")),
-                      _percent(row.goal.get("nominal")))
+                      _percent(row.goal.get("nominal")), crashes)
     Console(width=None if Console().is_terminal else 160).print(table)
 
 

@@ -28,6 +28,8 @@ from funnelkit.online.experiment.stats import Rate, rate_of
 
 #: The planners whose goal rates stand beside capacity.
 PLANNERS = ("funnel", "nominal")
+#: Flight outcomes counted as crashes.
+CRASHES = ("collision", "left_forest")
 
 
 @dataclass(frozen=True)
@@ -63,15 +65,19 @@ class DensityCapacity:
     bound_hits: int
     merged_forests: int  # forests whose verdict came after some pose pruning
     goal: dict  # planner -> Rate
+    crash: dict = dataclasses.field(default_factory=dict)  # planner -> Rate: collision or wall
 
     def as_record(self) -> dict:
         record = {"density": self.density, "forests": self.capacity.n,
                   "traversable": self.capacity.count, "capacity": self.capacity.value,
                   "capacity_lo95": self.capacity.lo, "capacity_hi95": self.capacity.hi,
                   "bound_hits": self.bound_hits, "merged_forests": self.merged_forests}
-        for planner, rate in self.goal.items():
-            record.update({f"{planner}_goal": rate.count, f"{planner}_goal_rate": rate.value,
-                           f"{planner}_goal_lo95": rate.lo, f"{planner}_goal_hi95": rate.hi})
+        for what, rates in (("goal", self.goal), ("crash", self.crash)):
+            for planner, rate in rates.items():
+                record.update({f"{planner}_{what}": rate.count,
+                               f"{planner}_{what}_rate": rate.value,
+                               f"{planner}_{what}_lo95": rate.lo,
+                               f"{planner}_{what}_hi95": rate.hi})
         return record
 
 
@@ -143,15 +149,17 @@ def summarize_capacity(verdicts, rows=()) -> list[DensityCapacity]:
     out = []
     for density in sorted({v.density for v in verdicts}):
         mine = [v for v in verdicts if v.density == density]
-        goal = {}
+        goal, crash = {}, {}
         for planner in PLANNERS:
-            flown = [r for r in rows if float(r["density"]) == density
+            flown = [r["outcome"] for r in rows if float(r["density"]) == density
                      and r["planner"] == planner]
             if flown:
-                goal[planner] = rate_of(sum(r["outcome"] == "goal" for r in flown), len(flown))
+                goal[planner] = rate_of(flown.count("goal"), len(flown))
+                crash[planner] = rate_of(sum(o in CRASHES for o in flown), len(flown))
         out.append(DensityCapacity(
             density, rate_of(sum(v.result.traversable for v in mine), len(mine)),
-            sum(v.result.bound_hit for v in mine), sum(v.result.merged > 0 for v in mine), goal))
+            sum(v.result.bound_hit for v in mine), sum(v.result.merged > 0 for v in mine), goal,
+            crash))
     return out
 
 
