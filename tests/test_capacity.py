@@ -242,3 +242,31 @@ def test_the_start_edge_and_walls_count(search, lib):
     x = start_state(lib)
     assert not search.search(corridor([], width=0.2), x).traversable
     assert search.search(corridor([]), x).traversable
+
+
+@pytest.mark.parametrize("name", ["quad2d", "quad3d"])
+def test_shipped_libraries_of_other_models_search_and_recheck(name):
+    """quad2d: a projection inlet, so every start is offset (c*); quad3d: 3-D,
+    and funnels that do not compose (chains of one)."""
+    from funnelkit.libio import read_library
+    from funnelkit.models import MODELS
+    from funnelkit.online.settings import settings_from_config_text
+    from funnelkit.online.world.forest3d import generate_any_forest
+    from funnelkit.shipped import resolve_library
+
+    library = read_library(resolve_library(name))
+    geometry = FunnelGeometry(library)
+    search = ChainSearch(geometry)
+    settings, _ = settings_from_config_text(library.config_yaml)
+    x = start_state(library)
+    found = 0
+    for seed in range(3):
+        forest = generate_any_forest(settings, seed, MODELS[library.model].progress_axis)
+        result = search.search(forest, x)
+        if name == "quad3d":
+            assert result.deepest <= 1 and not result.traversable
+            continue
+        if result.traversable:
+            found += 1
+            assert validate_chain(geometry, forest, result.chain, x).ok
+    assert name == "quad3d" or found

@@ -220,6 +220,9 @@ def _seeded(library, densities, forests, wind, seed, evaluation, fly, jobs, boun
     label = plan.libraries[0].label
     print_capacity(summary, f"capacity of {label} ({forests} forests per density, seed {seed}"
                    + (f", flights in wind {wind})" if rows else ")"))
+    if not rows:
+        typer.echo("no flights beside it: give --out DIR to fly both planners on these "
+                   "forests, or --evaluation DIR to read them")
     exceeded = capacity_exceeded(verdicts, rows)
     if exceeded:
         typer.echo(f"note: on {len(exceeded)} forest(s) the funnel planner reached the goal "
