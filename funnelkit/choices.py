@@ -2,7 +2,13 @@
 or settings parser that validates it and by the module that acts on it."""
 
 #: composability.placement: how a funnel is placed at a pose (online/placement.py).
-PLACEMENTS = ("shift-xy-heading", "shift-xy")
+#: ``shift-xyz-yaw``: translation in every position coordinate plus a turn about the
+#: vertical axis that turns the model's ``position_vectors`` too (the 3-D quadrotor).
+PLACEMENTS = ("shift-xy-heading", "shift-xy", "shift-xyz-yaw")
+#: Placements that turn the model's position vectors with the yaw; their successors
+#: are turned by the predecessor's nominal end yaw, and their inlet is the projection
+#: over translations (library format_version 4).
+YAW_PLACEMENTS = ("shift-xyz-yaw",)
 #: composability.inlet_set: what of the next funnel's inlet an outlet must fit in,
 #: condition (5) of the paper (the inlet's slice at zero shifted deviation: the
 #: next funnel is placed at the state's own pose) or condition (4) (its

@@ -348,6 +348,13 @@ def _check_choices_agree(cls, model: str, parameters: dict, funnel: FunnelConfig
             "projection places a funnel off the state's pose, which only translation "
             "placements support: use composability.placement: shift-xy",
         )
+    if placement == "shift-xyz-yaw" and inlet_set != "projection":
+        raise ConfigError(
+            "composability.inlet_set",
+            "shift-xyz-yaw places a successor turned by its predecessor's nominal end yaw "
+            "and tests the projection over translations: use composability.inlet_set: "
+            "projection",
+        )
     if funnel.inlet == "invariant" and funnel.shape != "free":
         raise ConfigError("funnel.inlet", "the invariant inlet needs funnel.shape: free")
     if placement == "shift-xy-heading" and parameters.get("wind_set", "disc") != "disc":

@@ -54,6 +54,8 @@ def check_library(library: FunnelLibrary, where) -> None:
     if library.inlet_set == "projection" and library.placement == "shift-xy-heading":
         raise fail(attr_label("/composable", "inlet_set"), "projection places funnels off the "
                    "state's pose, which only translation placements support (shift-xy)")
+    if library.placement == "shift-xyz-yaw":
+        _check_yaw_placement(library, model, fail)
     if not library.funnels:
         raise fail("/funnel_names", "expected at least one funnel, found none")
     names = [f.name for f in library.funnels]
@@ -110,3 +112,15 @@ def _check_funnel(funnel: Funnel, cls, fail) -> None:
             raise fail(f"{owner}/{key}", f"verified is true but the per-step figures do not "
                        f"match the funnel's ({reduce.__name__} {reduce(steps):g}, attribute "
                        f"{figure:g})")
+
+
+def _check_yaw_placement(library, model, fail) -> None:
+    """A turning placement needs the projection inlet and a disturbance set that
+    turns into itself (a ball, or a disc about the vertical axis)."""
+    if library.inlet_set != "projection":
+        raise fail(attr_label("/composable", "inlet_set"), "shift-xyz-yaw places successors "
+                   "turned by the predecessor's nominal end yaw and tests the projection over "
+                   f"translations: expected 'projection', found {shown(library.inlet_set)}")
+    if model.uncertainty.disturbance not in ("ball", "disc"):
+        raise fail(attr_label("/composable", "placement"), "shift-xyz-yaw turns funnels, so "
+                   "it needs a disturbance set invariant under turns (a ball)")

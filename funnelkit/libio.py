@@ -21,7 +21,15 @@ import numpy as np
 
 from funnelkit.errors import LibraryFormatError, OutputError
 from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.libschema import DIAGNOSTIC_DATASETS, FORMAT, FORMAT_VERSION, FUNNEL_DATASETS
+from funnelkit.libschema import (
+    DIAGNOSTIC_DATASETS,
+    FORMAT,
+    FORMAT_VERSION,  # noqa: F401 (read by callers as libio.FORMAT_VERSION)
+    FUNNEL_DATASETS,
+    SUCCESSOR_TURNS,
+    YAW_FORMAT_VERSION,
+    format_version_of,
+)
 from funnelkit.limits import MAX_FUNNELS
 
 #: Values in one dataset or attribute, and in a whole library file, at most.
@@ -94,7 +102,8 @@ def write_library(library: FunnelLibrary, path) -> None:
     def write(tmp):
         with h5py.File(tmp, "w") as h5:
             h5.attrs["format"] = FORMAT
-            h5.attrs["format_version"] = FORMAT_VERSION
+            version = format_version_of(library)
+            h5.attrs["format_version"] = version
             h5.attrs["model"] = library.model
             h5.attrs["config_yaml"] = library.config_yaml
             h5.attrs["config_sha256"] = library.config_sha256
@@ -121,6 +130,8 @@ def write_library(library: FunnelLibrary, path) -> None:
             comp = h5.create_dataset("composable", data=library.composable.astype(np.uint8))
             comp.attrs["placement"] = library.placement
             comp.attrs["inlet_set"] = library.inlet_set
+            if version >= YAW_FORMAT_VERSION:
+                comp.attrs["successor_turn"] = SUCCESSOR_TURNS[0]
             for key, value in library.extras.items():
                 h5.create_dataset(f"extras/{key}", data=np.asarray(value))
 

@@ -36,7 +36,22 @@ FORMAT = "funnelkit.library"
 #: Version 3 adds ``/composable`` attribute ``inlet_set`` (what the relation means
 #: and where a first funnel is placed); version 2 files are read as ``slice``.
 FORMAT_VERSION = 3
-READABLE_VERSIONS = (2, 3)
+#: Version 4 is written for a library whose placement turns the state
+#: (:data:`funnelkit.choices.YAW_PLACEMENTS`): ``/composable`` gains attribute
+#: ``successor_turn = "nominal-end"`` (a successor is turned by its predecessor's
+#: nominal end yaw, its inlet the projection over translations).  Every other
+#: library is still written, and read, as version 3.
+YAW_FORMAT_VERSION = 4
+READABLE_VERSIONS = (2, 3, 4)
+#: The values of ``/composable`` attribute ``successor_turn`` (version 4).
+SUCCESSOR_TURNS = ("nominal-end",)
+
+
+def format_version_of(library) -> int:
+    """The format version a library is written in (see :data:`YAW_FORMAT_VERSION`)."""
+    from funnelkit.choices import YAW_PLACEMENTS
+
+    return YAW_FORMAT_VERSION if library.placement in YAW_PLACEMENTS else FORMAT_VERSION
 FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
 #: Per-step float diagnostics the build writes (one entry per step, N - 1).
 DIAGNOSTIC_DATASETS = ("solve_time_s", "gram_min_eig", "residual", "remainder", "rho_lower_bound")
@@ -231,12 +246,27 @@ def _composable(f: _Fields, root: RawGroup, F: int, version: int) -> tuple[np.nd
         bad = value[~np.isin(value, (0, 1))].flat[0]
         raise f.fail("/composable", f"expected entries 0 or 1, found {bad}")
     names = ("placement",) if version < 3 else ("placement", "inlet_set")
+    names += ("successor_turn",) if version >= YAW_FORMAT_VERSION else ()
     f.only(node.attrs, names, "/composable", "attribute")
     placement = f.text(*f.attr(node, "placement", "/composable"), choices=PLACEMENTS)
     inlet_set = "slice"
     if version >= 3:
         inlet_set = f.text(*f.attr(node, "inlet_set", "/composable"), choices=INLET_SETS)
+    _check_yaw_version(f, node, version, placement)
     return value.astype(bool), placement, inlet_set
+
+
+def _check_yaw_version(f: _Fields, node, version: int, placement: str) -> None:
+    """Version 4 and a turning placement come together (:data:`YAW_FORMAT_VERSION`)."""
+    from funnelkit.choices import YAW_PLACEMENTS
+
+    turning = placement in YAW_PLACEMENTS
+    if turning != (version >= YAW_FORMAT_VERSION):
+        need = YAW_FORMAT_VERSION if turning else f"{FORMAT_VERSION} or below"
+        raise f.fail(attr_label("/composable", "placement"),
+                     f"placement {placement!r} needs format_version {need}, found {version}")
+    if turning:
+        f.text(*f.attr(node, "successor_turn", "/composable"), choices=SUCCESSOR_TURNS)
 
 
 def _extras(f: _Fields, root: RawGroup, F: int) -> dict:

@@ -88,6 +88,10 @@ class Model(ABC):
     #: placements turn only the position and the heading, so a model with such
     #: vectors does not allow ``shift-xy-heading`` until they do).
     position_vectors: tuple[tuple[int, ...], ...] = ()
+    #: The sense of the turn that adding ``a`` to the heading makes, seen from
+    #: above: ``+1`` counter-clockwise (the quadrotor's yaw), ``-1`` clockwise (the
+    #: plane's psi, whose velocity is ``(-cos psi, sin psi)``).
+    heading_sense: float = -1.0
     #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.  In
     #: 3-D, ``shift-xy`` translates along every position axis (x, y and z) and
     #: ``shift-xy-heading`` also turns about ``vertical_axis``.
@@ -238,9 +242,28 @@ class Model(ABC):
                              f"(only {', '.join(self.placements)})")
         out = np.zeros(self.n_states, dtype=bool)
         out[list(self.position)] = True
-        if mode == "shift-xy-heading":
+        if mode in ("shift-xy-heading", "shift-xyz-yaw"):
             out[self.heading_index] = True
         return out
+
+    def turn_matrix(self, angle: float) -> np.ndarray:
+        """``P (n, n)``, orthogonal: the linear part of the state map of a turn that
+        adds ``angle`` (rad) to the heading, ``x -> P x + angle e_heading`` (then
+        a translation).  It turns the horizontal position axes and every
+        ``position_vectors`` entry by ``heading_sense * angle`` about the vertical
+        axis (in the plane in 2-D) and leaves every other coordinate alone."""
+        from funnelkit.core.rigid import horizontal_axes
+
+        n, d = self.n_states, len(self.position)
+        P = np.eye(n)
+        axes = horizontal_axes(d, self.vertical_axis)
+        if axes is None or angle == 0.0:
+            return P
+        c, s = np.cos(self.heading_sense * angle), np.sin(self.heading_sense * angle)
+        for group in ((*self.position,), *self.position_vectors):
+            i, j = group[axes[0]], group[axes[1]]
+            P[i, i], P[i, j], P[j, i], P[j, j] = c, -s, s, c
+        return P
 
     @abstractmethod
     def linearize(self, x0: np.ndarray, u0: np.ndarray):

@@ -72,11 +72,12 @@ class Quad3D(Model):
     vertical_axis = 2
     heading_index = 5
     #: The velocity turns with the yaw: the dynamics are invariant to turns about z
-    #: (tests/test_quad3d_model.py), but the existing placements turn only the
-    #: position and the heading, so only translations are declared until a 3-D
-    #: placement turns ``position_vectors`` too.
+    #: (tests/test_quad3d_model.py), so ``shift-xyz-yaw`` turns x, y and the
+    #: velocity's x, y about z and adds the turn to the yaw.
     position_vectors = ((6, 7, 8),)
-    placements = ("shift-xy",)
+    #: Adding ``a`` to the yaw turns the body counter-clockwise seen from above.
+    heading_sense = 1.0
+    placements = ("shift-xy", "shift-xyz-yaw")
     progress_axis = 0
     disturbance_names = ("d_x", "d_y", "d_z")
     #: Defaults of the build config's model-shaped entries (level flight at 2 m/s along x).

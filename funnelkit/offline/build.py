@@ -22,7 +22,11 @@ from funnelkit.config import BuildConfig, make_model, parse_config
 from funnelkit.errors import FunnelkitError
 from funnelkit.executor import run_jobs
 from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.offline.composability import RULES, composability_matrix, composable_fixed
+from funnelkit.offline.composability import (
+    composability_matrix,
+    composability_rule,
+    composable_fixed,
+)
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.sweep import fit_funnel_intervals
@@ -281,7 +285,8 @@ def build_library(
     advance = reporter.stage("composability", len(ordered))
     model = make_model(config)
     composable, margins = composability_matrix(
-        ordered, config.placement, model, rule=RULES[config.inlet_set],
+        ordered, config.placement, model,
+        rule=composability_rule(config.inlet_set, config.placement),
         progress=lambda i: advance(),
     )
     fixed, _ = composability_matrix(ordered, config.placement, model, rule=composable_fixed)

@@ -15,6 +15,15 @@ places the next funnel at the shift that minimises ``V`` (a linear function
 of the non-shifted deviation; :mod:`funnelkit.online.planning.funnels`).
 ``composability.inlet_set`` says which the library uses.
 
+With a placement that turns the state (``shift-xyz-yaw``: translation in x, y,
+z plus a turn about the vertical axis that turns the velocity too), the turn
+of a successor is fixed, not optimised: funnel j is placed at funnel i's
+*nominal* end pose (its yaw and position), the outlet of i is expressed in j's
+frame by the inverse turn, and the inlet test is the projection over
+translations (:func:`composable_turned`); the yaw deviation of the outlet is
+the inlet's to hold.  Online, a successor is placed so
+(:meth:`FunnelGeometry.place_after`).
+
 For comparison, :func:`composable_fixed` asks for the whole outlet inside the
 inlet placed at i's nominal end pose (no shift to the actual state).
 """
@@ -111,8 +120,47 @@ def composable_projection(f_i: Funnel, f_j: Funnel, placement: str, model) -> tu
     return composable_pair(f_i, f_j, placement, model, inlet=inlet_projection)
 
 
+def turned_outlet(f_i: Funnel, f_j: Funnel, model) -> tuple[np.ndarray, np.ndarray]:
+    """Funnel i's outlet in the frame of funnel j placed at i's nominal end pose:
+    shape ``A`` and the deviation ``c - x0_j(0)`` of its centre (angles wrapped;
+    the position's deviation is zero, the placement's translation takes it)."""
+    h = model.heading_index
+    delta = float(wrap_angle(f_i.x0[-1][h] - f_j.x0[0][h]))
+    P = model.turn_matrix(delta)
+    A = P.T @ (f_i.S[-1] / f_i.rho[-1]) @ P
+    d = P.T @ f_i.x0[-1] - f_j.x0[0]
+    d[h] -= delta
+    d = np.where(f_i.angular, wrap_angle(d), d)
+    d[list(model.position)] = 0.0
+    return 0.5 * (A + A.T), d
+
+
+def composable_turned(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[bool, float]:
+    """Condition (4) under a turning placement (module docstring): the projection
+    of i's outlet, turned into j's frame, inside the projection of j's inlet,
+    both onto the coordinates other than the position."""
+    keep = np.ones(model.n_states, dtype=bool)
+    keep[list(model.position)] = False
+    A, d = turned_outlet(f_i, f_j, model)
+    A_out = np.linalg.inv(np.linalg.inv(A)[np.ix_(keep, keep)])
+    A_in, _ = inlet_projection(f_j, keep)
+    return ellipsoid_contains(A_in, np.zeros(int(keep.sum())), A_out, d[keep])
+
+
 #: The rule of each ``composability.inlet_set``.
 RULES = {"slice": composable_pair, "projection": composable_projection}
+
+
+def composability_rule(inlet_set: str, placement: str):
+    """The containment test of a library's relation: :data:`RULES`, or
+    :func:`composable_turned` for a placement that turns the state."""
+    from funnelkit.choices import YAW_PLACEMENTS
+
+    if placement in YAW_PLACEMENTS:
+        if inlet_set != "projection":
+            raise ValueError(f"placement {placement!r} needs inlet_set projection")
+        return composable_turned
+    return RULES[inlet_set]
 
 
 def heading_rotation(delta: float, n: int = 4, position=(0, 1)) -> np.ndarray:
@@ -134,12 +182,14 @@ def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[b
     cyclic = model.shifted_coordinates(placement)
     h = model.heading_index
     n = len(cyclic)
-    if h is not None and cyclic[h]:
+    if placement in ("shift-xyz-yaw",):
+        R = model.turn_matrix(float(wrap_angle(f_i.x0[-1][h] - f_j.x0[0][h])))
+    elif h is not None and cyclic[h]:
         R = heading_rotation(float(f_i.x0[-1][h] - f_j.x0[0][h]), n, model.position)
     else:
         R = np.eye(n)
     S_in = R @ f_j.S[0] @ R.T / f_j.rho[0]
-    centre_in = f_j.x0[0].copy()
+    centre_in = R @ f_j.x0[0] if placement == "shift-xyz-yaw" else f_j.x0[0].copy()
     centre_in[cyclic] = f_i.x0[-1][cyclic]
     d = f_i.x0[-1] - centre_in
     d = np.where(f_i.angular, wrap_angle(d), d)

@@ -44,7 +44,8 @@ from funnelkit.choices import PREVIEW_CHAINS
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker
-from funnelkit.online.planning.placement import Placement, place, pose_of
+from funnelkit.choices import YAW_PLACEMENTS
+from funnelkit.online.planning.placement import Placement, place, pose_of, turned_pairs
 from funnelkit.online.planning.sections import (
     MERGE_TOL,
     MERGE_TOL_LOOK_AHEAD,
@@ -58,19 +59,21 @@ INLET_TOL = 0.0
 
 
 def place_batch(sections, rotate: bool, pose: np.ndarray, funnel: np.ndarray,
-                heading: int | None):
+                heading: int | None, sense: float = -1.0):
     """Placements of ``funnel (n,)`` with their starts at world poses ``pose (n, d + 1)``
     (position and heading value, :func:`placement.pose_of`): arrays ``turn (n,)``,
     own ``start (n, d)``, world ``position (n, d)``, and the nominal world end
     pose ``(n, d + 1)`` (see :mod:`placement`: a turn acts on the first two
     position coordinates, the rest only shift).  ``heading``: the model's heading
-    coordinate."""
+    coordinate; ``sense``: its turn's (:class:`placement.Placement`)."""
     d = pose.shape[1] - 1
     start = sections.start[funnel]
     end = sections.end[funnel]
     rotate = rotate and heading is not None
     turn = wrap_angle(pose[:, d] - start[:, heading]) if rotate else np.zeros(len(funnel))
     c, s = np.cos(turn), np.sin(turn)
+    if sense > 0:  # R(+turn): counter-clockwise (the quadrotor's yaw)
+        s = -s
     rel = end[:, :d] - start[:, :d]
     end_pose = np.empty((len(funnel), d + 1))
     end_pose[:, 0] = c * rel[:, 0] + s * rel[:, 1] + pose[:, 0]  # R(-turn) (p - start) + P
@@ -102,17 +105,28 @@ class FunnelGeometry:
         self.vertical_axis = getattr(model, "vertical_axis", None)
         self.heading = model.heading_index
         self.axis = model.progress_axis  # progress is measured along this position axis
-        self.rotate = library.placement == "shift-xy-heading" and self.heading is not None
+        #: ``shift-xyz-yaw``: first funnels turned to the state's yaw, successors
+        #: by the predecessor's nominal end yaw, translations by the projection.
+        self.yaw = library.placement in YAW_PLACEMENTS and self.heading is not None
+        self.rotate = (library.placement == "shift-xy-heading" or self.yaw) and (
+            self.heading is not None)
+        self.sense = float(model.heading_sense)
+        self.vectors = turned_pairs(model) if self.yaw else ()
         self.projection = library.inlet_set == "projection"
         self.shifted = model.shifted_coordinates(library.placement)
+        # The coordinates the projection minimises V over: the position (a turn
+        # is never optimised).
+        self.translated = self.shifted.copy()
+        if self.yaw:
+            self.translated[self.heading] = False
         self.angular = np.asarray(model.angular, dtype=bool)
         self.x00 = np.array([f.x0[0] for f in funnels])
         A = np.array([f.S[0] / f.rho[0] for f in funnels])
         # offset[f] @ dev: the start's position deviation c* of funnel f (zero: slice).
         self.offset = np.zeros((F, d, n))
         if self.projection:
-            pos, free = list(model.position), ~self.shifted
-            if set(np.flatnonzero(self.shifted)) != set(pos):
+            pos, free = list(model.position), ~self.translated
+            if set(np.flatnonzero(self.translated)) != set(pos):
                 raise ValueError("inlet_set projection needs a translation-only placement")
             A_cc = A[:, pos][:, :, pos]
             self.offset[:, :, free] = -np.linalg.solve(A_cc, A[:, pos][:, :, free])
@@ -134,10 +148,10 @@ class FunnelGeometry:
             start_error = self.start_error if self.projection else None
             self.sections = library_sections(library, tol, tol_look_ahead, start_error)
         else:  # the swept-shadow check of any dimension (module swept_checker)
-            if self.rotate:
+            if self.rotate and not self.yaw:
                 raise ValueError("a turning placement is not supported in 3-D yet")
             self.sections = SweptLibrary(library, model.position, self.body_radius,
-                                         self.position_start_error)
+                                         self.position_start_error, self.sense)
         self.composable = library.composable
 
     def positions(self, x) -> np.ndarray:
@@ -152,12 +166,26 @@ class FunnelGeometry:
         return SweptCollisionChecker(self.sections, self.vertical_axis)
 
     # -- the inlet ---------------------------------------------------------------
-    def _deviation(self, x: np.ndarray) -> np.ndarray:
+    def _deviation(self, x: np.ndarray, turn=None) -> np.ndarray:
         """``x (..., n) - x0_f(0)`` for every funnel ``f`` (``(..., F, n)``), angles
-        wrapped, shifted coordinates zeroed."""
-        dev = np.asarray(x, dtype=float)[..., None, :] - self.x00
+        wrapped, shifted coordinates zeroed.  A ``shift-xyz-yaw`` library turns
+        ``x`` into each funnel's frame first, by ``turn (..., F)`` (default: the
+        first funnel's, to ``x``'s own yaw, so the yaw deviation is zero)."""
+        x = np.asarray(x, dtype=float)
+        dev = x[..., None, :] - self.x00
+        if self.yaw:
+            h = self.heading
+            if turn is None:
+                turn = wrap_angle(x[..., h, None] - self.x00[:, h])
+            angle = -self.sense * np.asarray(turn, dtype=float)
+            c, s = np.cos(angle), np.sin(angle)
+            for i, j in self.vectors:
+                xi, xj = x[..., i, None], x[..., j, None]
+                dev[..., i] = c * xi - s * xj - self.x00[:, i]
+                dev[..., j] = s * xi + c * xj - self.x00[:, j]
+            dev[..., h] -= turn
         dev[..., self.angular] = wrap_angle(dev[..., self.angular])
-        dev[..., self.shifted] = 0.0
+        dev[..., self.translated] = 0.0
         return dev
 
     def inlet(self, x: np.ndarray) -> np.ndarray:
@@ -178,8 +206,21 @@ class FunnelGeometry:
         pose = np.tile(np.array(pose_of(x, self.heading, d)), (len(funnel), 1))
         if self.projection:
             dev = self._deviation(x)[funnel]
-            pose[:, :d] -= np.einsum("kcn,kn->kc", self.offset[funnel], dev)
+            shift = np.einsum("kcn,kn->kc", self.offset[funnel], dev)
+            if self.yaw:  # c* is in the funnel's frame
+                turn = wrap_angle(pose[:, d] - self.x00[funnel, self.heading])
+                shift = self._turn_to_world(shift, turn)
+            pose[:, :d] -= shift
         return pose
+
+    def _turn_to_world(self, v: np.ndarray, turn: np.ndarray) -> np.ndarray:
+        """Own-frame position vectors ``(k, d)`` turned into the world by ``turn (k,)``."""
+        a = self.sense * np.asarray(turn, dtype=float)
+        c, s = np.cos(a), np.sin(a)
+        out = np.array(v, dtype=float, copy=True)
+        out[:, 0] = c * v[:, 0] - s * v[:, 1]
+        out[:, 1] = s * v[:, 0] + c * v[:, 1]
+        return out
 
     def child_poses(self, end_pose: np.ndarray, parent: np.ndarray, child: np.ndarray):
         """Nominal start poses of funnels ``child`` after ``parent``, whose nominal
@@ -187,19 +228,53 @@ class FunnelGeometry:
         if not self.projection:
             return end_pose
         pose = np.array(end_pose, dtype=float, copy=True)
-        pose[:, : self.dimension] -= self.chain_offset[parent, child]
+        shift = self.chain_offset[parent, child]
+        if self.yaw:
+            d = self.dimension
+            turn = wrap_angle(pose[:, d] - self.x00[child, self.heading])
+            shift = self._turn_to_world(shift, turn)
+        pose[:, : self.dimension] -= shift
         return pose
 
     def place_batch(self, pose: np.ndarray, funnel: np.ndarray):
         """:func:`place_batch` for this library."""
-        return place_batch(self.sections, self.rotate, pose, funnel, self.heading)
+        return place_batch(self.sections, self.rotate, pose, funnel, self.heading, self.sense)
 
     def place(self, funnel: int, x: np.ndarray) -> Placement:
         """Funnel ``funnel`` placed for state ``x``, as the planners place a first
         funnel."""
         pose = self.first_poses(x, np.array([funnel]))[0]
         return place(self.library.funnels[funnel].x0[0], pose, self.library.placement,
-                     self.heading)
+                     self.heading, self.sense, self.vectors)
+
+    def successor_turn(self, after: Placement, parent: int, funnel: int) -> float:
+        """The turn of funnel ``funnel`` after ``parent`` placed by ``after``: to
+        the parent's nominal end yaw in the world (``shift-xyz-yaw``)."""
+        h = self.heading
+        end_yaw = self.library.funnels[parent].x0[-1][h] + after.turn
+        return float(wrap_angle(end_yaw - self.x00[funnel, h]))
+
+    def inlet_after(self, after: Placement, parent: int, funnel: int, x) -> float:
+        """``V/rho`` at time 0 of ``funnel`` placed after ``parent`` (placed by
+        ``after``) for state ``x``: turned by :meth:`successor_turn`, translated
+        by the projection (``shift-xyz-yaw``; the relation certifies it is at most
+        1 wherever in the parent's outlet ``x`` lies)."""
+        turn = np.full(self.count, self.successor_turn(after, parent, funnel))
+        dev = self._deviation(x, turn)[funnel]
+        return float(dev @ self.A0[funnel] @ dev)
+
+    def place_after(self, after: Placement, parent: int, funnel: int, x) -> Placement:
+        """Funnel ``funnel`` placed after ``parent`` for state ``x`` (see
+        :meth:`inlet_after`)."""
+        turn = self.successor_turn(after, parent, funnel)
+        dev = self._deviation(x, np.full(self.count, turn))[funnel]
+        d = self.dimension
+        shift = self._turn_to_world((self.offset[funnel] @ dev)[None], np.array([turn]))[0]
+        pose = np.array(pose_of(x, self.heading, d))
+        pose[:d] -= shift
+        pose[d] = self.x00[funnel, self.heading] + turn
+        return place(self.library.funnels[funnel].x0[0], pose, self.library.placement,
+                     self.heading, self.sense, self.vectors)
 
     def track(self, funnel: int, placement: Placement) -> PlacedTrack:
         """Funnel ``funnel`` placed by ``placement``, evaluated along a flight."""
@@ -222,6 +297,10 @@ class FunnelGeometry:
         state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
         f = self.library.funnels[i]
         outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        if self.yaw:  # the outlet in j's frame, turned by the nominal successor turn
+            h = self.heading
+            Q = self.model.turn_matrix(float(wrap_angle(f.x0[-1][h] - self.x00[j, h])))
+            outlet = Q.T @ outlet @ Q
         P = np.zeros((self.dimension, len(self.shifted)))
         P[np.arange(self.dimension), list(self.model.position)] = 1.0
         P -= self.offset[j]

@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from funnelkit.core.rigid import RigidMotion
 from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
+from funnelkit.online.planning.placement import motion_of
 from funnelkit.online.planning.planner import Plan, PlanStep, ReplanResult, steps_of
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows
 
@@ -40,6 +40,7 @@ class SweptPaths:
     def __init__(self, geometry: FunnelGeometry):
         self.radius = max(geometry.body_radius, MIN_BALL_M)
         self.vertical_axis = geometry.vertical_axis
+        self.sense = geometry.sense
         d = geometry.dimension
         self.shadows = []
         for f in geometry.library.funnels:
@@ -59,8 +60,8 @@ class SweptPaths:
         value_cap = ((cap + r) / r) ** 2
         out = np.zeros(len(funnel))
         for q in range(len(funnel)):
-            motion = RigidMotion(np.asarray(position[q]) - np.asarray(start[q]), 0.0,
-                                 self.vertical_axis)
+            motion = motion_of(float(turn[q]), start[q], position[q], self.sense,
+                               self.vertical_axis)
             verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
                                          trees.walls, value_cap, first_interval)
             if verdict.clear:
@@ -180,7 +181,8 @@ class NominalPlanner:
             order = np.lexsort((-reached[leaves], -last["score"][leaves], -depth[leaves]))
             best_leaf = int(leaves[order[0]])
             plan = Plan(
-                steps_of(levels[:H], best_leaf, self._heading),
+                steps_of(levels[:H], best_leaf, self._heading, self.geometry.sense,
+                         self.geometry.vectors),
                 float(last["end"][best_leaf, axis] - x[axis]),
                 float(last["score"][best_leaf]),
                 False,

@@ -5,8 +5,9 @@ The position is the leading states, as many as the workspace has dimensions
 on the first two position coordinates: the plane, or the horizontal ones of a
 3-D workspace whose vertical axis is the third (z up).  A model with a heading coordinate
 (:attr:`Model.heading_index`, the plane's psi) may be placed with a turn;
-otherwise (the quadrotor, whose gravity breaks rotation) placements only
-translate, ``turn = 0``.
+otherwise placements only translate, ``turn = 0``.  The 3-D quadrotor's
+``shift-xyz-yaw`` turns about z, counter-clockwise (``sense = +1``), and turns
+its horizontal velocity with the position (``vectors``).
 
 The plane's velocity direction is ``(-cos psi, sin psi)``: adding ``D`` to the
 heading turns it *clockwise* by ``D``.  So the motion that maps solutions of
@@ -43,6 +44,12 @@ class Placement:
     start: tuple[float, ...]
     position: tuple[float, ...]
     heading: int | None
+    #: The sense of the turn (:attr:`Model.heading_sense`): the position turns by
+    #: ``sense * turn`` counter-clockwise (the plane's ``-1``: ``R(-D)`` above).
+    sense: float = -1.0
+    #: Pairs of state coordinates besides the position that turn with it (the
+    #: quadrotor's horizontal velocity, :attr:`Model.position_vectors`).
+    vectors: tuple[tuple[int, int], ...] = ()
 
     @property
     def dimension(self) -> int:
@@ -56,24 +63,29 @@ class Placement:
 
     @property
     def to_world_rotation(self) -> np.ndarray:
-        return self._rotation(-self.turn)
+        return self._rotation(self.sense * self.turn)
 
     def motion(self, vertical_axis: int | None = None):
         """This placement as a :class:`~funnelkit.core.RigidMotion` (own -> world)."""
-        from funnelkit.core.rigid import RigidMotion
+        return motion_of(self.turn, self.start, self.position, self.sense, vertical_axis)
 
-        R = self._rotation(-self.turn)
-        t = np.asarray(self.position) - R @ np.asarray(self.start)
-        return RigidMotion(t, -self.turn, vertical_axis if self.dimension == 3 else None)
+    def _turn_vectors(self, x: np.ndarray, out: np.ndarray, angle: float) -> None:
+        if not self.vectors or angle == 0.0 or x.shape[-1] <= self.dimension:
+            return
+        R = rotation(angle)
+        for i, j in self.vectors:
+            out[..., [i, j]] = x[..., [i, j]] @ R.T
 
     def to_world(self, x: np.ndarray) -> np.ndarray:
         """Own-frame states ``(..., n)`` (or positions ``(..., d)``) to world."""
         x = np.asarray(x, dtype=float)
         d = self.dimension
         out = x.copy()
-        out[..., :d] = (x[..., :d] - self.start) @ self._rotation(-self.turn).T + self.position
+        out[..., :d] = ((x[..., :d] - self.start) @ self._rotation(self.sense * self.turn).T
+                        + self.position)
         if x.shape[-1] > d and self.heading is not None:
             out[..., self.heading] = x[..., self.heading] + self.turn
+        self._turn_vectors(x, out, self.sense * self.turn)
         return out
 
     def to_own(self, x: np.ndarray) -> np.ndarray:
@@ -81,9 +93,11 @@ class Placement:
         x = np.asarray(x, dtype=float)
         d = self.dimension
         out = x.copy()
-        out[..., :d] = (x[..., :d] - self.position) @ self._rotation(self.turn).T + self.start
+        out[..., :d] = ((x[..., :d] - self.position) @ self._rotation(-self.sense * self.turn).T
+                        + self.start)
         if x.shape[-1] > d and self.heading is not None:
             out[..., self.heading] = x[..., self.heading] - self.turn
+        self._turn_vectors(x, out, -self.sense * self.turn)
         return out
 
     def vector_to_world(self, v: np.ndarray) -> np.ndarray:
@@ -91,31 +105,59 @@ class Placement:
         (a 2-vector turns in the plane; a 3-vector about the vertical axis)."""
         v = np.asarray(v, dtype=float)
         R = np.eye(v.shape[-1])
-        R[:2, :2] = rotation(-self.turn)
+        R[:2, :2] = rotation(self.sense * self.turn)
         return v @ R.T
 
     def vector_to_own(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, dtype=float)
         R = np.eye(v.shape[-1])
-        R[:2, :2] = rotation(self.turn)
+        R[:2, :2] = rotation(-self.sense * self.turn)
         return v @ R.T
 
 
-def place(start: np.ndarray, pose, mode: str, heading: int | None) -> Placement:
+def motion_of(turn: float, start, position, sense: float = -1.0,
+              vertical_axis: int | None = None):
+    """The :class:`~funnelkit.core.RigidMotion` (own -> world) of a placement that
+    turns by ``turn`` (sense ``sense``) and puts own ``start`` at world ``position``."""
+    from funnelkit.core.rigid import RigidMotion
+
+    start = np.asarray(start, dtype=float)
+    d = len(start)
+    R = np.eye(d)
+    R[:2, :2] = rotation(sense * turn)
+    t = np.asarray(position, dtype=float) - R @ start
+    return RigidMotion(t, sense * turn, vertical_axis if d == 3 else None)
+
+
+def place(start: np.ndarray, pose, mode: str, heading: int | None, sense: float = -1.0,
+          vectors: tuple = ()) -> Placement:
     """The placement putting a funnel that starts at own-frame state ``start``
     at the world pose ``pose = (position..., heading value)`` (:func:`pose_of`;
-    ``d + 1`` entries)."""
+    ``d + 1`` entries).  ``sense``, ``vectors``: see :class:`Placement`."""
     if mode not in PLACEMENTS:
         raise ValueError(f"unknown placement {mode!r}")
     d = len(pose) - 1
-    rotate = mode == "shift-xy-heading" and heading is not None
+    rotate = mode in ("shift-xy-heading", "shift-xyz-yaw") and heading is not None
     turn = float(wrap_angle(pose[d] - start[heading])) if rotate else 0.0
     return Placement(
         turn=turn,
         start=tuple(float(v) for v in start[:d]),
         position=tuple(float(v) for v in pose[:d]),
         heading=heading,
+        sense=sense,
+        vectors=tuple(vectors),
     )
+
+
+def turned_pairs(model) -> tuple[tuple[int, int], ...]:
+    """The pairs of state coordinates besides the position that a turn about the
+    vertical axis turns (the horizontal components of ``position_vectors``)."""
+    from funnelkit.core.rigid import horizontal_axes
+
+    axes = horizontal_axes(len(model.position), model.vertical_axis)
+    if axes is None:
+        return ()
+    return tuple((int(v[axes[0]]), int(v[axes[1]])) for v in model.position_vectors)
 
 
 def pose_of(x: np.ndarray, heading: int | None, dimension: int = 2) -> tuple[float, ...]:

@@ -133,8 +133,10 @@ def largest_eps(sections: LibrarySections, levels) -> float:
                default=0.0)
 
 
-def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]:
-    """The plan steps from the root to ``leaf`` of the last level (parent links)."""
+def steps_of(levels, leaf: int, heading: int | None = 2, sense: float = -1.0,
+             vectors: tuple = ()) -> tuple[PlanStep, ...]:
+    """The plan steps from the root to ``leaf`` of the last level (parent links);
+    ``sense``, ``vectors``: the placement's (:class:`Placement`)."""
     steps = []
     k = leaf
     for nodes in reversed(levels):
@@ -143,6 +145,8 @@ def steps_of(levels, leaf: int, heading: int | None = 2) -> tuple[PlanStep, ...]
             start=tuple(float(v) for v in nodes["start"][k]),
             position=tuple(float(v) for v in nodes["position"][k]),
             heading=heading,
+            sense=sense,
+            vectors=vectors,
         )
         steps.append(
             PlanStep(
@@ -294,7 +298,8 @@ class FunnelPlanner:
                 best, depth = self._rank(levels, leaves, guaranteed, x, trees, margin_mode)
                 last = levels[H - 1]
                 plan = Plan(
-                    steps_of(levels[:H], best, self._heading),
+                    steps_of(levels[:H], best, self._heading, self.geometry.sense,
+                             self.geometry.vectors),
                     float(last["end"][best, self._axis] - x[self._axis]),
                     float(last["margin"][best]),
                     bool(guaranteed[best]),

@@ -9,12 +9,15 @@ for it: rows ``0..F-1`` are the funnels placed exactly; row ``F + i F + j`` is
 funnel ``j`` as a look-ahead after ``i``: its shadows inflated by the largest
 position error its start may have wherever in ``i``'s outlet the robot arrives
 (``shift_ij``, the largest semi-axis of the start errors' ellipsoid,
-:meth:`FunnelGeometry.start_error`).  Placements here translate only (the 3-D
-quadrotor declares no turning placement yet), so a start moved by at most
-``e`` moves every point of the funnel by at most ``e``, and the body ball grown
-by ``e`` covers it: the look-ahead verdict is sound for every such start.  A
-further pose error ``shift`` (:class:`PlacedFunnel`) grows the ball the same way;
-a ``turn`` is refused.
+:meth:`FunnelGeometry.position_start_error`).  A placement may turn the funnel
+about the vertical axis (``shift-xyz-yaw``): the obstacles are then moved into
+the funnel's own frame by the inverse motion (:mod:`swept_shadow`), which is
+exact.  A successor's turn is fixed by its predecessor's nominal end yaw, so
+wherever in the outlet the robot arrives only the successor's translation
+changes: a start moved by at most ``e`` moves every point of the funnel by at
+most ``e``, and the body ball grown by ``e`` covers it, whatever the turn.  A
+further pose error ``shift`` (:class:`PlacedFunnel`) grows the ball the same
+way; a turn error (``spin``) is refused.
 
 :class:`ObstacleSet` plays :class:`~funnelkit.online.planning.collision.TreeSet`:
 the known obstacles (convex polytopes) and the workspace's walls (the floor,
@@ -27,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.core.rigid import RigidMotion
+from funnelkit.online.planning.placement import motion_of
 from funnelkit.online.planning.collision import CheckResult, PlacedBatch
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows, SweptStats
 
@@ -76,8 +79,10 @@ class SweptLibrary:
     #: The look-ahead grows the shadows, not the obstacles (unlike :class:`LibrarySections`).
     grows_trees = False
 
-    def __init__(self, library, position, body_radius: float, start_error):
+    def __init__(self, library, position, body_radius: float, start_error,
+                 sense: float = -1.0):
         funnels = library.funnels
+        self.sense = float(sense)  # the turn's sense (:class:`placement.Placement`)
         F = self.count = len(funnels)
         self.position = tuple(position)
         self.body_radius = float(body_radius)
@@ -159,13 +164,14 @@ class SweptCollisionChecker:
         clear = np.zeros(Q, dtype=bool)
         margin = np.zeros(Q)
         tree, section, wall = np.full(Q, -1), np.full(Q, -1), np.full(Q, -1)
-        if np.any(batch.spin != 0.0) or np.any(batch.turn != 0.0):
-            raise ValueError("the swept-shadow planner check places by translation only")
+        if np.any(batch.spin != 0.0):
+            raise ValueError("the swept-shadow check takes no turn error (spin)")
+        vertical = self.vertical_axis if batch.start.shape[1] == 3 else None
         for q in range(Q):
             funnel, grow = self.sections.row_funnel(int(batch.row[q]))
             shadows = self.sections.shadows(funnel, grow + float(batch.shift[q]))
-            motion = RigidMotion(batch.position[q] - batch.start[q], 0.0,
-                                 self.vertical_axis if batch.start.shape[1] == 3 else None)
+            motion = motion_of(float(batch.turn[q]), batch.start[q], batch.position[q],
+                               self.sections.sense, vertical)
             verdict = self._swept.check(shadows, motion, trees.obstacles, trees.walls,
                                         margin_cap, int(batch.first_interval[q]))
             clear[q], margin[q] = verdict.clear, verdict.margin

@@ -22,7 +22,10 @@ class PlacedTrack:
         self.placement = placement
         self.times = [float(t) for t in funnel.t]
         self.angular = [k for k, a in enumerate(funnel.angular) if a]
-        self.cos, self.sin = math.cos(placement.turn), math.sin(placement.turn)
+        # The own frame turns by -sense * turn (the plane's +turn).
+        angle = -placement.sense * placement.turn
+        self.cos, self.sin = math.cos(angle), math.sin(angle)
+        self.vectors = placement.vectors if placement.turn != 0.0 else ()
         # The coordinates beyond the turned pair only shift (a 3-D workspace's vertical).
         self.shift = [(k, placement.start[k] - placement.position[k])
                       for k in range(2, len(placement.start))]
@@ -38,6 +41,9 @@ class PlacedTrack:
             out[k] = x[k] + offset
         if p.heading is not None:
             out[p.heading] = x[p.heading] - p.turn
+        for i, j in self.vectors:
+            out[i] = self.cos * x[i] - self.sin * x[j]
+            out[j] = self.sin * x[i] + self.cos * x[j]
         return out
 
     def _weights(self, tau: float):

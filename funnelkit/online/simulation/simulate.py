@@ -226,11 +226,20 @@ class Flight:
         self.log.replan_ms.append(1e3 * result.seconds)
         return result.plan
 
-    def _fallback(self, x, step: PlanStep):
-        """The planned next funnel, placed for the actual state and checked exactly."""
-        if not self.geometry.admits(x)[step.funnel]:
+    def _fallback(self, x, step: PlanStep, previous: PlanStep):
+        """The planned next funnel, placed for the actual state and checked exactly
+        (``shift-xyz-yaw``: turned by ``previous``'s nominal end yaw, the placement
+        the composability relation certifies)."""
+        g = self.geometry
+        if g.yaw:
+            if g.inlet_after(previous.placement, previous.funnel, step.funnel, x) > 1.0:
+                return None
+            exact = PlanStep(step.funnel, g.place_after(previous.placement, previous.funnel,
+                                                        step.funnel, x))
+        elif not g.admits(x)[step.funnel]:
             return None
-        exact = PlanStep(step.funnel, self.geometry.place(step.funnel, x))
+        else:
+            exact = PlanStep(step.funnel, g.place(step.funnel, x))
         if not self.planner.check_plan([exact], self._trees())[0]:
             return None
         return exact
@@ -331,7 +340,7 @@ class Flight:
             self._switch(course, plan)
             return None
         steps = course.steps
-        nxt = self._fallback(course.x, steps[1]) if len(steps) > 1 else None
+        nxt = self._fallback(course.x, steps[1], steps[0]) if len(steps) > 1 else None
         if nxt is None:
             return "no_safe_plan"
         self.log.fallbacks += 1
