@@ -40,11 +40,10 @@ from __future__ import annotations
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
-from funnelkit.choices import PREVIEW_CHAINS
+from funnelkit.choices import PREVIEW_CHAINS, YAW_PLACEMENTS
 from funnelkit.library import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker
-from funnelkit.choices import YAW_PLACEMENTS
 from funnelkit.online.planning.placement import Placement, place, pose_of, turned_pairs
 from funnelkit.online.planning.sections import (
     MERGE_TOL,

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.online.planning.placement import motion_of
 from funnelkit.online.planning.collision import CheckResult, PlacedBatch
+from funnelkit.online.planning.placement import motion_of
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows, SweptStats
 
 
