@@ -63,6 +63,17 @@ def print_summary(library, title: str) -> None:
         + "; "
         f"{int(library.composable.sum())} of {n * n} ordered pairs composable"
     )
+    from funnelkit.choices import YAW_PLACEMENTS
+
+    if library.placement in YAW_PLACEMENTS:
+        from funnelkit.models import model_for_library
+
+        h = model_for_library(library).heading_index
+        turns = ", ".join(f"{f.name} {float(f.x0[-1][h] - f.x0[0][h]):+.3g}"
+                          for f in library.funnels)
+        console.print(f"{library.placement}: a successor is turned by its predecessor's "
+                      f"nominal yaw change ({library.inlet_set} over translations); yaw "
+                      f"change (rad): {turns}")
 
 
 @app.command()
