@@ -228,6 +228,20 @@ def test_condition_4_against_sampled_outlet_states(turns, model):
     assert refused >= 2
 
 
+def test_without_turns_the_rule_is_the_translation_projection(turns, model):
+    """For funnels that start and end at yaw 0 the turned rule is condition (4) of
+    translation placements (``composable_projection`` under ``shift-xy``)."""
+    from funnelkit.offline.composability import composable_projection
+
+    level = [f for f in turns.funnels if f.x0[-1][5] == 0.0 and f.x0[0][5] == 0.0]
+    assert len(level) >= 4
+    for f_i in level:
+        for f_j in level:
+            a = composable_turned(f_i, f_j, "shift-xyz-yaw", model)
+            b = composable_projection(f_i, f_j, "shift-xy", model)
+            assert a[0] == b[0] and a[1] == pytest.approx(b[1], abs=1e-9)
+
+
 def _search_outside(model, f_i, f_j, starts) -> float:
     """The largest least-V of j over i's outlet boundary found by local searches."""
     L = np.linalg.cholesky(f_i.S[-1] / f_i.rho[-1])
