@@ -387,3 +387,13 @@ def test_flight_with_turns_stays_in_its_funnels(turns, geometry):
     assert log.funnel_exits == 0
     turned = [p.turn for _, p, _, _ in log.flown]
     assert any(abs(t) > 0.05 for t in turned)  # the flight did fly turned placements
+
+
+def test_placement_state_matrix_is_the_turn(turns, geometry, model):
+    """``Placement.state_matrix`` (the plots' world funnel) is the model's turn."""
+    rng = np.random.default_rng(9)
+    f = turns.funnels[1]
+    M = _motion(model, rng)
+    placement = geometry.place(1, M.apply(f.x0[0]))
+    np.testing.assert_allclose(placement.state_matrix(12), model.turn_matrix(placement.turn),
+                               atol=NUMERIC_TOL)

@@ -42,6 +42,11 @@ def funnel_outlines(library: FunnelLibrary, flown, axes) -> list[np.ndarray]:
         stop = funnel.duration if t_end is None else t_end - t_start
         d = placement.dimension
         for k in np.flatnonzero(funnel.t - funnel.t[0] <= stop + 1e-9):
+            if d == 3 and placement.turn != 0.0:  # turned about z: shadow the world funnel
+                P = placement.state_matrix(len(funnel.x0[k]))
+                out.append(projected_ellipse(P @ funnel.S[k] @ P.T, funnel.rho[k],
+                                             placement.to_world(funnel.x0[k]), tuple(axes), 36))
+                continue
             own = projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k], tuple(axes), 36)
             start = np.asarray(placement.start)[list(axes)]
             world = np.asarray(placement.position)[list(axes)]

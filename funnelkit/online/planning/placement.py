@@ -69,6 +69,15 @@ class Placement:
         """This placement as a :class:`~funnelkit.core.RigidMotion` (own -> world)."""
         return motion_of(self.turn, self.start, self.position, self.sense, vertical_axis)
 
+    def state_matrix(self, n: int) -> np.ndarray:
+        """``P (n, n)``: the linear part of :meth:`to_world` on states (a funnel's
+        ``S`` placed in the world is ``P S P'``)."""
+        P = np.eye(n)
+        R = rotation(self.sense * self.turn)
+        for pair in ((0, 1), *(self.vectors if self.turn != 0.0 else ())):
+            P[np.ix_(pair, pair)] = R
+        return P
+
     def _turn_vectors(self, x: np.ndarray, out: np.ndarray, angle: float) -> None:
         if not self.vectors or angle == 0.0 or x.shape[-1] <= self.dimension:
             return
