@@ -397,3 +397,33 @@ def test_placement_state_matrix_is_the_turn(turns, geometry, model):
     placement = geometry.place(1, M.apply(f.x0[0]))
     np.testing.assert_allclose(placement.state_matrix(12), model.turn_matrix(placement.turn),
                                atol=NUMERIC_TOL)
+
+
+def test_planner_reach_bounds_every_turned_placement(turns, geometry, model):
+    """The planner's tree filter radius (sequence reach plus the largest start
+    offset) holds every shadow box of every placed, turned sequence from the
+    state (the farthest point of a box is one of its corners)."""
+    import itertools
+
+    from funnelkit.online.planning.planner import FunnelPlanner
+
+    planner = FunnelPlanner(geometry, geometry.checker(), horizon=2, preview=1)
+    rng = np.random.default_rng(10)
+    f = turns.funnels[0]
+    pick = np.array(list(itertools.product((0, 1), repeat=3)))  # (8, 3): lo or hi per axis
+    for _ in range(3):
+        x = _motion(model, rng).apply(f.x0[0] + rng.normal(size=12) * 0.01)
+        levels = planner.sequence_tree(x, geometry.admits(x))
+        assert len(levels) == 3 and len(levels[2]["funnel"])
+        assert any(np.any(np.abs(lv["turn"]) > 0.3) for lv in levels)
+        far = 0.0
+        for lv in levels:
+            for k in range(len(lv["funnel"])):
+                funnel, grow = geometry.sections.row_funnel(int(lv["row"][k]))
+                s = geometry.sections.shadows(funnel, grow + float(lv["shift"][k]))
+                corners = np.where(pick[None] == 0, s.lo[:, None], s.hi[:, None]).reshape(-1, 3)
+                turn = float(lv["turn"][k])
+                R = _yaw_turn(model, turn)
+                world = (corners - lv["start"][k]) @ R.T + lv["position"][k]
+                far = max(far, float(np.linalg.norm(world - x[:3], axis=1).max()))
+        assert far <= planner.reach
