@@ -25,14 +25,20 @@ coordinates ``c`` and the free ones ``f``, and ``dev = x - x0(0)``.
   least, at shifted deviation ``c* = -A_cc^-1 A_cf dev_f``, and the test is
   ``dev_f' (A_ff - A_fc A_cc^-1 A_cf) dev_f <= 1``: the inlet's projection,
   which contains the slice.  The state lies in the funnel so placed exactly
-  when the test passes.  Only translations are allowed then (the config and
-  the reader refuse rotation), so the funnel's start position is ``p - c*``.
+  when the test passes.  The funnel's start position is ``p - c*``.  With
+  the plane's heading placement the config and the reader refuse it; with
+  ``shift-xyz-yaw`` the funnel is first turned exactly to the state's yaw
+  (the velocity turned along, :meth:`_deviation`), so the yaw deviation is
+  zero, and ``c*`` is turned into the world.
 
 A later funnel ``j`` after ``i`` starts, nominally, where ``j`` would be placed
 at ``i``'s nominal end: ``c*`` of ``j`` at ``x0_i(T)`` (zero for ``slice``, and
 for any two funnels whose ends match).  Where the outlet lets the actual end
 differ by ``y``, ``j``'s start moves by ``y_pos - C_j y`` (``C_j`` the map to
-``c*``), an ellipse of start errors the grown look-ahead rows cover.
+``c*``), an ellipse of start errors the grown look-ahead rows cover.  Under
+``shift-xyz-yaw`` ``j`` is turned by ``i``'s nominal end yaw (not the actual
+one; :meth:`FunnelGeometry.place_after`, the placement condition (4) certifies),
+``y`` is turned into ``j``'s frame, and the start error is a translation only.
 """
 
 from __future__ import annotations
