@@ -26,8 +26,9 @@ import numpy as np
 
 from funnelkit.core.polytope import GeometryError, HPolytope
 from funnelkit.core.swept_qp import (
+    aggregated_value,
     build_swept_qp,
-    certified_value,
+    face_weights,
     halfspace_value,
     point_values,
     whitening,
@@ -47,6 +48,9 @@ class TouchResult:
     upper: float
     qp: bool = False
     upper_from_solver: bool = False
+    #: The QP's face multipliers as weights ``>= 0`` (when it ran): they certify a
+    #: lower bound for this polytope wherever it is moved (``aggregated_value``).
+    weights: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def scaling(self) -> float:
@@ -186,11 +190,13 @@ def touch_value(W, center, delta, polytope: HPolytope, solver=None, threshold=No
     G, dw = whitening(W, delta) if whitened is None else whitened
     qp = build_swept_qp(G, dw, A, beta, s_bounds)
     y, objective, status = solver.solve(qp)
-    lower = max(lower, certified_value(qp, y, A, beta, W, delta, s_bounds))
+    weights = face_weights(qp, y)
+    lower = max(lower, aggregated_value(weights, A, beta, W, delta, s_bounds))
     from_solver = False
     if status == "solved" and math.isfinite(objective) and objective < upper:
         upper, from_solver = max(objective, lower), True
-    return TouchResult(lower, max(upper, lower), qp=True, upper_from_solver=from_solver)
+    return TouchResult(lower, max(upper, lower), qp=True, upper_from_solver=from_solver,
+                       weights=weights)
 
 
 def _decided(lower: float, upper: float, threshold) -> bool:

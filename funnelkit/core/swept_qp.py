@@ -100,22 +100,43 @@ def halfspace_value(normal, offset, W, delta, s_bounds=(0.0, 1.0)):
     ``inf`` for the empty set (``normal = 0``, ``offset < 0``), 0 for all of space."""
     normal = np.asarray(normal, dtype=float)
     along = np.einsum("...i,...i->...", normal, delta)
-    nearest = np.minimum(s_bounds[0] * along, s_bounds[1] * along) - offset
     spread = np.einsum("...i,...ij,...j->...", normal, W, normal)
+    return halfspace_closed_form(along, offset, spread, s_bounds)
+
+
+def halfspace_closed_form(along, offset, spread, s_bounds=(0.0, 1.0)):
+    """:func:`halfspace_value` from its parts ``along = normal . delta`` and
+    ``spread = normal' W normal`` (for callers that keep them)."""
+    nearest = np.minimum(s_bounds[0] * along, s_bounds[1] * along) - offset
     gap = np.maximum(nearest, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         value = np.where(spread > 0.0, gap * gap / spread, np.where(gap > 0.0, np.inf, 0.0))
     return value
 
 
-def certified_value(qp: SweptQP, y, normals, offsets, W, delta, s_bounds=(0.0, 1.0)) -> float:
-    """The lower bound on the QP's value certified by face multipliers ``y``."""
+def face_weights(qp: SweptQP, y) -> np.ndarray:
+    """The multipliers ``y`` of the QP's scaled face rows as weights ``>= 0`` of the
+    original faces (finite)."""
     K = len(qp.row_scale)
     weights = np.maximum(np.asarray(y[:K], dtype=float), 0.0) / qp.row_scale
-    weights = np.where(np.isfinite(weights), weights, 0.0)
+    return np.where(np.isfinite(weights), weights, 0.0)
+
+
+def aggregated_value(weights, normals, offsets, W, delta, s_bounds=(0.0, 1.0)) -> float:
+    """The lower bound certified by face weights ``>= 0``: the faces summed with them
+    are one half-space that contains the polytope (:func:`halfspace_value`).
+    Sound for any weights ``>= 0``, wherever they came from."""
+    weights = np.asarray(weights, dtype=float)
+    if np.any(~np.isfinite(weights)) or np.any(weights < 0.0):
+        weights = np.where(np.isfinite(weights), np.maximum(weights, 0.0), 0.0)
     normal = weights @ np.asarray(normals, dtype=float)
     offset = float(weights @ np.asarray(offsets, dtype=float))
     return float(halfspace_value(normal, offset, W, delta, s_bounds))
+
+
+def certified_value(qp: SweptQP, y, normals, offsets, W, delta, s_bounds=(0.0, 1.0)) -> float:
+    """The lower bound on the QP's value certified by face multipliers ``y``."""
+    return aggregated_value(face_weights(qp, y), normals, offsets, W, delta, s_bounds)
 
 
 def point_values(points, W_inv, delta, s_bounds=(0.0, 1.0)) -> np.ndarray:

@@ -29,19 +29,27 @@ import numpy as np
 
 from funnelkit.core.rigid import RigidMotion
 from funnelkit.online.planning.collision import CheckResult, PlacedBatch
+from funnelkit.online.planning.swept_batch import BatchSweptChecker, ObstacleArrays
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows, SweptStats
 
 
 @dataclass(frozen=True)
 class ObstacleSet:
     """Known obstacles: ``index`` into the forest, the polytopes, their bounding
-    spheres; the forest's ``walls (W, d + 1)`` rows ``(n, b)`` of the outside."""
+    spheres, their boxes and padded faces (``arrays``, :class:`ObstacleArrays`);
+    the forest's ``walls (W, d + 1)`` rows ``(n, b)`` of the outside."""
 
     index: np.ndarray
     obstacles: tuple
     centers: np.ndarray
     radii: np.ndarray
     walls: np.ndarray
+    arrays: ObstacleArrays | None = None
+
+    def __post_init__(self):
+        if self.arrays is None:
+            object.__setattr__(self, "arrays",
+                               ObstacleArrays.of(self.obstacles, self.centers.shape[1]))
 
     @classmethod
     def of(cls, forest, indices=None) -> ObstacleSet:
@@ -49,7 +57,8 @@ class ObstacleSet:
         d = forest.dimension
         return cls(idx, tuple(forest.obstacles[i] for i in idx),
                    np.asarray(forest.centers, float)[idx].reshape(-1, d),
-                   np.asarray(forest.radii, float)[idx], np.asarray(forest.walls, float))
+                   np.asarray(forest.radii, float)[idx], np.asarray(forest.walls, float),
+                   _forest_arrays(forest).take(idx))
 
     def near(self, position, radius: float, eps: float = 0.0) -> ObstacleSet:
         """The obstacles whose bounding spheres come within ``radius`` of ``position``.
@@ -60,10 +69,26 @@ class ObstacleSet:
         if len(keep) == len(self.index):
             return self
         return ObstacleSet(self.index[keep], tuple(self.obstacles[k] for k in keep),
-                           self.centers[keep], self.radii[keep], self.walls)
+                           self.centers[keep], self.radii[keep], self.walls,
+                           self.arrays.take(keep))
 
     def __len__(self) -> int:
         return len(self.index)
+
+
+#: The last forests' obstacle arrays (a flight asks for the same forest's at every
+#: replan; an evaluation flies one forest after another).
+_FOREST_ARRAYS: list = []
+
+
+def _forest_arrays(forest) -> ObstacleArrays:
+    for known, arrays in _FOREST_ARRAYS:
+        if known is forest:
+            return arrays
+    arrays = ObstacleArrays.of(forest.obstacles, forest.dimension)
+    _FOREST_ARRAYS.insert(0, (forest, arrays))
+    del _FOREST_ARRAYS[4:]
+    return arrays
 
 
 class SweptLibrary:
@@ -110,6 +135,12 @@ class SweptLibrary:
         i, j = divmod(row - self.count, self.count)
         return j, float(self.grow[i, j])
 
+    def row_key(self, row: int, shift: float = 0.0) -> tuple[int, float]:
+        """``(funnel, growth)`` of check row ``row`` with a further pose error
+        ``shift`` (m): the key of its :meth:`shadows`."""
+        funnel, grow = self.row_funnel(row)
+        return int(funnel), round(float(grow + shift), 9)
+
     def shadows(self, funnel: int, grow: float = 0.0) -> SweptShadows:
         """Funnel ``funnel``'s swept shadows, the body ball grown by ``grow`` (m)."""
         key = (int(funnel), round(float(grow), 9))
@@ -126,6 +157,7 @@ class SweptCollisionChecker:
         self.sections = sections
         self.vertical_axis = vertical_axis
         self._swept = SweptShadowChecker()
+        self._batch = BatchSweptChecker(self._swept.solver, self._swept.stats)
         self.start_overhang = 0.0
 
     @property
@@ -155,23 +187,17 @@ class SweptCollisionChecker:
                     margin_cap: float | None = None):
         """Arrays ``clear``, ``margin``, and the worst pair's forest obstacle index,
         section and wall (``-1`` when none), as :meth:`CollisionChecker.check_batch`."""
-        Q = len(batch.row)
-        clear = np.zeros(Q, dtype=bool)
-        margin = np.zeros(Q)
-        tree, section, wall = np.full(Q, -1), np.full(Q, -1), np.full(Q, -1)
         if np.any(batch.spin != 0.0) or np.any(batch.turn != 0.0):
             raise ValueError("the swept-shadow planner check places by translation only")
-        for q in range(Q):
-            funnel, grow = self.sections.row_funnel(int(batch.row[q]))
-            shadows = self.sections.shadows(funnel, grow + float(batch.shift[q]))
-            motion = RigidMotion(batch.position[q] - batch.start[q], 0.0,
-                                 self.vertical_axis if batch.start.shape[1] == 3 else None)
-            verdict = self._swept.check(shadows, motion, trees.obstacles, trees.walls,
-                                        margin_cap, int(batch.first_interval[q]))
-            clear[q], margin[q] = verdict.clear, verdict.margin
-            if verdict.obstacle >= 0:
-                tree[q] = trees.index[verdict.obstacle]
-            section[q], wall[q] = verdict.section, verdict.wall
+        keys = [self.sections.row_key(int(r), float(sh)) for r, sh in zip(batch.row, batch.shift)]
+        shadows = [self.sections.shadows(*key) for key in keys]
+        verdicts = self._batch.check(shadows, batch.position - batch.start, batch.first_interval,
+                                     trees.obstacles, trees.arrays, trees.walls, margin_cap,
+                                     keys, trees.index)
+        clear, margin = verdicts.clear, verdicts.margin
+        tree = np.where(verdicts.obstacle >= 0, trees.index[np.maximum(verdicts.obstacle, 0)]
+                        if len(trees.index) else -1, -1)
+        section, wall = verdicts.section, verdicts.wall
         if margin_cap is None:
             margin = np.where(clear, np.inf, 0.0)
         return clear, margin, tree, section, wall
