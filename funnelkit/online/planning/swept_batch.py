@@ -1,10 +1,11 @@
-"""The swept-shadow check of many translated funnels at once: the same verdicts
-as :meth:`SweptShadowChecker.check <funnelkit.online.planning.swept_shadow.SweptShadowChecker.check>`
+"""The swept-shadow check of many translated funnels at once: the verdicts of
+:meth:`~funnelkit.online.planning.swept_shadow.SweptShadowChecker.check`,
 placement by placement, with the cheap conservative bounds vectorised over
 every section x obstacle pair of a batch, and the exact test only for the
 pairs they leave undecided.
 
-Each stage either proves a pair clear, or passes it on; none guesses:
+Each stage proves a pair clear, proves a collision, or passes the pair on;
+none guesses:
 
 1. *Walls*: the closed form, exact (:func:`~funnelkit.core.swept_qp.halfspace_value`),
    every section x wall of the batch in one expression.
@@ -15,21 +16,26 @@ Each stage either proves a pair clear, or passes it on; none guesses:
 3. *Faces*: every face of an obstacle is a half-space that contains it, and the
    least value over a half-space has a closed form: the largest over the faces
    is a certified lower bound.  A pair with bound ``>= 1`` (``>= cap``) is clear.
-4. *Warm certificates*: the face multipliers that certified a pair at the last
-   check (:class:`CertificateCache`, keyed by funnel row, section and obstacle,
-   in the funnel's own frame, where the library's shadows never change) are
-   tried again on the new placement: any multipliers ``y >= 0`` aggregate the
-   faces into one valid half-space (:func:`~funnelkit.core.swept_qp.aggregated_value`),
-   so a bound ``>= 1`` proves the pair clear without a QP.
-5. *Exact*: :func:`~funnelkit.core.ellipsoid.touch_value` (segment test, vertex
+4. *Witnesses* (:meth:`BatchSweptChecker._witness`): a point of the obstacle
+   whose value is ``< 1`` proves a collision: the centre segment meeting the
+   obstacle, a vertex, a face's nearest point lying in the obstacle, then
+   Frank-Wolfe steps over the hull of the vertices (:func:`_descend`), whose
+   iterates are points of the obstacle and whose gradients give supporting
+   half-spaces of the hull: a half-space's closed form ``>= 1`` proves the
+   pair clear (not used when a margin is asked).
+5. *Warm certificates*: the face multipliers of the QP that last certified a
+   pair (:class:`CertificateCache`, keyed by funnel, section and obstacle) are
+   tried on the new placement: any multipliers ``y >= 0`` aggregate the faces
+   into one valid half-space (:func:`~funnelkit.core.swept_qp.aggregated_value`),
+   wherever the obstacle is, so a bound ``>= 1`` proves the pair clear.
+6. *Exact*: :func:`~funnelkit.core.ellipsoid.touch_value` (segment test, vertex
    upper bound, the QP with its dual certificate), pairs in order of their face
-   bound, lowest first, so that a collision usually ends its placement's check
-   at its first exact test; nothing more of a placement is examined once one
-   pair collides.
+   bound, lowest first; nothing more of a placement is examined once one pair
+   collides.
 
-Placements translate only (as in :mod:`swept_checker`): the obstacle, its box
-and its faces move by ``-t`` into the funnel's frame, so stage 4's stored
-multipliers mean the same half-space aggregation at every placement.
+Stages 2 and 4 use the obstacle's vertices: a bounded :class:`HPolytope`
+carries its hull's vertices, and the obstacle is their hull.  Placements
+translate only (as in :mod:`swept_checker`).
 """
 
 from __future__ import annotations

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.core.rigid import RigidMotion
 from funnelkit.online.planning.collision import CheckResult, PlacedBatch
 from funnelkit.online.planning.swept_batch import BatchSweptChecker, ObstacleArrays
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows, SweptStats
