@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_quad2d.py
 	$(BIN)/python benchmarks/bench_quad3d_remainder.py
 	$(BIN)/python benchmarks/bench_world3d.py
+	$(BIN)/python benchmarks/bench_replan3d.py
 	$(BIN)/python benchmarks/bench_quad3d.py --build configs/quad3d.yaml
 
 # The paper's Figures 3, 4 and 5 into docs/figures/.

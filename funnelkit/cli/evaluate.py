@@ -37,8 +37,8 @@ def _densities(text: Optional[str]) -> Optional[list[float]]:
         try:
             out.append(parse_float(value))
         except ValueError:
-            raise ConfigError("--density", f"expected numbers (trees per m^2) in ASCII digits, "
-                              f"found {shown(value)}") from None
+            raise ConfigError("--density", f"expected numbers (per m^2 of floor) in ASCII "
+                              f"digits, found {shown(value)}") from None
     return out
 
 
@@ -79,8 +79,8 @@ def evaluate_command(
     forests: int = typer.Option(20, "--forests", parser=ascii_int(),
                                 help="Seeded forests per density."),
     density: Optional[str] = typer.Option(
-        None, "--density", help="Tree densities (trees/m^2), comma-separated "
-        "(default: the first library's config)."),
+        None, "--density", help="Densities, comma-separated: trees per m^2 (2-D), obstacles "
+        "per m^2 of floor (3-D) (default: the first library's config)."),
     wind: str = typer.Option("random", "--wind",
                              help="Wind modes, comma-separated: zero, random, right, left, "
                                   "adversarial."),

@@ -146,7 +146,7 @@ def make_plan(library_paths, densities, forests: int, winds, planners, seed: int
         densities = (forest_settings.density_per_m2,)
     densities = tuple(float(d) for d in densities)
     if not densities or any(not d >= 0.0 or d == float("inf") for d in densities):
-        raise ConfigError("--density", f"expected finite densities >= 0 (trees per m^2), "
+        raise ConfigError("--density", f"expected finite densities >= 0 (per m^2 of floor), "
                           f"found {', '.join(map(str, densities))}")
     texts = [density_text(d) for d in densities]
     if len(set(texts)) != len(texts):
