@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 
-from funnelkit.core.rigid import RigidMotion
 from funnelkit.online.planning.clearance import padded_paths, path_clearance, simplified_path
 from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.planner import Plan, PlanStep, ReplanResult, steps_of
+from funnelkit.online.planning.swept_batch import BatchSweptChecker
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows
 
 #: The smallest ball (m) swept along a nominal path in the 3-D check (a point body).
@@ -51,21 +51,25 @@ class SweptPaths:
             self.shadows.append(SweptShadows(np.arange(N - 1), p[:-1].copy(), np.diff(p, axis=0),
                                              W, lo, hi, self.radius))
         self.checker = SweptShadowChecker()
+        self._batch = BatchSweptChecker(self.checker.solver, self.checker.stats)
 
     def clearance(self, funnel, turn, start, position, trees, cap: float,
                   first_interval: int = 0) -> np.ndarray:
-        """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall)."""
+        """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall),
+        all placements in one batch (:mod:`swept_batch`; placements translate)."""
         r = self.radius
         value_cap = ((cap + r) / r) ** 2
-        out = np.zeros(len(funnel))
-        for q in range(len(funnel)):
-            motion = RigidMotion(np.asarray(position[q]) - np.asarray(start[q]), 0.0,
-                                 self.vertical_axis)
-            verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
-                                         trees.walls, value_cap, first_interval)
-            if verdict.clear:
-                out[q] = min(cap, r * (np.sqrt(verdict.margin) - 1.0))
-        return out
+        Q = len(funnel)
+        if not Q:
+            return np.zeros(0)
+        shadows = [self.shadows[int(f)] for f in funnel]
+        translation = np.asarray(position, float) - np.asarray(start, float)
+        verdicts = self._batch.check(shadows, translation.reshape(Q, -1),
+                                     np.full(Q, int(first_interval)), trees.obstacles,
+                                     trees.arrays, trees.walls, value_cap)
+        return np.where(verdicts.clear,
+                        np.minimum(cap, r * (np.sqrt(np.maximum(verdicts.margin, 1.0)) - 1.0)),
+                        0.0)
 
 
 class NominalPlanner:
