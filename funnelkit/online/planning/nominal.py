@@ -22,6 +22,7 @@ from funnelkit.online.planning.collision import TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import motion_of
 from funnelkit.online.planning.planner import Plan, PlanStep, ReplanResult, steps_of
+from funnelkit.online.planning.swept_batch import BatchSweptChecker
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows
 
 #: The smallest ball (m) swept along a nominal path in the 3-D check (a point body).
@@ -52,21 +53,35 @@ class SweptPaths:
             self.shadows.append(SweptShadows(np.arange(N - 1), p[:-1].copy(), np.diff(p, axis=0),
                                              W, lo, hi, self.radius))
         self.checker = SweptShadowChecker()
+        self._batch = BatchSweptChecker(self.checker.solver, self.checker.stats)
 
     def clearance(self, funnel, turn, start, position, trees, cap: float,
                   first_interval: int = 0) -> np.ndarray:
-        """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall)."""
+        """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall),
+        translated placements in one batch (:mod:`swept_batch`), turned ones one by one."""
         r = self.radius
         value_cap = ((cap + r) / r) ** 2
-        out = np.zeros(len(funnel))
-        for q in range(len(funnel)):
-            motion = motion_of(float(turn[q]), start[q], position[q], self.sense,
-                               self.vertical_axis)
-            verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
-                                         trees.walls, value_cap, first_interval)
-            if verdict.clear:
-                out[q] = min(cap, r * (np.sqrt(verdict.margin) - 1.0))
-        return out
+        if np.any(np.asarray(turn, float) != 0.0):  # turned: one placement at a time
+            out = np.zeros(len(funnel))
+            for q in range(len(funnel)):
+                motion = motion_of(float(turn[q]), start[q], position[q], self.sense,
+                                   self.vertical_axis)
+                verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
+                                             trees.walls, value_cap, first_interval)
+                if verdict.clear:
+                    out[q] = min(cap, r * (np.sqrt(verdict.margin) - 1.0))
+            return out
+        Q = len(funnel)
+        if not Q:
+            return np.zeros(0)
+        shadows = [self.shadows[int(f)] for f in funnel]
+        translation = np.asarray(position, float) - np.asarray(start, float)
+        verdicts = self._batch.check(shadows, translation.reshape(Q, -1),
+                                     np.full(Q, int(first_interval)), trees.obstacles,
+                                     trees.arrays, trees.walls, value_cap)
+        return np.where(verdicts.clear,
+                        np.minimum(cap, r * (np.sqrt(np.maximum(verdicts.margin, 1.0)) - 1.0)),
+                        0.0)
 
 
 class NominalPlanner:
