@@ -52,6 +52,9 @@ class TrajectoryConfig:
     library: tuple[TrajectorySpec, ...]
     #: The fraction of each input's range kept free for feedback on the trajectory.
     input_margin: float = 0.0
+    #: Weight of ``integral |du/dt|^2 dt`` in the cost (0: the cost is unchanged);
+    #: a smoother input makes a smaller chord term in the certificate.
+    input_rate_weight: float = 0.0
 
     @property
     def planning_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -98,6 +101,22 @@ class FunnelConfig:
     #: Per state: a push added to the invariant inlet's disturbance directions
     #: (state units / s; None: none), for states the disturbance does not reach.
     inlet_floor: tuple[float, ...] | None = None
+    #: s; the quadratic sweep's steps are at most this long (None: the knot
+    #: spacing), which bounds the chord term ``f(x0) - chord velocity ~ h/2 x0''``.
+    max_step: float | None = None
+    #: > 0 (quadratic certificate): the outlet's projection over the placed
+    #: coordinates is held within this fraction of the inlet's (condition (4)
+    #: for a funnel after any funnel with the same inlet), the bound ramping in
+    #: over the last ``outlet_ramp`` seconds.  0: off.
+    outlet_fit: float = 0.0
+    outlet_ramp: float = 0.5
+    #: > 0 (quadratic, invariant inlet): the free shape's objective measures the
+    #: funnel against the inlet's cylinder over the placed coordinates plus this
+    #: weight times the invariant target, so the sweep keeps what composability
+    #: asks small rather than the positions.  0: the invariant target alone.
+    outlet_target: float = 0.0
+    #: s of trim flight appended to every trajectory (:mod:`funnelkit.offline.tail`).
+    trim_tail: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -195,6 +214,7 @@ def _parse_trajectories(tr: Section, cls, model: str) -> TrajectoryConfig:
         defect_tol=tr.number("defect_tol", 1e-6, positive=True),
         library=tuple(specs),
         input_margin=tr.number("input_margin", 0.0, nonnegative=True),
+        input_rate_weight=tr.number("input_rate_weight", 0.0, nonnegative=True),
     )
     if not trajectories.input_margin < 0.5:
         raise ConfigError("trajectories.input_margin", "expected a fraction below 0.5")
@@ -292,6 +312,23 @@ def _parse_x0_des(fu: Section, n: int, default: list) -> np.ndarray:
     return fu.matrix("x0_des", n)
 
 
+def _check_outlet_keys(funnel: FunnelConfig) -> None:
+    """``funnel.outlet_fit`` and ``funnel.max_step`` are the quadratic sweep's."""
+    if not funnel.outlet_fit <= 1.0:
+        raise ConfigError("funnel.outlet_fit", "expected a fraction in (0, 1], or 0 for off")
+    for key, used in (("outlet_fit", funnel.outlet_fit > 0.0),
+                      ("outlet_target", funnel.outlet_target > 0.0),
+                      ("max_step", funnel.max_step is not None)):
+        if used and funnel.certificate != "quadratic":
+            raise ConfigError(f"funnel.{key}", "only the quadratic sweep takes it: set "
+                              "funnel.certificate: quadratic, or drop the key")
+    for key, used in (("outlet_fit", funnel.outlet_fit > 0.0),
+                      ("outlet_target", funnel.outlet_target > 0.0)):
+        if used and (funnel.shape != "free" or funnel.inlet != "invariant"):
+            raise ConfigError(f"funnel.{key}", "needs funnel.shape: free and funnel.inlet: "
+                              "invariant (the common trim inlet the outlet is bent into)")
+
+
 def _parse_funnel(fu: Section, cls) -> FunnelConfig:
     n = len(cls.state_names)
     defaults = cls.config_defaults
@@ -320,6 +357,11 @@ def _parse_funnel(fu: Section, cls) -> FunnelConfig:
         inlet_scale=fu.number("inlet_scale", 2.0, positive=True),
         inlet_floor=(tuple(fu.vector("inlet_floor", n, [0.0] * n))
                      if "inlet_floor" in fu.data else None),
+        max_step=(fu.number("max_step", positive=True) if "max_step" in fu.data else None),
+        outlet_fit=fu.number("outlet_fit", 0.0, nonnegative=True),
+        outlet_ramp=fu.number("outlet_ramp", 0.5, positive=True),
+        outlet_target=fu.number("outlet_target", 0.0, nonnegative=True),
+        trim_tail=fu.number("trim_tail", 0.0, nonnegative=True),
     )
     if min(funnel.shape_weights) <= 0:
         raise ConfigError("funnel.shape_weights", "expected positive weights")
@@ -333,6 +375,7 @@ def _parse_funnel(fu: Section, cls) -> FunnelConfig:
         )
     if not funnel.tail_fraction < 1.0:
         raise ConfigError("funnel.tail_fraction", "expected a fraction below 1")
+    _check_outlet_keys(funnel)
     fu.finish()
     if funnel.multiplier_degree % 2:
         raise ConfigError("funnel.multiplier_degree", "expected an even degree")

@@ -25,6 +25,7 @@ from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.offline.composability import RULES, composability_matrix, composable_fixed
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
+from funnelkit.offline.tail import append_trim_tail
 from funnelkit.offline.sweep import fit_funnel_intervals
 from funnelkit.offline.trajectory import optimize_trajectory
 
@@ -95,8 +96,9 @@ def build_one(job: FunnelJob) -> FunnelResult:
     spec = config.trajectories.library[job.index]
     seconds = {}
     start = time.perf_counter()
+    trajectory = optimize_trajectory(model, spec, config.trajectories)
     trajectory = funnel_time_grid(
-        model, optimize_trajectory(model, spec, config.trajectories), config.funnel
+        model, append_trim_tail(model, trajectory, config.funnel.trim_tail), config.funnel
     )
     seconds["trajectory"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -108,7 +110,8 @@ def build_one(job: FunnelJob) -> FunnelResult:
     elif config.funnel.certificate == "quadratic":
         from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
 
-        funnel = fit_funnel_quadratic(model, trajectory, controller, config.funnel, name=spec.name)
+        funnel = fit_funnel_quadratic(model, trajectory, controller, config.funnel, name=spec.name,
+                                      placement=config.placement)
     else:
         funnel = fit_funnel(model, trajectory, controller, config.funnel, name=spec.name)
     seconds["funnel"] = time.perf_counter() - start

@@ -23,6 +23,7 @@ from funnelkit.offline.quadratic import (
     check_quadratic_interval,
     solve_quadratic_interval,
 )
+from funnelkit.offline.outlet import capped_step, inlet_cylinder, outlet_floor
 from funnelkit.offline.remainder import RemainderError
 from funnelkit.offline.sweep import (
     MIN_STEP_FRACTION,
@@ -33,7 +34,6 @@ from funnelkit.offline.sweep import (
     _inlet_shape,
     _Nominal,
     _shape_target,
-    _step_length,
     chord_arrays,
     inputs_within,
     interval_input_room,
@@ -71,14 +71,15 @@ class _QuadraticSweep:
             self.diag[key].append(value)
 
 
-def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where):
+def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where,
+                  floor=None):
     """One interval's program, solved and re-checked: ``(M_b, solution, check)``,
     with ``check`` None when the solver found nothing."""
     r_in, r_out = shell
     try:
         program = build_quadratic_interval(
             model, a, b, M_a, h, r_in=r_in, r_out=r_out, margin=config.gram_margin,
-            target=target, limit_rows=rows, limit_room=room, shape=config.shape,
+            target=target, limit_rows=rows, limit_room=room, shape=config.shape, floor=floor,
         )
     except (RemainderError, ZeroDivisionError, ValueError) as exc:
         raise NumericalError(where, f"no remainder bound on [{t_a:.4f}, {t_b:.4f}] s: {exc}",
@@ -121,9 +122,12 @@ def fit_funnel_quadratic(
     config,
     name: str | None = None,
     progress=None,
+    placement: str | None = None,
 ) -> Funnel:
     """The funnel of one trajectory, certified on every interval by the
-    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`.
+    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`;
+    ``placement`` (``composability.placement``) says which coordinates
+    ``funnel.outlet_fit`` leaves free (:mod:`funnelkit.offline.outlet`).
     Raises NumericalError when an interval cannot be certified even at the
     smallest step, or when the model is outside the route (a disturbance
     that is not additive through a constant matrix, scalar parameters)."""
@@ -138,13 +142,16 @@ def fit_funnel_quadratic(
               np.asarray(model.input_max, float) if limited else None)
     M_0, rho0, invariant_target = _inlet_shape(model, trajectory, controller, config, where)
     chain_rows, chain_room = _chain_limits(model, config, M_0)
+    cylinder = _outlet_cylinder(model, config, M_0, placement)
+    if config.outlet_target > 0.0:
+        invariant_target = cylinder + config.outlet_target * invariant_target
     sweep = _QuadraticSweep([float(knots[0])], [M_0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
     h_next = float(knots[1] - knots[0]) / 8.0
     while sweep.times[-1] < knots[-1] - 1e-12:
         t_a = sweep.times[-1]
-        h = _step_length(t_a, h_next, knots)
+        h = capped_step(t_a, h_next, knots, config.max_step)
         t_b = t_a + h
         a, b = sweep.ends[-1], nominal.end(t_b)
         room = interval_input_room(nominal, a, sweep.M[-1], t_a, t_b, limits, knots, where)
@@ -152,8 +159,10 @@ def fit_funnel_quadratic(
         rows = np.vstack([b.K, chain_rows])
         room = np.concatenate([room, taper * chain_room])
         target = _shape_target(model, nominal, config, invariant_target, b, t_b)
+        floor = None if not config.outlet_fit > 0.0 else outlet_floor(
+            cylinder, config.outlet_fit, config.outlet_ramp, t_b, float(knots[-1]))
         M_b, solution, check = _certify_step(model, a, b, sweep.M[-1], h, t_a, t_b, config,
-                                             shell, target, rows, room, where)
+                                             shell, target, rows, room, where, floor)
         sweep.attempts += 1
         if check is None or not check.verified:
             if STEP_SHRINK * h < h_min:
@@ -170,6 +179,16 @@ def fit_funnel_quadratic(
         if progress is not None:
             progress(float(t_b / knots[-1]))
     return _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock)
+
+
+def _outlet_cylinder(model, config, M_0, placement):
+    """The inlet's cylinder over the placed coordinates (None: ``outlet_fit`` and
+    ``outlet_target`` off)."""
+    if not (config.outlet_fit > 0.0 or config.outlet_target > 0.0):
+        return None
+    if placement is None:
+        raise ValueError("funnel.outlet_fit needs the placement")
+    return inlet_cylinder(M_0, ~model.shifted_coordinates(placement))
 
 
 def recheck_funnel_quadratic(model, funnel: Funnel, multipliers, max_step_change: float,

@@ -63,6 +63,7 @@ class CollocationProblem:
     T_guess: float  # s
     u_ref: np.ndarray = None  # (m,) the input the cost measures deviations from
     state_names: tuple[str, ...] = ()
+    input_rate_weight: float = 0.0  # weight of integral |du/dt|^2 dt (s/input unit^2)
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,7 @@ def build_collocation(
         T_guess=T_guess,
         u_ref=u_ref,
         state_names=tuple(model.state_names),
+        input_rate_weight=float(config.input_rate_weight),
     )
 
 
@@ -145,9 +147,11 @@ def hermite_simpson_defects(model: Model, x, u, T, theta, ops=np) -> list:
     return defects
 
 
-def collocation_cost(u, T, R: float, u_ref=None):
+def collocation_cost(u, T, R: float, u_ref=None, rate_weight: float = 0.0):
     """``J = T + R * integral of |u - u_ref|^2 dt`` (s) by Simpson's rule, which is
-    exact for the piecewise-linear input.  ``u[k]`` are numpy rows or CasADi columns."""
+    exact for the piecewise-linear input, plus ``rate_weight * integral |du/dt|^2 dt``
+    (exact too: ``du/dt`` is constant on each interval) when ``rate_weight > 0``.
+    ``u[k]`` are numpy rows or CasADi columns."""
     N, m = len(u), u[0].shape[0]
     h = T / (N - 1)
     ref = np.zeros(m) if u_ref is None else np.asarray(u_ref, float)
@@ -156,7 +160,14 @@ def collocation_cost(u, T, R: float, u_ref=None):
         for j in range(m):
             a, b = u[k][j] - ref[j], u[k + 1][j] - ref[j]
             energy = energy + h / 6.0 * (a**2 + (a + b) ** 2 + b**2)
-    return T + R * energy
+    cost = T + R * energy
+    if rate_weight > 0.0:  # a separate term, so the cost without it is unchanged to the bit
+        roughness = 0.0
+        for k in range(N - 1):
+            for j in range(m):
+                roughness = roughness + (u[k + 1][j] - u[k][j]) ** 2 / h
+        cost = cost + rate_weight * roughness
+    return cost
 
 
 def _solve_collocation(model: Model, problem: CollocationProblem) -> CollocationSolution:
@@ -180,7 +191,7 @@ def _solve_collocation(model: Model, problem: CollocationProblem) -> Collocation
     for i, bound in zip(problem.bounded_states, problem.state_bound):
         opti.subject_to(opti.bounded(-bound, X[i, :], bound))
     opti.subject_to(opti.bounded(problem.duration_bounds[0], T, problem.duration_bounds[1]))
-    opti.minimize(collocation_cost(us, T, problem.R, problem.u_ref))
+    opti.minimize(collocation_cost(us, T, problem.R, problem.u_ref, problem.input_rate_weight))
     opti.set_initial(X, problem.x_guess.T)
     opti.set_initial(U, problem.u_guess.T)
     opti.set_initial(T, problem.T_guess)
@@ -272,7 +283,8 @@ def optimize_trajectory(model: Model, spec: TrajectorySpec, config: TrajectoryCo
             hint="increase trajectories.samples, or relax the bounds or duration_bounds",
         )
     t = np.linspace(0.0, solution.T, problem.n_knots)
-    cost = float(collocation_cost(list(solution.u), solution.T, problem.R, problem.u_ref))
+    cost = float(collocation_cost(list(solution.u), solution.T, problem.R, problem.u_ref,
+                                  problem.input_rate_weight))
     return Trajectory(spec.name, t, solution.x, solution.u, cost=cost, max_defect=max_defect)
 
 
