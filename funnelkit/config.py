@@ -55,6 +55,9 @@ class TrajectoryConfig:
     #: Weight of ``integral |du/dt|^2 dt`` in the cost (0: the cost is unchanged);
     #: a smoother input makes a smaller chord term in the certificate.
     input_rate_weight: float = 0.0
+    #: The input at both ends is the model's reference (hover): every manoeuvre
+    #: enters and leaves steady flight with no residual torque.
+    trim_end_inputs: bool = False
 
     @property
     def planning_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +218,7 @@ def _parse_trajectories(tr: Section, cls, model: str) -> TrajectoryConfig:
         library=tuple(specs),
         input_margin=tr.number("input_margin", 0.0, nonnegative=True),
         input_rate_weight=tr.number("input_rate_weight", 0.0, nonnegative=True),
+        trim_end_inputs=tr.boolean("trim_end_inputs", False),
     )
     if not trajectories.input_margin < 0.5:
         raise ConfigError("trajectories.input_margin", "expected a fraction below 0.5")

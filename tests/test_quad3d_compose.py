@@ -172,3 +172,61 @@ def test_outlet_floor_ramps_in_over_the_last_seconds():
     assert outlet_floor(P, 0.9, 0.5, 1.4, 2.0) is None
     np.testing.assert_allclose(outlet_floor(P, 0.9, 0.5, 1.75, 2.0), 0.5 / 0.81 * P)
     np.testing.assert_allclose(outlet_floor(P, 0.9, 0.5, 2.0, 2.0), P / 0.81)
+
+
+@pytest.mark.parametrize("funnel_keys, key", [
+    ("certificate: interval\n  max_step: 0.02", "funnel.max_step"),
+    ("certificate: interval\n  outlet_fit: 0.9", "funnel.outlet_fit"),
+    ("certificate: quadratic\n  outlet_fit: 1.5", "funnel.outlet_fit"),
+    ("certificate: quadratic\n  max_step: -0.1", "funnel.max_step"),
+    ("certificate: quadratic\n  trim_tail: -1", "funnel.trim_tail"),
+    ("certificate: quadratic\n  outlet_target: 0.01", "funnel.outlet_target"),
+])
+def test_new_funnel_keys_are_validated_naming_the_key(funnel_keys, key):
+    from funnelkit.errors import ConfigError
+
+    text = CONFIG.replace("  certificate: quadratic\n  shape: free\n  max_step: 0.02",
+                          f"  {funnel_keys}\n  shape: free")
+    if key == "funnel.outlet_target":  # it needs the invariant inlet
+        text = text.replace("inlet: invariant", "inlet: box")
+    with pytest.raises(ConfigError) as info:
+        parse_config(text)
+    assert key in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("value", ["-0.1", "fast"])
+def test_input_rate_weight_is_validated(value):
+    from funnelkit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="trajectories.input_rate_weight"):
+        parse_config(CONFIG.replace("input_rate_weight: 0.3", f"input_rate_weight: {value}"))
+
+
+def test_input_rate_cost_is_the_integral_of_the_squared_input_rate():
+    """Against a dense midpoint quadrature of the piecewise-linear input."""
+    from funnelkit.offline.trajectory import collocation_cost
+
+    rng = np.random.default_rng(5)
+    u = list(rng.uniform(1.0, 3.0, (7, 4)))
+    T, R, weight = 1.3, 0.7, 0.25
+    t = np.linspace(0.0, T, len(u))
+    dense = np.linspace(0.0, T, 6 * 30000 + 1)  # knots on the grid
+    mid = 0.5 * (dense[1:] + dense[:-1])
+    values = np.stack([np.interp(mid, t, np.array(u)[:, j]) for j in range(4)], axis=1)
+    slopes = np.diff(np.stack([np.interp(dense, t, np.array(u)[:, j]) for j in range(4)],
+                              axis=1), axis=0) / np.diff(dense)[:, None]
+    energy = np.sum(np.sum(values**2, axis=1) * np.diff(dense))
+    roughness = np.sum(np.sum(slopes**2, axis=1) * np.diff(dense))
+    assert collocation_cost(u, T, R, rate_weight=weight) == pytest.approx(
+        T + R * energy + weight * roughness, rel=1e-8)
+    assert collocation_cost(u, T, R) == collocation_cost(u, T, R, rate_weight=0.0)
+
+
+def test_trim_end_inputs_start_and_end_at_the_reference(manoeuvre):
+    config, model, _ = manoeuvre
+    text = CONFIG.replace("input_rate_weight: 0.3", "input_rate_weight: 0.3\n  "
+                          "trim_end_inputs: true")
+    config = parse_config(text)
+    trajectory = optimize_trajectory(model, config.trajectories.library[0], config.trajectories)
+    u_ref = model.input_reference()
+    assert np.max(np.abs(trajectory.u[[0, -1]] - u_ref)) < 1e-6

@@ -64,6 +64,7 @@ class CollocationProblem:
     u_ref: np.ndarray = None  # (m,) the input the cost measures deviations from
     state_names: tuple[str, ...] = ()
     input_rate_weight: float = 0.0  # weight of integral |du/dt|^2 dt (s/input unit^2)
+    trim_end_inputs: bool = False  # u at both ends fixed to u_ref (steady flight in and out)
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,7 @@ def build_collocation(
         u_ref=u_ref,
         state_names=tuple(model.state_names),
         input_rate_weight=float(config.input_rate_weight),
+        trim_end_inputs=bool(config.trim_end_inputs),
     )
 
 
@@ -186,6 +188,9 @@ def _solve_collocation(model: Model, problem: CollocationProblem) -> Collocation
         opti.subject_to(defect == 0)
     opti.subject_to(X[:, 0] == problem.start)
     opti.subject_to(X[:, -1] == problem.end)
+    if problem.trim_end_inputs:
+        opti.subject_to(U[:, 0] == problem.u_ref)
+        opti.subject_to(U[:, -1] == problem.u_ref)
     for j in range(m):
         opti.subject_to(opti.bounded(problem.input_min[j], U[j, :], problem.input_max[j]))
     for i, bound in zip(problem.bounded_states, problem.state_bound):
@@ -251,10 +256,13 @@ def check_collocation(
         if rate_max > bound + BOUND_TOL:
             name = problem.state_names[i] if problem.state_names else str(i)
             problems.append(f"|{name}| reaches {rate_max:.4g} > its bound {bound:g}")
-    for label, value, want in (("start", x[0], problem.start), ("end", x[-1], problem.end)):
+    ends = [("start state", x[0], problem.start), ("end state", x[-1], problem.end)]
+    if problem.trim_end_inputs:
+        ends += [("start input", u[0], problem.u_ref), ("end input", u[-1], problem.u_ref)]
+    for label, value, want in ends:
         miss = float(np.max(np.abs(value - want)))
         if miss > BOUND_TOL:
-            problems.append(f"{label} state misses its target by {miss:.3g}")
+            problems.append(f"{label} misses its target by {miss:.3g}")
     return max_defect, problems
 
 
