@@ -5,10 +5,13 @@ coordinates) would have to grow to hold the funnel's outlet projection
 Asserts nothing.
 
     python benchmarks/quad3d_compose_probe.py configs/quad3d.yaml [name ...]
+
+``PROBE_SAVE=folder`` pickles each funnel there.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -34,22 +37,7 @@ def projection_scale(funnel, model, placement) -> float:
 
 def main(argv) -> None:
     path, names = argv[0], argv[1:]
-    import os
-    if os.environ.get("PROBE_FULL_FLOOR"):  # experiment: the whole inlet, not its cylinder
-        import funnelkit.offline.quadratic_sweep as qs
-        qs.inlet_cylinder = lambda M_0, keep: M_0
     save = os.environ.get("PROBE_SAVE")
-    beta = os.environ.get("PROBE_TARGET_BETA")
-    if beta is not None:  # experiment: the target weighs the inlet's cylinder
-        import funnelkit.offline.quadratic_sweep as qs
-        from funnelkit.offline.outlet import inlet_cylinder
-        orig = qs._inlet_shape
-
-        def inlet_shape(model, trajectory, controller, cfg, where):
-            M_0, rho0, target = orig(model, trajectory, controller, cfg, where)
-            keep = ~model.shifted_coordinates("shift-xy")
-            return M_0, rho0, inlet_cylinder(M_0, keep) + float(beta) * target
-        qs._inlet_shape = inlet_shape
     text = Path(path).read_text()
     config = parse_config(text)
     model = make_model(config)

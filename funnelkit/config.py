@@ -107,12 +107,6 @@ class FunnelConfig:
     #: s; the quadratic sweep's steps are at most this long (None: the knot
     #: spacing), which bounds the chord term ``f(x0) - chord velocity ~ h/2 x0''``.
     max_step: float | None = None
-    #: > 0 (quadratic certificate): the outlet's projection over the placed
-    #: coordinates is held within this fraction of the inlet's (condition (4)
-    #: for a funnel after any funnel with the same inlet), the bound ramping in
-    #: over the last ``outlet_ramp`` seconds.  0: off.
-    outlet_fit: float = 0.0
-    outlet_ramp: float = 0.5
     #: > 0 (quadratic, invariant inlet): the free shape's objective measures the
     #: funnel against the inlet's cylinder over the placed coordinates plus this
     #: weight times the invariant target, so the sweep keeps what composability
@@ -317,20 +311,15 @@ def _parse_x0_des(fu: Section, n: int, default: list) -> np.ndarray:
 
 
 def _check_outlet_keys(funnel: FunnelConfig) -> None:
-    """``funnel.outlet_fit`` and ``funnel.max_step`` are the quadratic sweep's."""
-    if not funnel.outlet_fit <= 1.0:
-        raise ConfigError("funnel.outlet_fit", "expected a fraction in (0, 1], or 0 for off")
-    for key, used in (("outlet_fit", funnel.outlet_fit > 0.0),
-                      ("outlet_target", funnel.outlet_target > 0.0),
+    """``funnel.outlet_target`` and ``funnel.max_step`` are the quadratic sweep's."""
+    for key, used in (("outlet_target", funnel.outlet_target > 0.0),
                       ("max_step", funnel.max_step is not None)):
         if used and funnel.certificate != "quadratic":
             raise ConfigError(f"funnel.{key}", "only the quadratic sweep takes it: set "
                               "funnel.certificate: quadratic, or drop the key")
-    for key, used in (("outlet_fit", funnel.outlet_fit > 0.0),
-                      ("outlet_target", funnel.outlet_target > 0.0)):
-        if used and (funnel.shape != "free" or funnel.inlet != "invariant"):
-            raise ConfigError(f"funnel.{key}", "needs funnel.shape: free and funnel.inlet: "
-                              "invariant (the common trim inlet the outlet is bent into)")
+    if funnel.outlet_target > 0.0 and (funnel.shape != "free" or funnel.inlet != "invariant"):
+        raise ConfigError("funnel.outlet_target", "needs funnel.shape: free and funnel.inlet: "
+                          "invariant (the common trim inlet the outlet is measured against)")
 
 
 def _parse_funnel(fu: Section, cls) -> FunnelConfig:
@@ -362,8 +351,6 @@ def _parse_funnel(fu: Section, cls) -> FunnelConfig:
         inlet_floor=(tuple(fu.vector("inlet_floor", n, [0.0] * n))
                      if "inlet_floor" in fu.data else None),
         max_step=(fu.number("max_step", positive=True) if "max_step" in fu.data else None),
-        outlet_fit=fu.number("outlet_fit", 0.0, nonnegative=True),
-        outlet_ramp=fu.number("outlet_ramp", 0.5, positive=True),
         outlet_target=fu.number("outlet_target", 0.0, nonnegative=True),
         trim_tail=fu.number("trim_tail", 0.0, nonnegative=True),
     )

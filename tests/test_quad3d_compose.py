@@ -5,7 +5,7 @@
   ``f(x0) - chord velocity`` by ``h/2 max |x0''|`` plus the collocation's own
   mismatch, both measured on the dense nominal;
 - ``funnel.trim_tail`` appends steady flight that the true dynamics follow;
-- ``funnel.outlet_fit``'s cylinder is the set of states whose non-placed part lies
+- ``funnel.outlet_target``'s cylinder is the set of states whose non-placed part lies
   in the inlet's projection (sampled points, the placement's best shift by brute force).
 """
 
@@ -17,8 +17,7 @@ import pytest
 from funnelkit.config import make_model, parse_config
 from funnelkit.errors import NumericalError
 from funnelkit.library import Trajectory
-from funnelkit.offline.interval import EndPoint
-from funnelkit.offline.outlet import capped_step, inlet_cylinder, outlet_floor
+from funnelkit.offline.outlet import capped_step, inlet_cylinder
 from funnelkit.offline.remainder import interval_linear_model
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.sweep import _Nominal
@@ -167,17 +166,9 @@ def test_inlet_cylinder_holds_exactly_the_states_a_shift_places_in_the_inlet():
         assert float(xbar @ P @ xbar) == pytest.approx(best, rel=1e-9, abs=1e-12)
 
 
-def test_outlet_floor_ramps_in_over_the_last_seconds():
-    P = np.diag([0.0, 2.0, 3.0])
-    assert outlet_floor(P, 0.9, 0.5, 1.4, 2.0) is None
-    np.testing.assert_allclose(outlet_floor(P, 0.9, 0.5, 1.75, 2.0), 0.5 / 0.81 * P)
-    np.testing.assert_allclose(outlet_floor(P, 0.9, 0.5, 2.0, 2.0), P / 0.81)
-
-
 @pytest.mark.parametrize("funnel_keys, key", [
     ("certificate: interval\n  max_step: 0.02", "funnel.max_step"),
-    ("certificate: interval\n  outlet_fit: 0.9", "funnel.outlet_fit"),
-    ("certificate: quadratic\n  outlet_fit: 1.5", "funnel.outlet_fit"),
+    ("certificate: interval\n  outlet_target: 0.01", "funnel.outlet_target"),
     ("certificate: quadratic\n  max_step: -0.1", "funnel.max_step"),
     ("certificate: quadratic\n  trim_tail: -1", "funnel.trim_tail"),
     ("certificate: quadratic\n  outlet_target: 0.01", "funnel.outlet_target"),

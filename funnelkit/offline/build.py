@@ -25,8 +25,8 @@ from funnelkit.library import Funnel, FunnelLibrary
 from funnelkit.offline.composability import RULES, composability_matrix, composable_fixed
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
-from funnelkit.offline.tail import append_trim_tail
 from funnelkit.offline.sweep import fit_funnel_intervals
+from funnelkit.offline.tail import append_trim_tail
 from funnelkit.offline.trajectory import optimize_trajectory
 
 

@@ -1,22 +1,25 @@
-"""Bending a swept funnel's outlet into the common inlet (``funnel.outlet_fit``),
+"""Measuring a swept funnel against the common inlet (``funnel.outlet_target``),
 and capping the sweep's steps (``funnel.max_step``).
 
 Every funnel of a translation-placed library starts from the same trim inlet
 ``{xbar' M_0 xbar <= 1}``, so funnel ``j`` may follow funnel ``i`` under
 condition (4) exactly when ``i``'s outlet, projected over the coordinates the
 placement does not move, lies in the inlet's projection.  That projection is
-``{y' A y <= 1}`` with ``A`` the Schur complement
-``((M_0^-1)_kk)^-1`` (``k`` the kept coordinates), and the set of full states
-whose kept part lies in it is the cylinder ``{xbar' P xbar <= 1}``,
-``P = E_k' A E_k``.  For centred ellipsoids ``{xbar' M xbar <= 1}`` lies in that
-cylinder if and only if ``M >= P`` (both are quadratic forms; ``P`` is PSD),
-so the condition is one linear matrix inequality on the last shape.  The sweep
-imposes ``M(t_b) >= sigma(t_b) P / fit^2`` with ``sigma`` rising linearly
-from 0 to 1 over the last ``outlet_ramp`` seconds, so that the shape is bent
-over many intervals, each within the step shell.  Nothing of the certificate
-changes: the bound is one more constraint on the shape the program may pick,
-and the library's composability is decided afterwards, exactly, by
-:mod:`funnelkit.offline.composability`.
+``{y' A y <= 1}`` with ``A`` the Schur complement ``((M_0^-1)_kk)^-1`` (``k``
+the kept coordinates), and the states whose kept part lies in it form the
+cylinder ``{xbar' P xbar <= 1}``, ``P = E_k' A E_k``: for centred ellipsoids,
+``{xbar' M xbar <= 1}`` lies in it iff ``M >= P``.  The free shape's objective
+``tr(W M^-1)`` with ``W = P + beta W_inv`` (``W_inv`` the invariant target)
+measures the funnel mostly in the units of the inlet's projection, so the sweep
+keeps small what composability asks for rather than the positions, which the
+placement absorbs.  The objective only steers the shape: every interval's
+certificate is unchanged, and composability is decided afterwards, exactly,
+by :mod:`funnelkit.offline.composability`.  (A hard bound ``M(t) >= sigma(t) P``
+ramping in before T was tried: Clarabel failed on it long before it bound.)
+
+The step cap bounds the certificate's chord term: between samples the funnel's
+centre follows the nominal's chord, and ``f(x0) - (x0_b - x0_a)/h`` is at most
+the collocation's own mismatch plus ``h/2 max |x0''|``.
 """
 
 from __future__ import annotations
@@ -36,14 +39,6 @@ def inlet_cylinder(M_0: np.ndarray, keep: np.ndarray) -> np.ndarray:
     P = np.zeros_like(M_0, dtype=float)
     P[np.ix_(keep, keep)] = 0.5 * (A + A.T)
     return P
-
-
-def outlet_floor(P: np.ndarray, fit: float, ramp: float, t_b: float, t_end: float):
-    """The bound ``M(t_b) >= floor`` at ``t_b`` (None before the ramp starts)."""
-    sigma = (t_b - (t_end - ramp)) / ramp
-    if sigma <= 0.0:
-        return None
-    return min(sigma, 1.0) / fit**2 * P
 
 
 def capped_step(t_a: float, h_next: float, knots: np.ndarray, max_step: float | None) -> float:

@@ -80,7 +80,6 @@ class QuadraticProgram:
     target: np.ndarray  # free: C with T W T = C C'; riccati: T S_b T
     limit_rows: np.ndarray  # (r, n), in zeta
     limit_room: np.ndarray  # (r,)
-    floor: np.ndarray | None = None  # Y >= floor (T P T, P in xbar); None: no such bound
 
     @property
     def eps(self) -> float:
@@ -127,12 +126,9 @@ def build_quadratic_interval(
     limit_rows: np.ndarray,
     limit_room: np.ndarray,
     shape: str = "free",
-    floor: np.ndarray | None = None,
 ) -> QuadraticProgram:
     """Assemble the LMI data of ``[t_a, t_a + h]`` (pure numpy); ``a``, ``b``:
-    :class:`funnelkit.offline.interval.EndPoint`; ``floor``: a PSD ``P`` (in
-    ``xbar``) with ``M_b >= P`` imposed, i.e. the level set at ``t_b`` inside
-    ``{xbar' P xbar <= 1}`` (None: no bound); the rest as
+    :class:`funnelkit.offline.interval.EndPoint`; the rest as
     :func:`funnelkit.offline.interval.build_interval`."""
     T = scaling_matrix(M_a, 1.0)
     linear = interval_linear_model(model, a, b, h, region(M_a, r_out, T))
@@ -148,7 +144,6 @@ def build_quadratic_interval(
         margin=MARGIN_RATE * float(h), target=target,
         limit_rows=np.asarray(limit_rows, float) @ T,
         limit_room=np.asarray(limit_room, float),
-        floor=None if floor is None else T @ np.asarray(floor, float) @ T,
     )
 
 
@@ -211,7 +206,7 @@ class QuadraticSolver:
     """cvxpy + Clarabel adapter; every number that changes is a Parameter."""
 
     def __init__(self, n: int, p: int, k: int, n_rows: int, r_in: float, r_out: float,
-                 shape: str, floored: bool = False):
+                 shape: str):
         import cvxpy as cp
 
         self.shape = shape
@@ -256,9 +251,6 @@ class QuadraticSolver:
             row = cp.reshape(self.rows[r], (1, n), order="C")
             room = cp.reshape(self.room2[r], (1, 1), order="C")
             constraints.append(cp.bmat([[Y, row.T], [row, room]]) >> 0)
-        self.floor = cp.Parameter((n, n), symmetric=True) if floored else None
-        if floored:
-            constraints.append(Y - self.floor >> 0)
         if shape == "free":
             self.C = cp.Parameter((n, n))
             self.Z = cp.Variable((n, n), symmetric=True)
@@ -279,8 +271,6 @@ class QuadraticSolver:
         self.margin.value = program.margin
         self.rows.value = program.limit_rows
         self.room2.value = np.square(np.maximum(program.limit_room, 0.0))
-        if self.floor is not None:
-            self.floor.value = 0.5 * (program.floor + program.floor.T)
         if self.shape == "free":
             self.C.value = program.target
         else:
@@ -302,7 +292,7 @@ _SOLVERS: dict[tuple, QuadraticSolver] = {}
 
 def solve_quadratic_interval(program: QuadraticProgram, shape: str) -> QuadraticSolution:
     key = (program.n, program.p, program.hW.shape[1], program.limit_rows.shape[0], program.r_in,
-           program.r_out, shape, program.floor is not None)
+           program.r_out, shape)
     if key not in _SOLVERS:
         _SOLVERS[key] = QuadraticSolver(*key)
     return _SOLVERS[key].solve(program)

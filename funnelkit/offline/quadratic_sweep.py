@@ -18,12 +18,12 @@ import numpy as np
 
 from funnelkit.errors import NumericalError
 from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.offline.outlet import capped_step, inlet_cylinder
 from funnelkit.offline.quadratic import (
     build_quadratic_interval,
     check_quadratic_interval,
     solve_quadratic_interval,
 )
-from funnelkit.offline.outlet import capped_step, inlet_cylinder, outlet_floor
 from funnelkit.offline.remainder import RemainderError
 from funnelkit.offline.sweep import (
     MIN_STEP_FRACTION,
@@ -71,15 +71,14 @@ class _QuadraticSweep:
             self.diag[key].append(value)
 
 
-def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where,
-                  floor=None):
+def _certify_step(model, a, b, M_a, h, t_a, t_b, config, shell, target, rows, room, where):
     """One interval's program, solved and re-checked: ``(M_b, solution, check)``,
     with ``check`` None when the solver found nothing."""
     r_in, r_out = shell
     try:
         program = build_quadratic_interval(
             model, a, b, M_a, h, r_in=r_in, r_out=r_out, margin=config.gram_margin,
-            target=target, limit_rows=rows, limit_room=room, shape=config.shape, floor=floor,
+            target=target, limit_rows=rows, limit_room=room, shape=config.shape,
         )
     except (RemainderError, ZeroDivisionError, ValueError) as exc:
         raise NumericalError(where, f"no remainder bound on [{t_a:.4f}, {t_b:.4f}] s: {exc}",
@@ -127,7 +126,7 @@ def fit_funnel_quadratic(
     """The funnel of one trajectory, certified on every interval by the
     quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`;
     ``placement`` (``composability.placement``) says which coordinates
-    ``funnel.outlet_fit`` leaves free (:mod:`funnelkit.offline.outlet`).
+    ``funnel.outlet_target`` leaves free (:mod:`funnelkit.offline.outlet`).
     Raises NumericalError when an interval cannot be certified even at the
     smallest step, or when the model is outside the route (a disturbance
     that is not additive through a constant matrix, scalar parameters)."""
@@ -142,9 +141,8 @@ def fit_funnel_quadratic(
               np.asarray(model.input_max, float) if limited else None)
     M_0, rho0, invariant_target = _inlet_shape(model, trajectory, controller, config, where)
     chain_rows, chain_room = _chain_limits(model, config, M_0)
-    cylinder = _outlet_cylinder(model, config, M_0, placement)
     if config.outlet_target > 0.0:
-        invariant_target = cylinder + config.outlet_target * invariant_target
+        invariant_target = _outlet_target(model, config, M_0, invariant_target, placement)
     sweep = _QuadraticSweep([float(knots[0])], [M_0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
@@ -159,10 +157,8 @@ def fit_funnel_quadratic(
         rows = np.vstack([b.K, chain_rows])
         room = np.concatenate([room, taper * chain_room])
         target = _shape_target(model, nominal, config, invariant_target, b, t_b)
-        floor = None if not config.outlet_fit > 0.0 else outlet_floor(
-            cylinder, config.outlet_fit, config.outlet_ramp, t_b, float(knots[-1]))
         M_b, solution, check = _certify_step(model, a, b, sweep.M[-1], h, t_a, t_b, config,
-                                             shell, target, rows, room, where, floor)
+                                             shell, target, rows, room, where)
         sweep.attempts += 1
         if check is None or not check.verified:
             if STEP_SHRINK * h < h_min:
@@ -181,14 +177,14 @@ def fit_funnel_quadratic(
     return _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock)
 
 
-def _outlet_cylinder(model, config, M_0, placement):
-    """The inlet's cylinder over the placed coordinates (None: ``outlet_fit`` and
-    ``outlet_target`` off)."""
-    if not (config.outlet_fit > 0.0 or config.outlet_target > 0.0):
-        return None
+def _outlet_target(model, config, M_0, invariant_target, placement):
+    """The free shape's target with ``funnel.outlet_target``: the inlet's cylinder
+    over the coordinates the placement does not move, plus that weight times the
+    invariant target (:mod:`funnelkit.offline.outlet`)."""
     if placement is None:
-        raise ValueError("funnel.outlet_fit needs the placement")
-    return inlet_cylinder(M_0, ~model.shifted_coordinates(placement))
+        raise ValueError("funnel.outlet_target needs the placement")
+    cylinder = inlet_cylinder(M_0, ~model.shifted_coordinates(placement))
+    return cylinder + config.outlet_target * invariant_target
 
 
 def recheck_funnel_quadratic(model, funnel: Funnel, multipliers, max_step_change: float,
