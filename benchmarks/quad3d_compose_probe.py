@@ -26,9 +26,38 @@ from funnelkit.offline.build import FunnelJob, build_one  # noqa: E402
 from funnelkit.offline.composability import inlet_projection, outlet_projection  # noqa: E402
 
 
+def turned_outlet(funnel, model):
+    """The funnel with its outlet turned about z back to the inlet's heading (the
+    placement a turn needs, written on another branch), and the kept coordinates
+    then (the heading is placed too); the funnel itself when it ends at yaw 0."""
+    import dataclasses
+
+    h = model.heading_index
+    delta = float(funnel.x0[-1][h] - funnel.x0[0][h])
+    if abs(delta) < 1e-12:
+        return funnel, None
+    c, s = np.cos(delta), np.sin(delta)
+    R = np.eye(model.n_states)  # deviation of the turned state = R xbar
+    for i, j in ((0, 1),) + tuple(v[:2] for v in model.position_vectors):
+        R[np.ix_((i, j), (i, j))] = [[c, s], [-s, c]]
+    R_inv = np.linalg.inv(R)
+    S = funnel.S.copy()
+    S[-1] = R_inv.T @ funnel.S[-1] @ R_inv
+    x0 = funnel.x0.copy()
+    x0[-1] = funnel.x0[0] + R @ (funnel.x0[-1] - funnel.x0[0])
+    x0[-1][h] = funnel.x0[0][h]
+    heading = np.zeros(model.n_states, bool)
+    heading[h] = True
+    return dataclasses.replace(funnel, S=S, x0=x0), heading
+
+
 def projection_scale(funnel, model, placement) -> float:
-    """Smallest s with the outlet's projection inside s times the inlet's."""
+    """Smallest s with the outlet's projection inside s times the inlet's (for a
+    turn, after turning the outlet back to the inlet's heading)."""
+    funnel, heading = turned_outlet(funnel, model)
     keep = ~model.shifted_coordinates(placement)
+    if heading is not None:
+        keep &= ~heading
     A_out, _ = outlet_projection(funnel, keep)
     A_in, _ = inlet_projection(funnel, keep)
     L = np.linalg.cholesky(np.linalg.inv(A_out))
