@@ -18,6 +18,7 @@ import numpy as np
 
 from funnelkit.errors import NumericalError
 from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.offline.outlet import capped_step, inlet_cylinder
 from funnelkit.offline.quadratic import (
     build_quadratic_interval,
     check_quadratic_interval,
@@ -33,7 +34,6 @@ from funnelkit.offline.sweep import (
     _inlet_shape,
     _Nominal,
     _shape_target,
-    _step_length,
     chord_arrays,
     inputs_within,
     interval_input_room,
@@ -121,9 +121,12 @@ def fit_funnel_quadratic(
     config,
     name: str | None = None,
     progress=None,
+    placement: str | None = None,
 ) -> Funnel:
     """The funnel of one trajectory, certified on every interval by the
-    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`.
+    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`;
+    ``placement`` (``composability.placement``) says which coordinates
+    ``funnel.outlet_target`` leaves free (:mod:`funnelkit.offline.outlet`).
     Raises NumericalError when an interval cannot be certified even at the
     smallest step, or when the model is outside the route (a disturbance
     that is not additive through a constant matrix, scalar parameters)."""
@@ -138,13 +141,15 @@ def fit_funnel_quadratic(
               np.asarray(model.input_max, float) if limited else None)
     M_0, rho0, invariant_target = _inlet_shape(model, trajectory, controller, config, where)
     chain_rows, chain_room = _chain_limits(model, config, M_0)
+    if config.outlet_target > 0.0:
+        invariant_target = _outlet_target(model, config, M_0, invariant_target, placement)
     sweep = _QuadraticSweep([float(knots[0])], [M_0], [nominal.end(knots[0])])
     knot_step = float(np.max(np.diff(knots)))
     h_min = MIN_STEP_FRACTION * float(np.min(np.diff(knots)))
     h_next = float(knots[1] - knots[0]) / 8.0
     while sweep.times[-1] < knots[-1] - 1e-12:
         t_a = sweep.times[-1]
-        h = _step_length(t_a, h_next, knots)
+        h = capped_step(t_a, h_next, knots, config.max_step)
         t_b = t_a + h
         a, b = sweep.ends[-1], nominal.end(t_b)
         room = interval_input_room(nominal, a, sweep.M[-1], t_a, t_b, limits, knots, where)
@@ -170,6 +175,16 @@ def fit_funnel_quadratic(
         if progress is not None:
             progress(float(t_b / knots[-1]))
     return _funnel_of_sweep(model, sweep, name, config, limits, rho0, start_clock)
+
+
+def _outlet_target(model, config, M_0, invariant_target, placement):
+    """The free shape's target with ``funnel.outlet_target``: the inlet's cylinder
+    over the coordinates the placement does not move, plus that weight times the
+    invariant target (:mod:`funnelkit.offline.outlet`)."""
+    if placement is None:
+        raise ValueError("funnel.outlet_target needs the placement")
+    cylinder = inlet_cylinder(M_0, ~model.shifted_coordinates(placement))
+    return cylinder + config.outlet_target * invariant_target
 
 
 def recheck_funnel_quadratic(model, funnel: Funnel, multipliers, max_step_change: float,

@@ -63,6 +63,8 @@ class CollocationProblem:
     T_guess: float  # s
     u_ref: np.ndarray = None  # (m,) the input the cost measures deviations from
     state_names: tuple[str, ...] = ()
+    input_rate_weight: float = 0.0  # weight of integral |du/dt|^2 dt (s/input unit^2)
+    trim_end_inputs: bool = False  # u at both ends fixed to u_ref (steady flight in and out)
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,8 @@ def build_collocation(
         T_guess=T_guess,
         u_ref=u_ref,
         state_names=tuple(model.state_names),
+        input_rate_weight=float(config.input_rate_weight),
+        trim_end_inputs=bool(config.trim_end_inputs),
     )
 
 
@@ -145,9 +149,11 @@ def hermite_simpson_defects(model: Model, x, u, T, theta, ops=np) -> list:
     return defects
 
 
-def collocation_cost(u, T, R: float, u_ref=None):
+def collocation_cost(u, T, R: float, u_ref=None, rate_weight: float = 0.0):
     """``J = T + R * integral of |u - u_ref|^2 dt`` (s) by Simpson's rule, which is
-    exact for the piecewise-linear input.  ``u[k]`` are numpy rows or CasADi columns."""
+    exact for the piecewise-linear input, plus ``rate_weight * integral |du/dt|^2 dt``
+    (exact too: ``du/dt`` is constant on each interval) when ``rate_weight > 0``.
+    ``u[k]`` are numpy rows or CasADi columns."""
     N, m = len(u), u[0].shape[0]
     h = T / (N - 1)
     ref = np.zeros(m) if u_ref is None else np.asarray(u_ref, float)
@@ -156,7 +162,14 @@ def collocation_cost(u, T, R: float, u_ref=None):
         for j in range(m):
             a, b = u[k][j] - ref[j], u[k + 1][j] - ref[j]
             energy = energy + h / 6.0 * (a**2 + (a + b) ** 2 + b**2)
-    return T + R * energy
+    cost = T + R * energy
+    if rate_weight > 0.0:  # a separate term, so the cost without it is unchanged to the bit
+        roughness = 0.0
+        for k in range(N - 1):
+            for j in range(m):
+                roughness = roughness + (u[k + 1][j] - u[k][j]) ** 2 / h
+        cost = cost + rate_weight * roughness
+    return cost
 
 
 def _solve_collocation(model: Model, problem: CollocationProblem) -> CollocationSolution:
@@ -175,12 +188,15 @@ def _solve_collocation(model: Model, problem: CollocationProblem) -> Collocation
         opti.subject_to(defect == 0)
     opti.subject_to(X[:, 0] == problem.start)
     opti.subject_to(X[:, -1] == problem.end)
+    if problem.trim_end_inputs:
+        opti.subject_to(U[:, 0] == problem.u_ref)
+        opti.subject_to(U[:, -1] == problem.u_ref)
     for j in range(m):
         opti.subject_to(opti.bounded(problem.input_min[j], U[j, :], problem.input_max[j]))
     for i, bound in zip(problem.bounded_states, problem.state_bound):
         opti.subject_to(opti.bounded(-bound, X[i, :], bound))
     opti.subject_to(opti.bounded(problem.duration_bounds[0], T, problem.duration_bounds[1]))
-    opti.minimize(collocation_cost(us, T, problem.R, problem.u_ref))
+    opti.minimize(collocation_cost(us, T, problem.R, problem.u_ref, problem.input_rate_weight))
     opti.set_initial(X, problem.x_guess.T)
     opti.set_initial(U, problem.u_guess.T)
     opti.set_initial(T, problem.T_guess)
@@ -240,10 +256,13 @@ def check_collocation(
         if rate_max > bound + BOUND_TOL:
             name = problem.state_names[i] if problem.state_names else str(i)
             problems.append(f"|{name}| reaches {rate_max:.4g} > its bound {bound:g}")
-    for label, value, want in (("start", x[0], problem.start), ("end", x[-1], problem.end)):
+    ends = [("start state", x[0], problem.start), ("end state", x[-1], problem.end)]
+    if problem.trim_end_inputs:
+        ends += [("start input", u[0], problem.u_ref), ("end input", u[-1], problem.u_ref)]
+    for label, value, want in ends:
         miss = float(np.max(np.abs(value - want)))
         if miss > BOUND_TOL:
-            problems.append(f"{label} state misses its target by {miss:.3g}")
+            problems.append(f"{label} misses its target by {miss:.3g}")
     return max_defect, problems
 
 
@@ -272,7 +291,8 @@ def optimize_trajectory(model: Model, spec: TrajectorySpec, config: TrajectoryCo
             hint="increase trajectories.samples, or relax the bounds or duration_bounds",
         )
     t = np.linspace(0.0, solution.T, problem.n_knots)
-    cost = float(collocation_cost(list(solution.u), solution.T, problem.R, problem.u_ref))
+    cost = float(collocation_cost(list(solution.u), solution.T, problem.R, problem.u_ref,
+                                  problem.input_rate_weight))
     return Trajectory(spec.name, t, solution.x, solution.u, cost=cost, max_defect=max_defect)
 
 
