@@ -3,7 +3,7 @@ scenarios travel in the wheel.
 
 The repository keeps them at its top level (``libraries/``, ``configs/``).  The
 build copies them into the built package as ``funnelkit/_shipped/``, where
-:mod:`funnelkit.shipped` finds them, so the repository holds one copy and the
+:mod:`funnelkit.library.shipped` finds them, so the repository holds one copy and the
 wheel's is made from it.  An editable install reads them in place.
 """
 
@@ -14,7 +14,7 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 
 ROOT = Path(__file__).resolve().parent
-#: Kept equal to funnelkit.shipped.SHIPPED_FILES (tests/test_shipped.py checks it).
+#: Kept equal to funnelkit.library.shipped.SHIPPED_FILES (tests/test_shipped.py checks it).
 SHIPPED_FILES = (("libraries", "*.h5"), ("configs", "*.yaml"), ("configs/scenarios", "*.json"))
 
 

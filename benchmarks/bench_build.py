@@ -11,10 +11,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.config import load_config  # noqa: E402
-from funnelkit.libio import read_library, write_library  # noqa: E402
-from funnelkit.montecarlo import verify_library  # noqa: E402
+from funnelkit.config.build import load_config  # noqa: E402
+from funnelkit.library.io import read_library, write_library  # noqa: E402
 from funnelkit.offline.build import build_library  # noqa: E402
+from funnelkit.offline.verify import verify_library  # noqa: E402
 
 
 def main() -> None:

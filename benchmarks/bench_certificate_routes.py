@@ -49,6 +49,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from funnelkit.core.polynomial import Polynomial  # noqa: E402
 from funnelkit.models.base import TaylorParts  # noqa: E402
 from funnelkit.models.uncertainty import UncertaintySet  # noqa: E402
 from funnelkit.offline.interval import (  # noqa: E402
@@ -66,7 +67,6 @@ from funnelkit.offline.quadratic import (  # noqa: E402
 )
 from funnelkit.offline.quadratic_sweep import shell_radii  # noqa: E402
 from funnelkit.offline.sweep import T_inv_sandwich  # noqa: E402
-from funnelkit.polynomial import Polynomial  # noqa: E402
 
 #: The synthetic interval: the ball |xbar| <= RADIUS, a step of H s, shells of 15%.
 RADIUS = 0.3
@@ -273,8 +273,8 @@ def synthetic_figures(sizes, routes, seed: int) -> None:
 
 
 def quad2d_figures(rebuild_sos: bool) -> None:
-    from funnelkit.config import make_model, parse_config
-    from funnelkit.libio import read_library
+    from funnelkit.config.build import make_model, parse_config
+    from funnelkit.library.io import read_library
     from funnelkit.offline.build import funnel_time_grid
     from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
     from funnelkit.offline.riccati import solve_riccati
@@ -317,7 +317,7 @@ def quad2d_figures(rebuild_sos: bool) -> None:
 
 def trim_trajectory(model, speed: float, duration: float, samples: int):
     """Level flight along +x at ``speed`` (m/s), hover-trimmed (exact: no drag)."""
-    from funnelkit.library import Trajectory
+    from funnelkit.library.types import Trajectory
 
     t = np.linspace(0.0, duration, samples)
     x = np.zeros((samples, model.n_states))
@@ -356,10 +356,10 @@ def regular_invariant_inlet(model, x0, u0, K, weights, scale: float, floor: floa
 def quad3d_figures(samples: int) -> None:
     import dataclasses
 
-    from funnelkit.config import make_model, parse_config
-    from funnelkit.montecarlo import verify_funnel
+    from funnelkit.config.build import make_model, parse_config
     from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic
     from funnelkit.offline.riccati import solve_riccati
+    from funnelkit.offline.verify import verify_funnel
 
     config = parse_config((ROOT / "benchmarks" / "quad3d_straight.yaml").read_text())
     model = make_model(config)

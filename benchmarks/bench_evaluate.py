@@ -21,7 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.executor import default_jobs  # noqa: E402
+from funnelkit.core.executor import default_jobs  # noqa: E402
 from funnelkit.online.experiment.evaluate import make_plan, run_evaluation  # noqa: E402
 
 

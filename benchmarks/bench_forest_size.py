@@ -22,8 +22,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.libio import read_library  # noqa: E402
-from funnelkit.online.settings import settings_from_config_text  # noqa: E402
+from funnelkit.config.flight import settings_from_config_text  # noqa: E402
+from funnelkit.library.io import read_library  # noqa: E402
 from funnelkit.online.simulation.simulate import Flight  # noqa: E402
 from funnelkit.online.world.forest import Forest, generate_forest  # noqa: E402
 

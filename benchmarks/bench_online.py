@@ -83,7 +83,7 @@ def main() -> None:
     args = parser.parse_args()
     loaded = load_library(args.library)
     library, flight_settings = loaded.library, loaded.flight_settings
-    from funnelkit.online.settings import settings_from_config_text
+    from funnelkit.config.flight import settings_from_config_text
 
     forest_defaults, _ = settings_from_config_text(library.config_yaml)
     s = flight_settings

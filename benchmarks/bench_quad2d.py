@@ -25,11 +25,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.libio import read_library  # noqa: E402
+from funnelkit.config.flight import settings_from_config_text  # noqa: E402
+from funnelkit.library.io import read_library  # noqa: E402
 from funnelkit.models import model_for_library  # noqa: E402
-from funnelkit.montecarlo import verify_library  # noqa: E402
+from funnelkit.offline.verify import verify_library  # noqa: E402
 from funnelkit.online.planning.funnels import FunnelGeometry  # noqa: E402
-from funnelkit.online.settings import settings_from_config_text  # noqa: E402
 from funnelkit.online.simulation.simulate import Flight  # noqa: E402
 from funnelkit.online.world.forest import generate_forest  # noqa: E402
 
@@ -65,7 +65,7 @@ def tightness_figures(library, samples: int = 300, dt: float = 1e-3) -> None:
     controller (input clipped at the limits) under three disturbances: the
     Monte Carlo worst case (the member maximising dV/dt), a random extreme held,
     and random extremes switched every 0.1 s."""
-    from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
+    from funnelkit.offline.verify import random_extreme_uncertainty, worst_case_uncertainty
 
     model = model_for_library(library)
     rng = np.random.default_rng(0)

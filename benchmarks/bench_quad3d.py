@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_quad2d import library_figures, tightness_figures, verify_figures  # noqa: E402
 
-from funnelkit.libio import read_library  # noqa: E402
+from funnelkit.library.io import read_library  # noqa: E402
 
 
 def build_figures(config: str) -> Path:

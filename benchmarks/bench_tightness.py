@@ -57,13 +57,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit import libio  # noqa: E402
-from funnelkit.arrays import wrap_angle  # noqa: E402
-from funnelkit.errors import LibraryFormatError  # noqa: E402
-from funnelkit.library import Funnel  # noqa: E402
+import funnelkit.library.io as libio  # noqa: E402
+from funnelkit.core.arrays import wrap_angle  # noqa: E402
+from funnelkit.core.errors import LibraryFormatError  # noqa: E402
+from funnelkit.library.types import Funnel  # noqa: E402
 from funnelkit.models import model_for_library  # noqa: E402
 from funnelkit.models.base import Model  # noqa: E402
-from funnelkit.montecarlo import (  # noqa: E402
+from funnelkit.offline.verify import (  # noqa: E402
     SWITCH_RATE_MAX,
     SWITCH_RATE_MIN,
     random_extreme_uncertainty,

@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 
 def compare_libraries(shipped_path, rebuilt_path) -> float:
-    from funnelkit.libio import read_library
+    from funnelkit.library.io import read_library
 
     old, new = read_library(shipped_path), read_library(rebuilt_path)
     assert old.names == new.names, (old.names, new.names)
@@ -52,9 +52,9 @@ def compare_libraries(shipped_path, rebuilt_path) -> float:
 def refly(results_csv, count: int, library_path) -> tuple[int, int]:
     """Fly again ``count`` flights of ``results_csv`` that flew the very file
     ``library_path`` (matched by its SHA-256, not by name)."""
-    from funnelkit.libio import file_sha256, read_library
+    from funnelkit.config.flight import settings_from_config_text
+    from funnelkit.library.io import file_sha256, read_library
     from funnelkit.online.planning.funnels import FunnelGeometry
-    from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.simulation.simulate import Flight
     from funnelkit.online.world.forest import generate_forest
 

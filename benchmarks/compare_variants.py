@@ -14,7 +14,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.config import parse_config  # noqa: E402
+from funnelkit.config.build import parse_config  # noqa: E402
 from funnelkit.offline.build import build_library  # noqa: E402
 
 BASE = (ROOT / "configs" / "plane2d_riccati.yaml").read_text()

@@ -32,10 +32,10 @@ CASES = (
 
 
 def fly_all(libraries: Path):
-    from funnelkit.libio import read_library
+    from funnelkit.config.flight import settings_from_config_text
+    from funnelkit.library.io import read_library
     from funnelkit.models import MODELS
     from funnelkit.online.planning.funnels import FunnelGeometry
-    from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.simulation.simulate import Flight
     from funnelkit.online.world.forest import generate_forest
 

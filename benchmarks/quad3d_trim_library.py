@@ -23,7 +23,7 @@ import sys
 import numpy as np
 import scipy.linalg as sl
 
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models.quad3d import Quad3D
 
 #: The cruise speed (m/s) along +x and the sideways / vertical velocities (m/s).
@@ -105,7 +105,7 @@ def trim_library(duration: float = 1.5, samples: int = 7, rho0: float = 2.0,
 
 
 if __name__ == "__main__":
-    from funnelkit.libio import write_library
+    from funnelkit.library.io import write_library
 
     library = trim_library()
     write_library(library, sys.argv[1])

@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
-from funnelkit.errors import (
+from funnelkit.core.errors import (
     ArgumentError,
     ConfigError,
     FunnelkitError,
@@ -37,7 +37,7 @@ _LAZY = {
     "Planner": "funnelkit.api",
     "build": "funnelkit.api",
     "load": "funnelkit.api",
-    "ArrayValidationError": "funnelkit.arrays",
+    "ArrayValidationError": "funnelkit.core.arrays",
     "PolygonError": "funnelkit.online.world.geometry",
 }
 
@@ -62,7 +62,7 @@ __all__ = [
 
 if TYPE_CHECKING:
     from funnelkit.api import Library, Plan, PlannedFunnel, Planner, build, load  # noqa: F401
-    from funnelkit.arrays import ArrayValidationError  # noqa: F401
+    from funnelkit.core.arrays import ArrayValidationError  # noqa: F401
     from funnelkit.online.world.geometry import PolygonError  # noqa: F401
 
 

@@ -15,7 +15,7 @@ online side never loads CasADi or cvxpy); :class:`Planner` is
 :class:`~funnelkit.online.planning.collision.CollisionChecker`; a
 :class:`PlannedFunnel` evaluates the funnel as the flight does
 (:meth:`FunnelGeometry.track`) and clips the input with the model's
-``saturate``.  Every error is a one-line :class:`~funnelkit.errors.FunnelkitError`.
+``saturate``.  Every error is a one-line :class:`~funnelkit.core.errors.FunnelkitError`.
 
 *Which funnel is certified.*  ``plan.first`` is placed for the state (at its
 own pose, or where ``V`` is least for a library with ``inlet_set:
@@ -36,20 +36,20 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.arrays import checked_array
-from funnelkit.errors import ArgumentError, ConfigError, UnverifiedFunnelError, shown
-from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.limits import MAX_JOBS
+from funnelkit.config.flight import (
+    FlightSettings,
+    parse_flight_settings,
+    settings_from_config_text,
+)
+from funnelkit.core.arrays import checked_array
+from funnelkit.core.errors import ArgumentError, ConfigError, UnverifiedFunnelError, shown
+from funnelkit.core.limits import MAX_JOBS
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models import Model, model_for_library
 from funnelkit.online.planning.collision import CollisionChecker, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
-from funnelkit.online.settings import (
-    FlightSettings,
-    parse_flight_settings,
-    settings_from_config_text,
-)
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.walls import start_edge_halfplane, wall_halfplanes
 
@@ -65,8 +65,8 @@ def load(path) -> Library:
     that name (``"plane2d"``; a file that exists wins).  LibraryFormatError if it
     is not a library, or neither a file nor a shipped name (the message lists
     the shipped names)."""
-    from funnelkit.libio import read_library
-    from funnelkit.shipped import resolve_library
+    from funnelkit.library.io import read_library
+    from funnelkit.library.shipped import resolve_library
 
     path = resolve_library(path)
     return Library(read_library(path), path)
@@ -128,10 +128,10 @@ def build_library_file(
     an unverified library unless ``allow_unverified``, write it and drop the
     checkpoint.  ``on_built(library)`` is called once the library is built,
     before it is judged (the CLI prints its table there)."""
-    from funnelkit.config import load_config
-    from funnelkit.libio import write_library
-    from funnelkit.outputs import check_output_file
-    from funnelkit.shipped import resolve_config
+    from funnelkit.config.build import load_config
+    from funnelkit.library.io import write_library
+    from funnelkit.library.outputs import check_output_file
+    from funnelkit.library.shipped import resolve_config
 
     config = load_config(resolve_config(config_path))
     output = check_output_file(output, "library", force)
@@ -175,7 +175,7 @@ def _checked_time(t, duration: float) -> float:
 
 
 class Library:
-    """A loaded funnel library: its data (:class:`~funnelkit.library.FunnelLibrary`),
+    """A loaded funnel library: its data (:class:`~funnelkit.library.types.FunnelLibrary`),
     its model (dynamics, input limits) and the check data every planner on it shares."""
 
     def __init__(self, data: FunnelLibrary, path: Path | None = None):

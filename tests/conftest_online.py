@@ -16,8 +16,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from funnelkit.libio import write_library
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.io import write_library
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 
 #: The plane's heading coordinate, which placements of its funnels turn.

@@ -21,7 +21,7 @@ from funnelkit.models.base import Model
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds, plane_uncertainty_description
 from funnelkit.models.quad2d import Quad2D
 from funnelkit.models.quad3d import Quad3D
-from funnelkit.montecarlo import random_extreme_uncertainty, worst_case_uncertainty
+from funnelkit.offline.verify import random_extreme_uncertainty, worst_case_uncertainty
 from funnelkit.online.planning.placement import place, pose_of
 
 

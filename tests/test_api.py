@@ -361,7 +361,7 @@ def test_the_cli_builds_through_the_same_function(library, tmp_path, monkeypatch
     from hostile_helpers import run_cli
 
     import funnelkit.offline.build as stage
-    from funnelkit.errors import EXIT_NUMERICAL
+    from funnelkit.core.errors import EXIT_NUMERICAL
 
     funnels = list(library.data.funnels)
     funnels[1] = dataclasses.replace(funnels[1], verified=False)

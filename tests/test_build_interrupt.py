@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from funnelkit.executor import run_jobs
+from funnelkit.core.executor import run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Generous: an uninterrupted funnel of the config below takes about 45 s per worker.

@@ -11,12 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from funnelkit.config import make_model, parse_config
-from funnelkit.library import Trajectory
+from funnelkit.config.build import make_model, parse_config
+from funnelkit.library.types import Trajectory
 from funnelkit.models.quad2d import Quad2D
 from funnelkit.models.quad3d import Quad3D
 from funnelkit.models.uncertainty import UncertaintySet
-from funnelkit.montecarlo import verify_funnel
 from funnelkit.offline.interval import EndPoint
 from funnelkit.offline.jets import INTERVAL_OPS, box_jets
 from funnelkit.offline.quadratic import (
@@ -32,6 +31,7 @@ from funnelkit.offline.quadratic_sweep import (
 from funnelkit.offline.remainder import interval_linear_model
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.sweep import T_inv_sandwich, input_half_width
+from funnelkit.offline.verify import verify_funnel
 
 #: Rounding of the sampled "truth" itself (sums of O(10) numbers of O(10)).
 SAMPLE_ROUNDING = 1e-12
@@ -236,7 +236,7 @@ def test_build_writes_a_library_certified_by_the_quadratic_route(tmp_path):
     """``funnel.certificate: quadratic`` through the build, the file and the reader."""
     import yaml
 
-    from funnelkit.libio import read_library, write_library
+    from funnelkit.library.io import read_library, write_library
     from funnelkit.offline.build import build_library
 
     data = yaml.safe_load(open("configs/quad2d.yaml").read())

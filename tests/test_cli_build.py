@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from cli_helpers import assert_one_line_error, funnelkit
 
-from funnelkit.libio import FORMAT_VERSION
+from funnelkit.library.io import FORMAT_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "configs" / "small.yaml"
@@ -135,7 +135,7 @@ def test_wrong_format_version_and_missing_dataset(small_library, tmp_path):
 
 
 def test_resume_reuses_checkpointed_funnels(tmp_path):
-    from funnelkit.config import load_config
+    from funnelkit.config.build import load_config
     from funnelkit.offline.build import build_library, checkpoint_dir
 
     config = load_config(SMALL)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest_online import PLANE_HEADING
 
-from funnelkit.arrays import wrap_angle
+from funnelkit.core.arrays import wrap_angle
 from funnelkit.models import model_for_library
 from funnelkit.offline.composability import (
     composability_matrix,

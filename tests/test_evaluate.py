@@ -14,11 +14,11 @@ from typer.testing import CliRunner
 
 from funnelkit.cli import evaluate as _evaluate  # noqa: F401  (register)
 from funnelkit.cli.common import app
-from funnelkit.libio import read_library
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.library.io import read_library
 from funnelkit.online.experiment.evaluate import make_plan, pending_jobs
 from funnelkit.online.experiment.results import RESULTS_NAME, read_results
 from funnelkit.online.experiment.runner import MEASURED_COLUMNS, RESULT_COLUMNS, flight_seeds
-from funnelkit.online.settings import settings_from_config_text
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.world.forest import generate_forest
 

@@ -5,7 +5,7 @@ import logging
 import numpy as np
 import pytest
 
-from funnelkit.executor import SchedulerError, run_jobs
+from funnelkit.core.executor import SchedulerError, run_jobs
 
 
 def square(x):
@@ -28,7 +28,7 @@ def test_dask_build_matches_local_build():
     distributed = pytest.importorskip("distributed")
     from pathlib import Path
 
-    from funnelkit.config import load_config
+    from funnelkit.config.build import load_config
     from funnelkit.offline.build import build_library
 
     config = load_config(Path(__file__).resolve().parents[1] / "configs" / "small.yaml")

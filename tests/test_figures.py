@@ -11,11 +11,11 @@ from typer.testing import CliRunner
 
 from funnelkit.cli import evaluate, offline, online  # noqa: F401  (register the commands)
 from funnelkit.cli.common import app
-from funnelkit.errors import ConfigError, LibraryFormatError
-from funnelkit.figures import make_figures
+from funnelkit.config.flight import FlightSettings
+from funnelkit.core.errors import ConfigError, LibraryFormatError
 from funnelkit.online.experiment.scenario import load_scenario, scenario_settings
-from funnelkit.online.settings import FlightSettings
 from funnelkit.online.world.forestio import load_forest
+from funnelkit.plots.paper import make_figures
 
 ROOT = Path(__file__).resolve().parents[1]
 LIBRARY = ROOT / "libraries" / "plane2d.h5"

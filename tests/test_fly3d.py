@@ -23,12 +23,12 @@ import numpy as np
 import pytest
 from scipy.optimize import nnls
 
-from funnelkit.libio import write_library
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.library.io import write_library
 from funnelkit.online.planning.collision import PlacedFunnel
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.swept_checker import ObstacleSet
-from funnelkit.online.settings import settings_from_config_text
 from funnelkit.online.simulation.simulate import Flight, csv_columns
 from funnelkit.online.world.forest3d import Forest3D, generate_forest3d
 

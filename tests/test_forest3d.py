@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.errors import LibraryFormatError
+from funnelkit.core.errors import LibraryFormatError
 from funnelkit.online.world.forest3d import Forest3D, Forest3DSettings, generate_forest3d
 from funnelkit.online.world.forestio import (
     forest_from_dict,
@@ -164,7 +164,7 @@ def test_fly_refuses_a_3d_forest_for_a_2d_library_in_one_line(tmp_path, capsys):
     ({"trunk_radius_m": (0.5, 0.2)}, "trunk_radius_m"), ({"clear_zone_m": 50.0}, "clear_zone_m"),
 ])
 def test_bad_generator_settings_are_refused_naming_the_key(change, key):
-    from funnelkit.errors import ConfigError
+    from funnelkit.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=f"forest.{key}"):
         Forest3DSettings(**change)

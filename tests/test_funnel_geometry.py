@@ -22,7 +22,7 @@ from conftest_online import make_library
 from scipy.optimize import minimize
 from test_composability_relation import outlet_boundary
 
-from funnelkit.libio import read_library
+from funnelkit.library.io import read_library
 from funnelkit.models import model_for_library
 from funnelkit.offline.composability import RULES, composability_matrix
 from funnelkit.online.planning.funnels import FunnelGeometry
@@ -193,8 +193,8 @@ def test_look_ahead_start_errors_cover_every_outlet_state(which, request):
 
 
 def test_the_config_refuses_projection_with_a_turning_placement():
-    from funnelkit.config import parse_config
-    from funnelkit.errors import ConfigError
+    from funnelkit.config.build import parse_config
+    from funnelkit.core.errors import ConfigError
 
     root = Path(__file__).resolve().parents[1]
     text = (root / "configs" / "plane2d.yaml").read_text()

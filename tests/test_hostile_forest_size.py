@@ -15,8 +15,8 @@ from hostile_helpers import TINY_YAML, write_tiny_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.libio import read_library
-from funnelkit.online.settings import settings_from_config_text
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.library.io import read_library
 from funnelkit.online.world.forest import Forest, generate_forest
 from funnelkit.online.world.geometry import PolygonError, validate_polygon, validate_polygons
 from funnelkit.online.world.spatial import TreeGrid

@@ -33,15 +33,15 @@ from hypothesis import strategies as st
 
 from funnelkit.cli.common import EXIT_BROKEN_PIPE
 from funnelkit.cli.offline import EXIT_ESCAPES
-from funnelkit.config import parse_config
-from funnelkit.errors import (
+from funnelkit.config.build import parse_config
+from funnelkit.config.flight import FlightSettings, ForestSettings, settings_from_config_text
+from funnelkit.core.errors import (
     EXIT_INPUT,
     EXIT_INTERNAL,
     EXIT_NUMERICAL,
     ConfigError,
     LibraryFormatError,
 )
-from funnelkit.online.settings import FlightSettings, ForestSettings, settings_from_config_text
 from funnelkit.online.simulation.report import EXIT_CODES
 from funnelkit.online.world.forestio import forest_from_dict
 
@@ -373,7 +373,7 @@ def test_scenario_flight_settings_are_validated_like_a_config(tiny, tmp_path):
 def test_a_forest_the_settings_accept_is_a_forest_file_fly_accepts(width, length, radius,
                                                                    density, seed):
     """``forest seedN -o F`` never writes what ``fly --forest F`` refuses."""
-    from funnelkit.online.settings import parse_forest_settings
+    from funnelkit.config.flight import parse_forest_settings
     from funnelkit.online.world.forest import generate_forest
     from funnelkit.online.world.forestio import forest_to_dict
 

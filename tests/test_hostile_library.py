@@ -30,8 +30,8 @@ from hostile_helpers import (
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from funnelkit.errors import LibraryFormatError
-from funnelkit.libio import read_library
+from funnelkit.core.errors import LibraryFormatError
+from funnelkit.library.io import read_library
 
 ROOT = Path(__file__).resolve().parents[1]
 FUNNEL = "funnels/left20"

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from hostile_helpers import assert_refused, run_cli, snapshot, write_tiny_library
 
-from funnelkit.errors import OutputError
-from funnelkit.outputs import check_output_file, check_output_folder
+from funnelkit.core.errors import OutputError
+from funnelkit.library.outputs import check_output_file, check_output_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "configs" / "small.yaml"

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from hostile_helpers import TINY_YAML, assert_refused, run_cli, snapshot, write_tiny_library
 
-from funnelkit.errors import ConfigError
-from funnelkit.yamltext import load_yaml
+from funnelkit.config.yamltext import load_yaml
+from funnelkit.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = (ROOT / "configs" / "small.yaml").read_text()
@@ -176,7 +176,7 @@ def test_a_results_field_in_other_digits_is_refused_on_resume(tiny, tmp_path, ca
 
 @pytest.mark.parametrize("text", ["12", "-3", "0"])
 def test_parse_int_reads_ascii_integers(text):
-    from funnelkit.numtext import parse_int
+    from funnelkit.config.numtext import parse_int
 
     assert parse_int(text) == int(text)
 
@@ -184,7 +184,7 @@ def test_parse_int_reads_ascii_integers(text):
 @pytest.mark.parametrize("text", [ARABIC_12, FULL_WIDTH_12, "1_2", " 12", "12 ", "+1", "1.0",
                                   "", "0x1f", "\u00b2"])
 def test_parse_int_refuses_everything_else(text):
-    from funnelkit.numtext import parse_int
+    from funnelkit.config.numtext import parse_int
 
     with pytest.raises(ValueError, match="ASCII"):
         parse_int(text)
@@ -195,7 +195,7 @@ def test_parse_int_refuses_everything_else(text):
 def test_parse_float_reads_what_funnelkit_writes(text):
     import math
 
-    from funnelkit.numtext import parse_float
+    from funnelkit.config.numtext import parse_float
 
     value = parse_float(text)
     assert value == float(text) or (math.isnan(value) and math.isnan(float(text)))
@@ -204,7 +204,7 @@ def test_parse_float_reads_what_funnelkit_writes(text):
 @pytest.mark.parametrize("text", ["\u0660.\u0660\u0662", "0.0\uff12", "1_0.5", " 1", "1e", "",
                                   "infinity", "0x1p3"])
 def test_parse_float_refuses_everything_else(text):
-    from funnelkit.numtext import parse_float
+    from funnelkit.config.numtext import parse_float
 
     with pytest.raises(ValueError, match="ASCII"):
         parse_float(text)

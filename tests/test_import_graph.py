@@ -109,8 +109,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_graph_is_read_correctly():
     graph = import_graph()
-    assert "funnelkit.errors" in graph["funnelkit.config"]
-    assert "funnelkit.config_section" in graph["funnelkit.online.settings"]
+    assert "funnelkit.core.errors" in graph["funnelkit.config.build"]
+    assert "funnelkit.config.section" in graph["funnelkit.config.flight"]
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
@@ -125,6 +125,6 @@ def test_no_import_cycle_even_through_imports_inside_functions():
 
 def test_the_two_cycles_layout_names_are_cut():
     graph = import_graph()
-    assert "funnelkit.config" not in graph["funnelkit.online.settings"]
-    assert "funnelkit.libschema" not in graph["funnelkit.libcheck"]
-    assert "funnelkit.libcheck" not in graph["funnelkit.libschema"]
+    assert "funnelkit.config.build" not in graph["funnelkit.config.flight"]
+    assert "funnelkit.library.schema" not in graph["funnelkit.library.check"]
+    assert "funnelkit.library.check" not in graph["funnelkit.library.schema"]

@@ -14,14 +14,14 @@ from cli_helpers import assert_one_line_error, funnelkit
 from conftest_online import SMALL_TURNS, make_library, write_synthetic
 from test_montecarlo import library_of, straight_funnel
 
-from funnelkit.arrays import ArrayValidationError
-from funnelkit.config import make_model, parse_config
-from funnelkit.errors import LibraryFormatError
-from funnelkit.libio import FORMAT_VERSION, read_library, write_library
+from funnelkit.config.build import make_model, parse_config
+from funnelkit.config.flight import FlightSettings
+from funnelkit.core.arrays import ArrayValidationError
+from funnelkit.core.errors import LibraryFormatError
+from funnelkit.library.io import FORMAT_VERSION, read_library, write_library
 from funnelkit.models import model_for_library
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
-from funnelkit.montecarlo import verify_funnel
-from funnelkit.online.settings import FlightSettings
+from funnelkit.offline.verify import verify_funnel
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.world.forest import Forest
 

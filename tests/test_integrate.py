@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from funnelkit.integrate import rk4_step
+from funnelkit.core.integrate import rk4_step
 
 #: One RK4 step of x' = x from 1 has the error of the 4th-order Taylor polynomial.
 TAYLOR_TOL = 1e-15

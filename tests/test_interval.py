@@ -13,13 +13,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from funnelkit.config import make_model, parse_config
-from funnelkit.montecarlo import verify_funnel
+from funnelkit.config.build import make_model, parse_config
 from funnelkit.offline.interval import EndPoint, check_interval, interval_structure
 from funnelkit.offline.mirror import mirror_funnel
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.sweep import fit_funnel_intervals
 from funnelkit.offline.trajectory import optimize_trajectory
+from funnelkit.offline.verify import verify_funnel
 
 CONFIG = """
 model: plane2d

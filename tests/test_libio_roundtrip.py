@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from conftest_online import make_library
 
-from funnelkit.libio import read_library, write_library
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.io import read_library, write_library
+from funnelkit.library.types import Funnel, FunnelLibrary
 
 SHIPPED = Path(__file__).resolve().parents[1] / "libraries" / "plane2d.h5"
 
@@ -136,7 +136,7 @@ def test_the_shipped_library_survives_a_rewrite(tmp_path):
 def test_the_inlet_set_round_trips_and_version_2_files_read_as_slice(tmp_path):
     import h5py
 
-    from funnelkit.errors import LibraryFormatError
+    from funnelkit.core.errors import LibraryFormatError
 
     library = dataclasses.replace(built_like(make_library(placement="shift-xy")),
                                   inlet_set="projection")
@@ -164,7 +164,7 @@ def test_the_inlet_set_round_trips_and_version_2_files_read_as_slice(tmp_path):
 
 
 def test_projection_with_a_turning_placement_is_refused(tmp_path):
-    from funnelkit.errors import LibraryFormatError
+    from funnelkit.core.errors import LibraryFormatError
 
     library = dataclasses.replace(built_like(make_library()), inlet_set="projection")
     with pytest.raises(LibraryFormatError, match="inlet_set"):

@@ -28,7 +28,7 @@ import pytest
 from model_cases import CASES
 from scipy.optimize import nnls
 
-from funnelkit.arrays import wrap_angle
+from funnelkit.core.arrays import wrap_angle
 from funnelkit.models import MODELS
 from funnelkit.models.base import Model
 from funnelkit.offline.interval import EndPoint
@@ -261,7 +261,7 @@ def test_geometry_declarations_are_what_the_online_stage_reads(case):
     axis; the disturbance has a component per position axis; the sensor faces
     a unit direction of the position space; the stored parameters rebuild the
     same model."""
-    from funnelkit.choices import PLACEMENTS
+    from funnelkit.core.choices import PLACEMENTS
 
     model = case.model
     dim = len(model.position)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
-from funnelkit.montecarlo import (
+from funnelkit.offline.verify import (
     STRATEGIES,
     random_extreme_uncertainty,
     sample_boundary,

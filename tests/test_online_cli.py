@@ -370,7 +370,7 @@ print("BAD", bad)
 
 def test_numpy_is_all_the_plan_needs(library):
     """The planner's inputs are the library file only (no offline imports)."""
-    from funnelkit.libio import read_library
+    from funnelkit.library.io import read_library
     from funnelkit.online.planning.collision import CollisionChecker, TreeSet
     from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.planning.planner import FunnelPlanner

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
 
-from funnelkit.libio import read_library
+from funnelkit.config.flight import FlightSettings, ForestSettings
+from funnelkit.library.io import read_library
 from funnelkit.models import model_for_library
-from funnelkit.online.settings import FlightSettings, ForestSettings
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.simulation.wind import WIND_MODES, Wind
 from funnelkit.online.world.forest import Forest, generate_forest

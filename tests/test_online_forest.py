@@ -10,15 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.errors import ConfigError, LibraryFormatError
-from funnelkit.models import Plane2D, UncertaintyBounds
-from funnelkit.online.settings import (
+from funnelkit.config.flight import (
     FlightSettings,
     ForestSettings,
     parse_flight_settings,
     parse_forest_settings,
     settings_from_config_text,
 )
+from funnelkit.core.errors import ConfigError, LibraryFormatError
+from funnelkit.models import Plane2D, UncertaintyBounds
 from funnelkit.online.world.forest import Forest, generate_forest
 from funnelkit.online.world.forestio import forest_to_dict, load_forest, save_forest
 from funnelkit.online.world.geometry import (

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funnelkit.libio import read_library
+from funnelkit.config.flight import FlightSettings
+from funnelkit.library.io import read_library
 from funnelkit.online.planning.collision import CollisionChecker, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.planner import FunnelPlanner
-from funnelkit.online.settings import FlightSettings
 from funnelkit.online.simulation.simulate import START_STATE, Flight
 from funnelkit.online.world.forest import Forest
 

@@ -15,7 +15,7 @@ from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.libio import read_library
+from funnelkit.library.io import read_library
 from funnelkit.online.planning.clearance import PATH_TOL
 from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.planning.nominal import NominalPlanner
@@ -242,7 +242,7 @@ def test_walls_keep_inside_a_flight_that_would_fly_round_the_forest(shipped):
     """A tree line across the corridor, open through a gap inside it and beyond
     its right side: without walls the baseline (largest clearance) flies round
     the line's end outside; with the walls at x = +-8 it takes the gap."""
-    from funnelkit.online.settings import FlightSettings
+    from funnelkit.config.flight import FlightSettings
 
     trees = (rect(-2.0, 9.0, 30.0, 31.0), rect(-40.0, -6.0, 30.0, 31.0))
     settings = FlightSettings(max_time_s=12.0)
@@ -259,7 +259,7 @@ def test_walls_keep_inside_a_flight_that_would_fly_round_the_forest(shipped):
 
 
 def test_a_tree_line_open_only_beyond_a_wall_is_no_safe_plan(shipped):
-    from funnelkit.online.settings import FlightSettings
+    from funnelkit.config.flight import FlightSettings
 
     trees = (rect(-40.0, 9.0, 25.0, 26.0),)
     settings = FlightSettings(max_time_s=12.0)
@@ -278,7 +278,7 @@ def test_crossing_a_wall_is_left_forest(shipped):
     """A corridor 0.2 m wide: the baseline's straight nominal path clears the walls,
     the plane drifts with the wind across one (left_forest, exit code 1); the
     funnel planner finds no funnel that fits."""
-    from funnelkit.online.settings import FlightSettings
+    from funnelkit.config.flight import FlightSettings
 
     narrow = Forest(30.0, (-0.1, 0.1, 0.0, 30.0), ())
     settings = FlightSettings(max_time_s=6.0)

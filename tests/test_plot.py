@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from funnelkit.errors import ConfigError, OutputError
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.core.errors import ConfigError, OutputError
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.plots.library import plot_library, projected_ellipse
 
 #: Sampled 4-D points must project inside the ellipse up to rounding (relative).

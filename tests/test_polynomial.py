@@ -1,4 +1,4 @@
-"""funnelkit.polynomial against numpy evaluation at random points.
+"""funnelkit.core.polynomial against numpy evaluation at random points.
 
 Evaluation is first checked on polynomials written out by hand; after that,
 every operation (sums, products, substitution, lifting, the Gram and
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from funnelkit.polynomial import (
+from funnelkit.core.polynomial import (
     MonomialBasis,
     Polynomial,
     gram_matrix_operator,

@@ -11,11 +11,11 @@ import h5py
 import numpy as np
 import pytest
 
-from funnelkit.libio import read_library
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.library.io import read_library
 from funnelkit.models import MODELS, model_for_library
 from funnelkit.models.quad2d import Quad2D
-from funnelkit.montecarlo import verify_funnel
-from funnelkit.online.settings import settings_from_config_text
+from funnelkit.offline.verify import verify_funnel
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.simulation.wind import Wind
 from funnelkit.online.world.forest import generate_forest

@@ -18,14 +18,14 @@ import h5py
 import numpy as np
 import pytest
 
-from funnelkit.config import make_model, parse_config
-from funnelkit.libio import read_funnel, write_funnel
-from funnelkit.montecarlo import verify_funnel
+from funnelkit.config.build import make_model, parse_config
+from funnelkit.library.io import read_funnel, write_funnel
 from funnelkit.offline.build import funnel_time_grid
 from funnelkit.offline.composability import RULES, composability_matrix
 from funnelkit.offline.quadratic_sweep import fit_funnel_quadratic, recheck_funnel_quadratic
 from funnelkit.offline.riccati import solve_riccati
 from funnelkit.offline.trajectory import optimize_trajectory
+from funnelkit.offline.verify import verify_funnel
 
 #: Boundary points per funnel sample, and times per interval, for the input check.
 BOUNDARY_POINTS = 400

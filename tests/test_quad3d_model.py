@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from funnelkit.libio import read_library, write_library
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.io import read_library, write_library
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models import MODELS, model_for_library
 from funnelkit.models.quad3d import U_MAX, Quad3D
 from funnelkit.models.uncertainty import BALL_POLYHEDRA, UncertaintySet
@@ -468,7 +468,7 @@ def test_parameters_go_through_the_library_file(tmp_path):
 
 
 def test_a_build_config_makes_the_model():
-    from funnelkit.config import make_model, parse_config
+    from funnelkit.config.build import make_model, parse_config
 
     config = parse_config(
         "model: quad3d\n"

@@ -13,9 +13,9 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from funnelkit.config import ControllerConfig, load_config, make_model
-from funnelkit.errors import NumericalError
-from funnelkit.library import Trajectory
+from funnelkit.config.build import ControllerConfig, load_config, make_model
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Trajectory
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.offline.riccati import solve_lqr_riccati, solve_riccati
 from funnelkit.offline.trajectory import (

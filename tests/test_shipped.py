@@ -1,4 +1,4 @@
-"""The shipped libraries, configs and scenarios by name (funnelkit.shipped), from
+"""The shipped libraries, configs and scenarios by name (funnelkit.library.shipped), from
 any directory: every command that takes a library takes a name, a path that
 exists wins, an unknown name is one line that lists the shipped names, and
 ``libraries``, ``config`` and ``--version`` work.  (From a built wheel:
@@ -16,8 +16,8 @@ import pytest
 from hostile_helpers import assert_refused, run_cli, write_tiny_library
 
 import funnelkit
-from funnelkit.errors import ConfigError, LibraryFormatError
-from funnelkit.shipped import (
+from funnelkit.core.errors import ConfigError, LibraryFormatError
+from funnelkit.library.shipped import (
     SHIPPED_FILES,
     resolve_config,
     resolve_library,
@@ -122,8 +122,8 @@ def test_forest_and_fly_need_no_library_option(capsys, elsewhere):
 
 def test_evaluate_and_figures_resolve_names_and_shipped_scenarios(capsys, elsewhere,
                                                                   monkeypatch):
-    import funnelkit.figures
     import funnelkit.online.experiment.evaluate
+    import funnelkit.plots.paper
 
     seen = {}
 
@@ -134,7 +134,7 @@ def test_evaluate_and_figures_resolve_names_and_shipped_scenarios(capsys, elsewh
         return stub
 
     monkeypatch.setattr(funnelkit.online.experiment.evaluate, "make_plan", stop("evaluate"))
-    monkeypatch.setattr(funnelkit.figures, "make_figures", stop("figures"))
+    monkeypatch.setattr(funnelkit.plots.paper, "make_figures", stop("figures"))
     run_cli(capsys, "evaluate", "--library", "plane2d", "--library", "quad2d", "-o", "ev")
     assert seen["evaluate"][0] == [ROOT / "libraries/plane2d.h5", ROOT / "libraries/quad2d.h5"]
     run_cli(capsys, "evaluate", "-o", "ev")
@@ -152,7 +152,7 @@ def test_build_takes_a_shipped_config_name(capsys, elsewhere):
 
 
 def test_libraries_lists_model_funnels_and_config(capsys, elsewhere):
-    from funnelkit.libio import read_library
+    from funnelkit.library.io import read_library
 
     code, out, err = run_cli(capsys, "libraries")
     assert code == 0, err

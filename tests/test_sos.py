@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funnelkit.config import parse_config
-from funnelkit.library import Controller, Trajectory
+from funnelkit.config.build import parse_config
+from funnelkit.core.polynomial import MonomialBasis
+from funnelkit.library.types import Controller, Trajectory
 from funnelkit.models import Plane2D, UncertaintyBounds
 from funnelkit.offline.closed_loop import scaled_vdot
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.inlet import closed_form_rho0, solve_inlet
 from funnelkit.offline.sos import build_step, check_step, solve_step, step_structure
-from funnelkit.polynomial import MonomialBasis
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 if not REFERENCE.is_dir():

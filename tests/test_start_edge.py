@@ -71,7 +71,7 @@ def test_the_baseline_refuses_a_path_behind_the_start_edge_and_ranks_as_before(g
 
 
 def test_a_flight_ends_left_forest_behind_the_start_edge_not_on_it(lib):
-    from funnelkit.online.settings import FlightSettings
+    from funnelkit.config.flight import FlightSettings
     from funnelkit.online.simulation.simulate import Flight
 
     flight = Flight(lib, Forest(100.0, BOX, ()), FlightSettings(), "nominal")
@@ -82,7 +82,7 @@ def test_a_flight_ends_left_forest_behind_the_start_edge_not_on_it(lib):
 
 
 def test_a_forest_file_whose_start_edge_is_ahead_of_the_start_is_refused():
-    from funnelkit.errors import LibraryFormatError
+    from funnelkit.core.errors import LibraryFormatError
     from funnelkit.online.world.forestio import forest_from_dict
 
     data = {"format": "funnelkit.forest", "format_version": 1, "goal_y": 40.0,

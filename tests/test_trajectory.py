@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from funnelkit.config import TrajectorySpec, load_config, make_model
-from funnelkit.errors import NumericalError
+from funnelkit.config.build import TrajectorySpec, load_config, make_model
+from funnelkit.core.errors import NumericalError
 from funnelkit.offline.trajectory import (
     BOUND_TOL,
     CollocationSolution,

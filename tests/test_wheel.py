@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from funnelkit.shipped import shipped_files
+from funnelkit.library.shipped import shipped_files
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What the copy of the checkout that the wheel is built from leaves out.
@@ -133,7 +133,7 @@ def test_the_package_and_its_shipped_files_are_the_venvs(installed):
     venv = python.parent.parent.resolve()
     probe = textwrap.dedent("""
         import json, funnelkit
-        from funnelkit.shipped import resolve_library, shipped_files, shipped_root
+        from funnelkit.library.shipped import resolve_library, shipped_files, shipped_root
         print(json.dumps({"package": funnelkit.__file__, "root": str(shipped_root()),
                           "plane2d": str(resolve_library("plane2d")),
                           "files": {kind: {n: str(p) for n, p in shipped_files(kind).items()}
@@ -182,7 +182,7 @@ def test_an_editable_install_reads_the_checkouts_own_files(tmp_path):
     python = _new_venv(tmp_path / "venv")
     _run([python, "-m", "pip", "install", "-q", "--no-deps", "-e", source], cwd=tmp_path,
          timeout=PIP_TIMEOUT_S)
-    probe = ("import funnelkit, funnelkit.shipped as s; "
+    probe = ("import funnelkit, funnelkit.library.shipped as s; "
              "print(funnelkit.__file__); print(s.resolve_library('plane2d')); "
              "print(s.resolve_config('quad2d')); print(s.scenarios_dir())")
     lines = _run([python, "-c", probe], cwd=tmp_path).stdout.split()

@@ -9,12 +9,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from funnelkit.config.flight import ForestSettings
 from funnelkit.core import RigidMotion
-from funnelkit.errors import LibraryFormatError
+from funnelkit.core.errors import LibraryFormatError
 from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 from funnelkit.models.quad2d import Quad2D
 from funnelkit.online.planning.placement import place
-from funnelkit.online.settings import ForestSettings
 from funnelkit.online.world.forest import generate_forest
 from funnelkit.online.world.forest3d import Forest3DSettings, generate_forest3d
 from funnelkit.online.world.walls import wall_halfplanes

@@ -16,7 +16,7 @@ import traceback
 
 import typer
 
-from funnelkit.errors import EXIT_INPUT, EXIT_INTERNAL, FunnelkitError
+from funnelkit.core.errors import EXIT_INPUT, EXIT_INTERNAL, FunnelkitError
 
 app = typer.Typer(
     add_completion=False,
@@ -120,10 +120,10 @@ def guarded():
 
 def ascii_int(minimum: int | None = None, maximum: int | None = None):
     """A typer ``parser`` for an integer option: ASCII digits only
-    (:func:`funnelkit.numtext.parse_int`; typer's own conversion takes ``1_0`` or
+    (:func:`funnelkit.config.numtext.parse_int`; typer's own conversion takes ``1_0`` or
     `` 7 ``), then ``minimum <= value <= maximum``.  A refusal is a usage error
     (exit 2) that names the option."""
-    from funnelkit.numtext import parse_int
+    from funnelkit.config.numtext import parse_int
 
     def parse(text):
         if text is None or isinstance(text, int):  # the option's default

@@ -11,9 +11,9 @@ import typer
 
 from funnelkit.cli import figures  # noqa: F401  (registers the `figures` command)
 from funnelkit.cli.common import app, ascii_int, guarded
-from funnelkit.errors import ConfigError, shown
-from funnelkit.limits import MAX_JOBS, MAX_SEED
-from funnelkit.shipped import DEFAULT_LIBRARY
+from funnelkit.core.errors import ConfigError, shown
+from funnelkit.core.limits import MAX_JOBS, MAX_SEED
+from funnelkit.library.shipped import DEFAULT_LIBRARY
 
 #: Some flight crashed (outcome ``error``; its row says why): 1, like ``fly``'s
 #: collision or left_forest, and not 3, which is a numerical failure of the command.
@@ -30,7 +30,7 @@ def _split(option: str, text: str) -> list[str]:
 def _densities(text: Optional[str]) -> Optional[list[float]]:
     if text is None:
         return None
-    from funnelkit.numtext import parse_float
+    from funnelkit.config.numtext import parse_float
 
     out = []
     for value in _split("--density", text):
@@ -127,10 +127,10 @@ def _evaluate(libraries, forests, density, wind, planner, seed, jobs, scheduler,
         TimeRemainingColumn,
     )
 
-    from funnelkit.executor import default_jobs
+    from funnelkit.core.executor import default_jobs
+    from funnelkit.library.outputs import check_output_folder
+    from funnelkit.library.shipped import resolve_library
     from funnelkit.online.experiment.evaluate import make_plan, run_evaluation
-    from funnelkit.outputs import check_output_folder
-    from funnelkit.shipped import resolve_library
 
     libraries = [resolve_library(spec) for spec in libraries]
     jobs = default_jobs() if jobs is None else jobs

@@ -8,8 +8,8 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import OutputError
-from funnelkit.shipped import DEFAULT_LIBRARY
+from funnelkit.core.errors import OutputError
+from funnelkit.library.shipped import DEFAULT_LIBRARY
 
 DEFAULT_OUT = Path("docs/figures")
 
@@ -27,9 +27,9 @@ def figures_command(
 ) -> None:
     """Fly the Figure 4 and 5 scenarios and draw Figures 3, 4 and 5 (PNG)."""
     with guarded():
-        from funnelkit.figures import FIGURE_FILES, make_figures
-        from funnelkit.outputs import check_output_file
-        from funnelkit.shipped import resolve_library, scenarios_dir
+        from funnelkit.library.outputs import check_output_file
+        from funnelkit.library.shipped import resolve_library, scenarios_dir
+        from funnelkit.plots.paper import FIGURE_FILES, make_figures
 
         library = resolve_library(library)
         scenarios = scenarios_dir() if scenarios is None else scenarios

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, ascii_int, fail, guarded
-from funnelkit.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
+from funnelkit.core.limits import MAX_JOBS, MAX_SEED, MAX_VERIFY_SAMPLES
 
 EXIT_ESCAPES = 1
 LIBRARY_HELP = "funnel library: a .h5 path, or a shipped name (funnelkit libraries)"
@@ -46,7 +46,7 @@ def print_summary(library, title: str) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from funnelkit.summary import format_row, summary_headers, summary_rows
+    from funnelkit.library.summary import format_row, summary_headers, summary_rows
 
     table = Table(title=title)
     for header in summary_headers(library):  # escaped: rich would take the units "[s]" for markup
@@ -93,7 +93,7 @@ def build(
     """Build a verified funnel library from a YAML config."""
     with guarded():
         from funnelkit.api import build_library_file
-        from funnelkit.shipped import resolve_config
+        from funnelkit.library.shipped import resolve_config
 
         config = resolve_config(config)
         output = output or Path("libraries") / f"{config.stem}.h5"
@@ -130,8 +130,8 @@ def build(
 def inspect(library: Path = typer.Argument(..., help=LIBRARY_HELP)):
     """Print the summary table of a library file."""
     with guarded():
-        from funnelkit.libio import read_library
-        from funnelkit.shipped import resolve_library
+        from funnelkit.library.io import read_library
+        from funnelkit.library.shipped import resolve_library
 
         library = resolve_library(library)
         print_summary(read_library(library), str(library))
@@ -145,10 +145,10 @@ def plot(
 ):
     """Draw the paper's Figure 3: trajectories and funnels projected onto x-y."""
     with guarded():
-        from funnelkit.libio import read_library
-        from funnelkit.outputs import check_output_file
+        from funnelkit.library.io import read_library
+        from funnelkit.library.outputs import check_output_file
+        from funnelkit.library.shipped import resolve_library
         from funnelkit.plots.library import plot_library
-        from funnelkit.shipped import resolve_library
 
         library = resolve_library(library)
         check_output_file(output, "png", force)
@@ -169,10 +169,10 @@ def verify(
         from rich.console import Console
         from rich.table import Table
 
-        from funnelkit.libio import read_library
-        from funnelkit.montecarlo import verify_library
-        from funnelkit.shipped import resolve_library
-        from funnelkit.summary import format_limits
+        from funnelkit.library.io import read_library
+        from funnelkit.library.shipped import resolve_library
+        from funnelkit.library.summary import format_limits
+        from funnelkit.offline.verify import verify_library
 
         library = resolve_library(library)
         lib = read_library(library)

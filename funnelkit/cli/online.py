@@ -12,7 +12,7 @@ import numpy as np
 import typer
 
 from funnelkit.cli.common import app, ascii_int, guarded
-from funnelkit.errors import (
+from funnelkit.core.errors import (
     ConfigError,
     FunnelkitError,
     InternalError,
@@ -20,25 +20,25 @@ from funnelkit.errors import (
     NumericalError,
     shown,
 )
-from funnelkit.limits import MAX_SEED
-from funnelkit.shipped import DEFAULT_LIBRARY
+from funnelkit.core.limits import MAX_SEED
+from funnelkit.library.shipped import DEFAULT_LIBRARY
 
 LIBRARY_HELP = "The funnel library: a .h5 path, or a shipped name (funnelkit libraries)."
 #: ``seedN``; \d, which matches any Unicode digit, so that ``seed١٢`` is refused by
-#: :func:`~funnelkit.numtext.parse_int` rather than taken for a file name.
+#: :func:`~funnelkit.config.numtext.parse_int` rather than taken for a file name.
 SEED_SPEC = re.compile(r"seed(\d+)")
 
 
 def _settings(library_path: Optional[Path], config: Optional[Path], library=None):
     """Forest and flight settings: the config stored in the library, or ``config``."""
-    from funnelkit.online.settings import settings_from_config_text
+    from funnelkit.config.flight import settings_from_config_text
 
     if config is not None:
-        from funnelkit.config import read_config_text
+        from funnelkit.config.build import read_config_text
 
         return settings_from_config_text(read_config_text(config), str(config))
     if library is None and library_path is not None:  # a missing library is an error,
-        from funnelkit.libio import read_library  # not a silent fall-back to the defaults
+        from funnelkit.library.io import read_library  # not a silent fall-back to the defaults
 
         library = read_library(library_path)
     return settings_from_config_text(library.config_yaml if library is not None else "")
@@ -46,7 +46,7 @@ def _settings(library_path: Optional[Path], config: Optional[Path], library=None
 
 def _seed_of(option: str, spec: str):
     """N of ``seedN`` (0 <= N <= MAX_SEED), or None if ``spec`` is not of that form."""
-    from funnelkit.numtext import parse_int
+    from funnelkit.config.numtext import parse_int
 
     match = SEED_SPEC.fullmatch(spec)
     if not match:
@@ -90,14 +90,14 @@ def _progress_axis(library_path, config=None, library=None) -> int:
     from funnelkit.models import MODELS
 
     if config is not None:
-        from funnelkit.config import read_config_text
-        from funnelkit.yamltext import load_yaml
+        from funnelkit.config.build import read_config_text
+        from funnelkit.config.yamltext import load_yaml
 
         data = load_yaml(read_config_text(config), str(config))
         name = data.get("model", "plane2d") if isinstance(data, dict) else "plane2d"
         return MODELS[name].progress_axis if name in MODELS else 1
     if library is None:
-        from funnelkit.libio import read_library
+        from funnelkit.library.io import read_library
 
         library = read_library(library_path)
     return MODELS[library.model].progress_axis
@@ -106,7 +106,7 @@ def _progress_axis(library_path, config=None, library=None) -> int:
 def _resolved(library, config):
     """``(library, config)`` as files: the config if given (a path or a shipped name),
     else the library (a path or a shipped name), which is read only then."""
-    from funnelkit.shipped import resolve_config, resolve_library
+    from funnelkit.library.shipped import resolve_config, resolve_library
 
     if config is not None:
         return library, resolve_config(config)
@@ -135,8 +135,8 @@ def forest_command(
 ) -> None:
     """Write the forest that ``fly --forest seedN`` would fly through."""
     with guarded():
+        from funnelkit.library.outputs import check_output_file
         from funnelkit.online.world.forestio import save_forest
-        from funnelkit.outputs import check_output_file
 
         seed = _seed_of("SPEC", spec)
         if seed is None:
@@ -165,8 +165,8 @@ def _new_run_folder(planner: str, wind: str, forest: str, seed: int) -> Path:
 def _write_run(folder: Path, metrics: dict, log, picture) -> None:
     """metrics.json, flight.csv and (``picture = (library, forest)``) flight.png; on a
     failure, the files written here (and the folder, if made here) are removed."""
+    from funnelkit.library.outputs import output_folder
     from funnelkit.online.simulation.report import write_flight_csv, write_metrics
-    from funnelkit.outputs import output_folder
 
     with output_folder(folder):
         write_metrics(folder / "metrics.json", metrics)
@@ -249,12 +249,12 @@ def _fly(
     library_path, forest_spec, wind, planner, seed, out, objective, allow_unverified, config, plot,
     force=False,
 ) -> int:
-    from funnelkit.choices import OBJECTIVES
-    from funnelkit.libio import file_sha256, read_library
+    from funnelkit.core.choices import OBJECTIVES
+    from funnelkit.library.io import file_sha256, read_library
+    from funnelkit.library.shipped import resolve_config, resolve_library
     from funnelkit.online.simulation.report import EXIT_CODES, flight_metrics
     from funnelkit.online.simulation.simulate import PLANNERS, Flight
     from funnelkit.online.simulation.wind import WIND_MODES
-    from funnelkit.shipped import resolve_config, resolve_library
 
     _choice("--wind", wind, WIND_MODES)
     _choice("--planner", planner, PLANNERS)
@@ -265,7 +265,7 @@ def _fly(
         config = resolve_config(config)
     library = read_library(library_path)
     unverified = _unverified_funnels(library, library_path, allow_unverified)
-    from funnelkit.outputs import check_output_folder
+    from funnelkit.library.outputs import check_output_folder
 
     forest_settings, flight_settings = _settings(library_path, config, library)
     from funnelkit.models import MODELS

@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import OutputError
+from funnelkit.core.errors import OutputError
 
 
 def _config_column(config_yaml: str, name: str, configs: dict[str, Path]) -> str:
@@ -28,8 +28,8 @@ def _config_column(config_yaml: str, name: str, configs: dict[str, Path]) -> str
 def libraries_command() -> None:
     """List the shipped libraries: name, model, funnels and the config they were built from."""
     with guarded():
-        from funnelkit.libio import read_library
-        from funnelkit.shipped import shipped_files, shipped_root
+        from funnelkit.library.io import read_library
+        from funnelkit.library.shipped import shipped_files, shipped_root
 
         configs = shipped_files("config")
         rows = [("name", "model", "funnels", "config")]
@@ -56,8 +56,8 @@ def config_command(
 ) -> None:
     """Write a shipped build config, to edit and pass to funnelkit build."""
     with guarded():
-        from funnelkit.outputs import probe_writable
-        from funnelkit.shipped import shipped_config_text
+        from funnelkit.library.outputs import probe_writable
+        from funnelkit.library.shipped import shipped_config_text
 
         text = shipped_config_text(name)
         if output is None:

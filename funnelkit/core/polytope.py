@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.errors import FunnelkitError
+from funnelkit.core.errors import FunnelkitError
 
 #: Faces whose normals and offsets agree to this (relative) are one face (Qhull
 #: returns a square face of a box as two triangles).

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError
+from funnelkit.core.arrays import ArrayValidationError
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class Model(ABC):
     #: placements turn only the position and the heading, so a model with such
     #: vectors does not allow ``shift-xy-heading`` until they do).
     position_vectors: tuple[tuple[int, ...], ...] = ()
-    #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.  In
+    #: The placements (:data:`funnelkit.core.choices.PLACEMENTS`) this model allows.  In
     #: 3-D, ``shift-xy`` translates along every position axis (x, y and z) and
     #: ``shift-xy-heading`` also turns about ``vertical_axis``.
     placements: tuple[str, ...] = ("shift-xy",)
@@ -213,7 +213,7 @@ class Model(ABC):
     @abstractmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The model's parameters from a build config's ``parameters:`` and
-        ``uncertainty:`` sections (:class:`funnelkit.config_section.Section` objects:
+        ``uncertainty:`` sections (:class:`funnelkit.config.section.Section` objects:
         ``number``, ``integer``, ``choice``; unknown keys are refused after)."""
 
     # -- geometry -------------------------------------------------------------------

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.limits import MAX_DISC_VERTICES
+from funnelkit.core.limits import MAX_DISC_VERTICES
+from funnelkit.core.polynomial import Polynomial, trig_taylor
 from funnelkit.models.base import Mirror, Model, TaylorParts
 from funnelkit.models.uncertainty import DISTURBANCE_SETS, UncertaintySet
-from funnelkit.polynomial import Polynomial, trig_taylor
 
 
 @dataclass(frozen=True)

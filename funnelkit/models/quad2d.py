@@ -19,10 +19,10 @@ import math
 
 import numpy as np
 
-from funnelkit.limits import MAX_DISC_VERTICES
+from funnelkit.core.limits import MAX_DISC_VERTICES
+from funnelkit.core.polynomial import Polynomial, trig_taylor
 from funnelkit.models.base import Model, TaylorParts
 from funnelkit.models.uncertainty import UncertaintySet
-from funnelkit.polynomial import Polynomial, trig_taylor
 
 #: The issue's (and Drake's ``Quadrotor2D``'s) parameters.
 DEFAULTS = {"m": 0.486, "l": 0.25, "J": 0.00383, "g": 9.81, "disturbance_radius": 0.5}
@@ -84,7 +84,7 @@ class Quad2D(Model):
     @classmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The ``parameters:`` and ``uncertainty:`` sections of a build config
-        (:class:`funnelkit.config_section.Section`), read and checked."""
+        (:class:`funnelkit.config.section.Section`), read and checked."""
         out = {key: parameters.number(key, DEFAULTS[key], positive=True)
                for key in ("m", "l", "J", "g")}
         out["disturbance_radius"] = uncertainty.number(

@@ -150,7 +150,7 @@ class Quad3D(Model):
     @classmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The ``parameters:`` and ``uncertainty:`` sections of a build config
-        (:class:`funnelkit.config_section.Section`), read and checked."""
+        (:class:`funnelkit.config.section.Section`), read and checked."""
         out = {key: parameters.number(key, DEFAULTS[key], positive=True)
                for key in ("m", "arm_length", "kF", "g", "body_radius")}
         out["kM"] = parameters.number("kM", DEFAULTS["kM"], nonnegative=True)

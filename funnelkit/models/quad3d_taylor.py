@@ -44,9 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funnelkit.core.polynomial import Polynomial
 from funnelkit.models.base import TaylorParts
 from funnelkit.models.taylor_model import TaylorArithmetic
-from funnelkit.polynomial import Polynomial
 
 N_STATES = 12
 

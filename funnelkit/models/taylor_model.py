@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.polynomial import Polynomial
+from funnelkit.core.polynomial import Polynomial
 
 
 def max_abs_cos(phase: float, h: float) -> float:

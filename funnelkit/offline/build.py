@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from funnelkit import __version__
-from funnelkit.config import BuildConfig, make_model, parse_config
-from funnelkit.errors import FunnelkitError
-from funnelkit.executor import run_jobs
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.config.build import BuildConfig, make_model, parse_config
+from funnelkit.core.errors import FunnelkitError
+from funnelkit.core.executor import run_jobs
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.offline.composability import RULES, composability_matrix, composable_fixed
 from funnelkit.offline.funnel import fit_funnel
 from funnelkit.offline.riccati import solve_riccati
@@ -147,7 +147,7 @@ def funnel_time_grid(model, trajectory, config):
     """
     if config.tail_samples == 0:
         return trajectory
-    from funnelkit.library import Trajectory
+    from funnelkit.library.types import Trajectory
     from funnelkit.offline.trajectory import trajectory_input, trajectory_state
 
     t, T = trajectory.t, trajectory.t[-1]
@@ -177,7 +177,7 @@ def check_checkpoint_dir(output) -> None:
     finished funnels (``OUT.h5.ckpt``: a file, or an unwritable folder)."""
     import os
 
-    from funnelkit.errors import OutputError
+    from funnelkit.core.errors import OutputError
 
     folder = checkpoint_dir(output)
     if folder.exists() and not folder.is_dir():
@@ -190,7 +190,7 @@ def check_checkpoint_dir(output) -> None:
 def _load_checkpoint(folder: Path, config: BuildConfig) -> dict[str, Funnel]:
     import h5py
 
-    from funnelkit.libio import read_funnel
+    from funnelkit.library.io import read_funnel
 
     done = {}
     if not folder.is_dir():
@@ -210,12 +210,12 @@ def _load_checkpoint(folder: Path, config: BuildConfig) -> dict[str, Funnel]:
 def _save_checkpoint(folder: Path, config: BuildConfig, funnel: Funnel) -> None:
     import h5py
 
-    from funnelkit.libio import atomic_writer, write_funnel
+    from funnelkit.library.io import atomic_writer, write_funnel
 
     try:
         folder.mkdir(exist_ok=True)
     except OSError as exc:
-        from funnelkit.errors import OutputError
+        from funnelkit.core.errors import OutputError
 
         raise OutputError(f"{folder}: cannot create the checkpoint folder ({exc.strerror})") \
             from None

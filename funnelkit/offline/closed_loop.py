@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.polynomial import Polynomial
+from funnelkit.core.polynomial import Polynomial
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.library import Funnel
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.library.types import Funnel
 
 #: Containment is accepted when the S-lemma matrix has eigenvalue >= -tol.
 CONTAINMENT_TOL = 1e-10

@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
-from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Controller, Funnel, Trajectory
 from funnelkit.offline.closed_loop import scaled_vdot
 from funnelkit.offline.inlet import solve_inlet
 from funnelkit.offline.sos import build_step, check_step, solve_step, step_structure
@@ -40,7 +40,7 @@ def fit_funnel(
 ) -> Funnel:
     """Compute ``rho(t_i)`` for one trajectory and its controller.
 
-    ``config`` is a :class:`funnelkit.config.FunnelConfig`.  ``progress`` is
+    ``config`` is a :class:`funnelkit.config.build.FunnelConfig`.  ``progress`` is
     called with the sample index after each step.  Raises NumericalError if a
     step's SDP has no solution; a solution whose re-checked certificate fails
     gives a funnel with ``verified=False``.

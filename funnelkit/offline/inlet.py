@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
+from funnelkit.core.errors import NumericalError
 
 #: Relative step by which tau is raised until tau P - S0 is provably PSD.
 TAU_BUMP = 1e-9

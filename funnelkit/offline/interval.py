@@ -45,14 +45,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from funnelkit.offline.closed_loop import input_terms, scaling_matrix
-from funnelkit.offline.sos import clarabel_status, solve_with_attempts
-from funnelkit.polynomial import (
+from funnelkit.core.polynomial import (
     MonomialBasis,
     Polynomial,
     residual_gram,
     sos_multiplier_operator,
 )
+from funnelkit.offline.closed_loop import input_terms, scaling_matrix
+from funnelkit.offline.sos import clarabel_status, solve_with_attempts
 
 #: The solver keeps the shape bounds this much (relative) inside the shell.
 SHELL_SAFETY = 1e-6

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.library import Funnel
+from funnelkit.core.polynomial import MonomialBasis
+from funnelkit.library.types import Funnel
 from funnelkit.models.base import Mirror
 from funnelkit.offline.interval import (
     EndPoint,
@@ -23,7 +24,6 @@ from funnelkit.offline.interval import (
     interval_structure,
     split_conditions,
 )
-from funnelkit.polynomial import MonomialBasis
 
 #: Vertices match when they agree to this (absolute, in theta's units).
 VERTEX_MATCH_TOL = 1e-9

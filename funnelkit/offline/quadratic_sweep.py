@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
-from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Controller, Funnel, Trajectory
 from funnelkit.offline.quadratic import (
     build_quadratic_interval,
     check_quadratic_interval,
@@ -123,7 +123,7 @@ def fit_funnel_quadratic(
     progress=None,
 ) -> Funnel:
     """The funnel of one trajectory, certified on every interval by the
-    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`.
+    quadratic route.  ``config``: :class:`funnelkit.config.build.FunnelConfig`.
     Raises NumericalError when an interval cannot be certified even at the
     smallest step, or when the model is outside the route (a disturbance
     that is not additive through a constant matrix, scalar parameters)."""

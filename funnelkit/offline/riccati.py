@@ -23,9 +23,9 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from funnelkit.config import ControllerConfig
-from funnelkit.errors import NumericalError
-from funnelkit.library import Controller, Trajectory
+from funnelkit.config.build import ControllerConfig
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Controller, Trajectory
 from funnelkit.models.base import Model
 from funnelkit.offline.trajectory import trajectory_input, trajectory_spline
 

@@ -22,13 +22,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from funnelkit.polynomial import (
+from funnelkit.core.polynomial import (
     MonomialBasis,
     Polynomial,
     gram_matrix_operator,
     multiplier_operator,
 )
-from funnelkit.polynomial import residual_gram as polynomial_residual_gram
+from funnelkit.core.polynomial import residual_gram as polynomial_residual_gram
 
 #: Smallest accepted (Gram eigenvalue - residual bound) for a certificate.
 CERTIFICATE_TOL = 0.0
@@ -110,7 +110,7 @@ class CertificateCheck:
 
 
 def residual_gram(structure: StepStructure, residual: np.ndarray) -> np.ndarray:
-    """See :func:`funnelkit.polynomial.residual_gram`."""
+    """See :func:`funnelkit.core.polynomial.residual_gram`."""
     return polynomial_residual_gram(structure.n_vars, structure.half_degree, residual)
 
 

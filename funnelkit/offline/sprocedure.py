@@ -19,8 +19,7 @@ import warnings
 
 import numpy as np
 
-from funnelkit.offline.sos import CERTIFICATE_TOL, CertificateCheck, residual_gram, step_structure
-from funnelkit.polynomial import (
+from funnelkit.core.polynomial import (
     MonomialBasis,
     Polynomial,
     gram_matrix_operator,
@@ -28,6 +27,7 @@ from funnelkit.polynomial import (
     multiplier_operator,
     sos_multiplier_operator,
 )
+from funnelkit.offline.sos import CERTIFICATE_TOL, CertificateCheck, residual_gram, step_structure
 
 
 def sprocedure_polynomial(model, vdot, extra: float):
@@ -86,7 +86,7 @@ def solve_step_sprocedure(model, vdot, extra: float, h: float, config):
         status = "solver_error"
     seconds = time.perf_counter() - start
     if status not in ("optimal", "optimal_inaccurate") or s.value is None:
-        from funnelkit.errors import NumericalError
+        from funnelkit.core.errors import NumericalError
 
         raise NumericalError("s-procedure step", f"SOS program is {status}")
     G0 = H0.value + margin * np.eye(m0)

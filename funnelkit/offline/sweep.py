@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
-from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Controller, Funnel, Trajectory
 from funnelkit.offline.inlet import invariant_inlet, solve_inlet
 from funnelkit.offline.interval import (
     EndPoint,
@@ -129,7 +129,7 @@ def fit_funnel_intervals(
 ) -> Funnel:
     """The funnel of one trajectory, certified on every interval.
 
-    ``config`` is a :class:`funnelkit.config.FunnelConfig`.  Raises
+    ``config`` is a :class:`funnelkit.config.build.FunnelConfig`.  Raises
     NumericalError when an interval cannot be certified even at the smallest
     step.
     """

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from funnelkit.config import TrajectoryConfig, TrajectorySpec
-from funnelkit.errors import NumericalError
-from funnelkit.library import Trajectory
+from funnelkit.config.build import TrajectoryConfig, TrajectorySpec
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Trajectory
 from funnelkit.models.base import Model
 
 #: Slack allowed on the input, yaw-rate, duration and boundary constraints

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from funnelkit.errors import OutputError
+from funnelkit.core.errors import OutputError
 
 
 def save_figure(fig, path, **savefig_options) -> Path:
     """Write ``fig`` to ``path``, atomically (a temporary file, then a rename: a
     failure leaves no partial picture); an unwritable path is an OutputError."""
-    from funnelkit.libio import atomic_writer
+    from funnelkit.library.io import atomic_writer
 
     path = Path(path)
     options = {"format": path.suffix[1:].lower() or "png", **savefig_options}

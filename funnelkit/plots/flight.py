@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from funnelkit.library import FunnelLibrary
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.plots.common import WALL_BAND_M, WALL_COLOR, draw_walls, save_figure
 from funnelkit.plots.flight_style import (
     DPI,

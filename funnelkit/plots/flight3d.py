@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from scipy.spatial import ConvexHull
 
-from funnelkit.library import FunnelLibrary
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.plots.common import save_figure
 from funnelkit.plots.flight_style import (
     DPI,

@@ -18,8 +18,8 @@ from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 from scipy.spatial import ConvexHull
 
-from funnelkit.errors import ConfigError
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.core.errors import ConfigError
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.plots.common import save_figure
 
 DPI = 130
@@ -149,7 +149,7 @@ def plot_library(
     Panel (a) holds the nominal x-y paths (m) with their starts and names;
     panel (b), unless ``trajectories_only``, the funnels in ``names`` (all by
     default) projected onto x-y, unverified ones hatched red.  Raises
-    :class:`~funnelkit.errors.OutputError` if ``path`` cannot be written.
+    :class:`~funnelkit.core.errors.OutputError` if ``path`` cannot be written.
     """
     path = Path(path)
     panels = 1 if trajectories_only else 2

@@ -6,7 +6,7 @@ k)`` with the forest settings of the first library (density replaced), and
 its wind from ``wind_seed(seed, k)``; so every planner, library and wind mode
 meets the same trees and the same gusts, and the forests of different
 densities share their seeds too.  Flights are independent jobs for
-:func:`funnelkit.executor.run_jobs` (inline, local processes or Dask).
+:func:`funnelkit.core.executor.run_jobs` (inline, local processes or Dask).
 """
 
 from __future__ import annotations
@@ -17,8 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from funnelkit.errors import ConfigError, LibraryFormatError, shown
-from funnelkit.limits import MAX_FLIGHTS, MAX_SEED
+from funnelkit.config.flight import ForestSettings, check_forest_size
+from funnelkit.core.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.core.limits import MAX_FLIGHTS, MAX_SEED
+from funnelkit.library.outputs import OutputFolder
 from funnelkit.online.experiment.results import (
     LOCK_NAME,
     MANIFEST_NAME,
@@ -41,8 +43,6 @@ from funnelkit.online.experiment.runner import (
     load_library,
 )
 from funnelkit.online.experiment.stats import SummaryRow, summarize
-from funnelkit.online.settings import ForestSettings, check_forest_size
-from funnelkit.outputs import OutputFolder
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ def _choices(option: str, values, allowed) -> tuple[str, ...]:
 def make_plan(library_paths, densities, forests: int, winds, planners, seed: int,
               allow_unverified: bool = False) -> EvaluationPlan:
     """Validate the options and read the libraries (once, here, for their hashes)."""
-    from funnelkit.online.settings import settings_from_config_text
+    from funnelkit.config.flight import settings_from_config_text
     from funnelkit.online.simulation.simulate import PLANNERS
     from funnelkit.online.simulation.wind import WIND_MODES
 
@@ -227,7 +227,7 @@ def run_evaluation(plan: EvaluationPlan, folder, *, jobs: int = 1, scheduler: st
     ``on_start(pending, skipped)`` is called once the work is known and
     ``on_row(row)`` after each flight is journaled (for a progress bar).
     """
-    from funnelkit.executor import run_jobs
+    from funnelkit.core.executor import run_jobs
 
     started = time.perf_counter()
     folder = Path(folder)

@@ -21,9 +21,9 @@ import math
 import os
 from pathlib import Path
 
-from funnelkit.errors import ConfigError, LibraryFormatError, OutputError, shown
-from funnelkit.libio import atomic_writer
-from funnelkit.numtext import parse_float, parse_int
+from funnelkit.config.numtext import parse_float, parse_int
+from funnelkit.core.errors import ConfigError, LibraryFormatError, OutputError, shown
+from funnelkit.library.io import atomic_writer
 from funnelkit.online.experiment.runner import KEY_COLUMNS, RESULT_COLUMNS
 
 RESULTS_NAME = "results.csv"

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.errors import LibraryFormatError
-from funnelkit.online.settings import ForestSettings
+from funnelkit.config.flight import ForestSettings
+from funnelkit.core.errors import LibraryFormatError
 
 #: Columns that identify a flight; a results file has one row per key.
 KEY_COLUMNS = ("library", "density", "wind", "planner", "forest")
@@ -88,9 +88,9 @@ class LoadedLibrary:
 
 @functools.lru_cache(maxsize=8)
 def _load(path: str, size: int, mtime_ns: int) -> LoadedLibrary:
-    from funnelkit.libio import file_sha256, read_library
+    from funnelkit.config.flight import settings_from_config_text
+    from funnelkit.library.io import file_sha256, read_library
     from funnelkit.online.planning.funnels import FunnelGeometry
-    from funnelkit.online.settings import settings_from_config_text
 
     library = read_library(path)
     _, flight_settings = settings_from_config_text(library.config_yaml)

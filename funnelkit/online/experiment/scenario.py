@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.errors import ConfigError, LibraryFormatError, shown
-from funnelkit.limits import MAX_SEED
+from funnelkit.core.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.core.limits import MAX_SEED
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.forestio import forest_from_dict
 
@@ -114,7 +114,7 @@ def load_scenario(path) -> Scenario:
 def scenario_settings(base, overrides: dict):
     """The library's FlightSettings with the scenario's overrides, validated like a
     config's ``flight:`` section."""
-    from funnelkit.online.settings import parse_flight_settings
+    from funnelkit.config.flight import parse_flight_settings
 
     names = {f.name for f in dataclasses.fields(base)}
     unknown = sorted(set(overrides) - names)

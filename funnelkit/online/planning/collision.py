@@ -68,7 +68,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.choices import CHECK_MODES  # prune: the exact prune, then QP (7); qp: QP (7) only
+from funnelkit.core.choices import (
+    CHECK_MODES,  # prune: the exact prune, then QP (7); qp: QP (7) only
+)
 from funnelkit.online.planning.osqp_adapter import OsqpSectionSolver
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.prune import (

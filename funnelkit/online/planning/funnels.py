@@ -39,9 +39,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.choices import PREVIEW_CHAINS
-from funnelkit.library import FunnelLibrary
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.core.choices import PREVIEW_CHAINS
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker
 from funnelkit.online.planning.placement import Placement, place, pose_of

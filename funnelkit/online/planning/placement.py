@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.choices import PLACEMENTS
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.core.choices import PLACEMENTS
 from funnelkit.online.world.geometry import rotation
 
 

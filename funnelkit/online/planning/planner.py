@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
-from funnelkit.library import FunnelLibrary
+from funnelkit.core.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement

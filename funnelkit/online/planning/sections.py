@@ -48,8 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
 
 #: Consecutive sections are merged into one cover while the cover is at most

@@ -100,7 +100,7 @@ class SweptShadows:
 
     @classmethod
     def from_funnel(cls, funnel, position, body_radius: float = 0.0) -> SweptShadows:
-        """A library :class:`~funnelkit.library.Funnel`'s (positions are never angular)."""
+        """A library :class:`~funnelkit.library.types.Funnel`'s (positions are never angular)."""
         return cls.from_arrays(funnel.x0, funnel.S, funnel.rho, position, body_radius)
 
     @property

@@ -1,6 +1,6 @@
 """One placed funnel evaluated along a flight, fast: the simulation asks for
 ``V/rho``, the control and ``dV/dx`` thousands of times per second of flight.
-Same interpolation as :class:`funnelkit.library.Funnel` (linear, heading
+Same interpolation as :class:`funnelkit.library.types.Funnel` (linear, heading
 difference wrapped), one lookup per call."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from funnelkit.library import Funnel
+from funnelkit.library.types import Funnel
 from funnelkit.online.planning.placement import Placement
 
 

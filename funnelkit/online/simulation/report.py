@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.libio import atomic_writer
+from funnelkit.library.io import atomic_writer
 from funnelkit.online.simulation.simulate import FlightLog
 
 #: Exit codes of ``funnelkit fly`` per outcome (2 and 3: bad input, numerical failure).

@@ -33,15 +33,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.integrate import rk4_step
-from funnelkit.library import FunnelLibrary
+from funnelkit.config.flight import FlightSettings
+from funnelkit.core.integrate import rk4_step
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.online.planning.collision import PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.nominal import NominalPlanner
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
 from funnelkit.online.planning.swept_checker import ObstacleSet
 from funnelkit.online.planning.tracking import PlacedTrack
-from funnelkit.online.settings import FlightSettings
 from funnelkit.online.simulation.contact import BodyContact
 from funnelkit.online.simulation.wind import Wind
 from funnelkit.online.world.forest import Forest

@@ -27,10 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError, checked_array
-from funnelkit.errors import ConfigError
-from funnelkit.limits import MAX_TREES
-from funnelkit.online.settings import ForestSettings
+from funnelkit.config.flight import ForestSettings
+from funnelkit.core.arrays import ArrayValidationError, checked_array
+from funnelkit.core.errors import ConfigError
+from funnelkit.core.limits import MAX_TREES
 from funnelkit.online.world.geometry import validate_polygons
 from funnelkit.online.world.spatial import TreeGrid
 from funnelkit.online.world.walls import start_edge_halfplane, wall_distance, wall_halfplanes

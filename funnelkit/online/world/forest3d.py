@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError, checked_array
+from funnelkit.config.flight import Forest3DSettings
+from funnelkit.core.arrays import ArrayValidationError, checked_array
+from funnelkit.core.errors import ConfigError
+from funnelkit.core.limits import MAX_TREES
 from funnelkit.core.polytope import GeometryError, HPolytope
-from funnelkit.errors import ConfigError
-from funnelkit.limits import MAX_TREES
-from funnelkit.online.settings import Forest3DSettings
 from funnelkit.online.world.spatial import TreeGrid
 from funnelkit.online.world.walls import bound_halfspaces
 

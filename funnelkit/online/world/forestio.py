@@ -17,7 +17,7 @@ between the walls and on or ahead of the start edge, and ``goal_y > 0`` (a
 goal behind the start would end every flight at t = 0).  Each polygon must be
 convex and counter-clockwise;
 others are refused with a one-line LibraryFormatError (nothing is silently
-reordered).  Sizes are bounded (:mod:`funnelkit.limits`: bytes, trees,
+reordered).  Sizes are bounded (:mod:`funnelkit.core.limits`: bytes, trees,
 vertices, coordinates), and keys outside the schema are refused, except
 ``"scenario"`` (:mod:`funnelkit.online.experiment.scenario`).
 
@@ -43,16 +43,16 @@ import json
 import math
 from pathlib import Path
 
-from funnelkit.arrays import ArrayValidationError
-from funnelkit.errors import LibraryFormatError, shown
-from funnelkit.libio import atomic_writer
-from funnelkit.limits import (
+from funnelkit.core.arrays import ArrayValidationError
+from funnelkit.core.errors import LibraryFormatError, shown
+from funnelkit.core.limits import (
     MAX_COORDINATE_M,
     MAX_FOREST_BYTES,
     MAX_FOREST_VERTICES,
     MAX_TREES,
     MAX_VERTICES,
 )
+from funnelkit.library.io import atomic_writer
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.forest3d import Forest3D, ObstacleError
 from funnelkit.online.world.geometry import PolygonError

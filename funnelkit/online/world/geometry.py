@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from funnelkit.errors import FunnelkitError
+from funnelkit.core.errors import FunnelkitError
 
 #: Cross products of consecutive edges below -this (relative) count as a right turn.
 CONVEXITY_TOL = 1e-9

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funnelkit.core.errors import LibraryFormatError
 from funnelkit.core.polytope import HPolytope
 from funnelkit.core.rigid import RigidMotion
-from funnelkit.errors import LibraryFormatError
 
 #: Placements that turn a funnel about the vertical axis (the plane's heading; a
 #: 3-D model's yaw).  Every other placement translates only.

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import functools
 
-from funnelkit.errors import ConfigError, shown
-from funnelkit.limits import MAX_YAML_CHARS, MAX_YAML_EXPANDED_CHARS, MAX_YAML_NODES
+from funnelkit.core.errors import ConfigError, shown
+from funnelkit.core.limits import MAX_YAML_CHARS, MAX_YAML_EXPANDED_CHARS, MAX_YAML_NODES
 
 
 def _children(node) -> list:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 
-from funnelkit.errors import shown
+from funnelkit.core.errors import shown
 
 # [0-9], not \d: \d matches every Unicode decimal digit.
 _INTEGER = re.compile(r"-?[0-9]+")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.errors import FunnelkitError
+from funnelkit.core.errors import FunnelkitError
 
 SYMMETRY_TOL = 1e-8
 

@@ -1,6 +1,6 @@
 """The classical fourth-order Runge-Kutta step, shared by the flight's plant
 (:mod:`funnelkit.online.simulation.simulate`, one state as a list of floats) and
-the Monte Carlo check (:mod:`funnelkit.montecarlo`, a batch of states as an
+the Monte Carlo check (:mod:`funnelkit.offline.verify`, a batch of states as an
 array).  One formula for both, in one operation order, so a state integrated
 either way gets the same bits."""
 

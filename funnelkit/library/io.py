@@ -1,13 +1,13 @@
-"""Reading and writing the HDF5 funnel library (format ``funnelkit.library`` v2).
+"""Reading and writing the HDF5 funnel library (format ``funnelkit.library.types`` v2).
 
 Version 2 (funnels certified within the plant's input limits, stored as the
 ``/model`` attributes ``input_min`` and ``input_max``) replaced version 1,
 whose files are refused: they must be rebuilt.
 
 The only module that touches HDF5: it reads a file into plain nodes, bounded
-in size, and :mod:`funnelkit.libschema` validates them.  Writes are atomic: a temporary file in the
-same folder, then a rename, so an interrupted write never leaves a truncated
-library at the output path.
+in size, and :mod:`funnelkit.library.schema` validates them.  Writes are
+atomic: a temporary file in the same folder, then a rename, so an
+interrupted write never leaves a truncated library at the output path.
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.errors import LibraryFormatError, OutputError
-from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.libschema import DIAGNOSTIC_DATASETS, FORMAT, FORMAT_VERSION, FUNNEL_DATASETS
-from funnelkit.limits import MAX_FUNNELS
+from funnelkit.core.errors import LibraryFormatError, OutputError
+from funnelkit.core.limits import MAX_FUNNELS
+from funnelkit.library.schema import DIAGNOSTIC_DATASETS, FORMAT, FORMAT_VERSION, FUNNEL_DATASETS
+from funnelkit.library.types import Funnel, FunnelLibrary
 
 #: Values in one dataset or attribute, and in a whole library file, at most.
 MAX_DATASET_ELEMENTS = 4_000_000
@@ -79,13 +79,13 @@ def is_library_file(path) -> bool:
 
 def write_library(library: FunnelLibrary, path) -> None:
     """Write ``library`` atomically; it is first checked as the reader will check it
-    (:func:`funnelkit.libcheck.check_library`), so nothing unreadable is written.
+    (:func:`funnelkit.library.check.check_library`), so nothing unreadable is written.
     ``config_sha256`` is the hash of ``config_yaml`` (computed here)."""
     import dataclasses
 
     import h5py
 
-    from funnelkit.libcheck import check_library
+    from funnelkit.library.check import check_library
 
     sha = hashlib.sha256(library.config_yaml.encode()).hexdigest()
     library = dataclasses.replace(library, config_sha256=sha)
@@ -172,7 +172,7 @@ def _raw(obj, name: str, where, budget: list, depth: int):
     links (soft, external) are refused, so a library never reads another file."""
     import h5py
 
-    from funnelkit.libschema import RawDataset, RawGroup
+    from funnelkit.library.schema import RawDataset, RawGroup
 
     attrs = _raw_attrs(obj, name, where, budget)
     if isinstance(obj, h5py.Dataset):
@@ -195,7 +195,7 @@ def _raw(obj, name: str, where, budget: list, depth: int):
 
 def read_funnel(group, name: str, where="<checkpoint>") -> Funnel:
     """One funnel group (a build checkpoint's), validated like a library's funnels."""
-    from funnelkit.libschema import RawDataset, funnel_from_raw
+    from funnelkit.library.schema import RawDataset, funnel_from_raw
 
     raw = _raw(group, f"/funnels/{name}", where, [MAX_LIBRARY_ELEMENTS], depth=1)
     x0, u0 = raw.members.get("x0"), raw.members.get("u0")
@@ -205,12 +205,12 @@ def read_funnel(group, name: str, where="<checkpoint>") -> Funnel:
 
 
 def read_library(path) -> FunnelLibrary:
-    """Read and validate a library (:mod:`funnelkit.libschema`); every problem is a
+    """Read and validate a library (:mod:`funnelkit.library.schema`); every problem is a
     one-line LibraryFormatError naming the field."""
     import h5py
 
-    from funnelkit.libcheck import check_library
-    from funnelkit.libschema import library_from_raw
+    from funnelkit.library.check import check_library
+    from funnelkit.library.schema import library_from_raw
 
     path = Path(path)
     if not path.exists():

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from funnelkit.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
-from funnelkit.config_section import Section
-from funnelkit.errors import ConfigError, shown
-from funnelkit.limits import (
+from funnelkit.config.section import Section
+from funnelkit.core.choices import CHECK_MODES, LOOK_AHEAD, OBJECTIVES, PREVIEW_CHAINS
+from funnelkit.core.errors import ConfigError, shown
+from funnelkit.core.limits import (
     MAX_COORDINATE_M,
     MAX_FOREST_VERTICES,
     MAX_PLANT_STEPS,
@@ -141,7 +141,7 @@ def expected_trees(settings) -> float:
 
 def check_forest_size(settings: ForestSettings, key: str) -> None:
     """Refuse settings whose forests would exceed the tree or vertex limits
-    (:mod:`funnelkit.limits`); ``key`` names the option or config key to blame."""
+    (:mod:`funnelkit.core.limits`); ``key`` names the option or config key to blame."""
     # The Poisson count exceeds its mean by 6 standard deviations with odds below 1e-9,
     # so a forest these settings pass is (almost surely) one a forest file may hold.
     mean = expected_trees(settings)
@@ -296,7 +296,7 @@ def settings_from_config_text(
     text: str, where: str = "<the config stored in the library>"
 ) -> tuple[ForestSettings, FlightSettings]:
     """Read the ``forest:`` and ``flight:`` sections of a config's YAML text."""
-    from funnelkit.yamltext import load_yaml
+    from funnelkit.config.yamltext import load_yaml
 
     data = load_yaml(text, where) if text else {}
     if data is None:

@@ -1,6 +1,6 @@
 """The library file's schema, checked once at the door (README, "The library file").
 
-:mod:`funnelkit.libio` turns an HDF5 file into plain nodes (:class:`RawGroup`
+:mod:`funnelkit.library.io` turns an HDF5 file into plain nodes (:class:`RawGroup`
 and :class:`RawDataset`, numpy values, sizes bounded) and
 :func:`library_from_raw` turns those into a :class:`FunnelLibrary` or refuses
 with a one-line LibraryFormatError that names the field, e.g.
@@ -12,10 +12,10 @@ text as text; nothing is coerced (the string ``"False"`` is not false, and
 required, and nothing outside the schema is accepted, except scalar
 diagnostics on a funnel and numeric ``/extras``.
 
-:func:`funnelkit.libio.read_library` then runs
-:func:`funnelkit.libcheck.check_library`, the checks that do not depend on how
+:func:`funnelkit.library.io.read_library` then runs
+:func:`funnelkit.library.check.check_library`, the checks that do not depend on how
 the file typed its values (this module does not: it only reads);
-:func:`funnelkit.libio.write_library` runs them too, so nothing is written that
+:func:`funnelkit.library.io.write_library` runs them too, so nothing is written that
 the reader would refuse.
 """
 
@@ -25,12 +25,12 @@ import re
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError
-from funnelkit.errors import LibraryFormatError, shown
-from funnelkit.libfields import Fields as _Fields
-from funnelkit.libfields import RawDataset, RawGroup, attr_label, kind_of
-from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
+from funnelkit.core.arrays import ArrayValidationError
+from funnelkit.core.errors import LibraryFormatError, shown
+from funnelkit.core.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
+from funnelkit.library.fields import Fields as _Fields
+from funnelkit.library.fields import RawDataset, RawGroup, attr_label, kind_of
+from funnelkit.library.types import Funnel, FunnelLibrary
 
 FORMAT = "funnelkit.library"
 #: Version 3 adds ``/composable`` attribute ``inlet_set`` (what the relation means
@@ -146,7 +146,7 @@ def _names(f: _Fields, root: RawGroup) -> list[str]:
 
 
 def _diagnostic_attr(f: _Fields, value, name: str, key: str):
-    from funnelkit.config import CERTIFICATES, SHAPES, UNCERTAINTY_METHODS
+    from funnelkit.config.build import CERTIFICATES, SHAPES, UNCERTAINTY_METHODS
 
     kind = DIAGNOSTIC_ATTRS[key]
     if kind == "duration":
@@ -219,7 +219,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
 
 
 def _composable(f: _Fields, root: RawGroup, F: int, version: int) -> tuple[np.ndarray, str, str]:
-    from funnelkit.choices import INLET_SETS, PLACEMENTS
+    from funnelkit.core.choices import INLET_SETS, PLACEMENTS
 
     node = f.dataset(root, "composable", "")
     value = node.value
@@ -265,7 +265,7 @@ def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
 
 def library_from_raw(root: RawGroup, where) -> FunnelLibrary:
     """The typed library of a file read into raw nodes (see the module docstring);
-    the cross-field checks are :func:`funnelkit.libcheck.check_library`'s."""
+    the cross-field checks are :func:`funnelkit.library.check.check_library`'s."""
     f = _Fields(where)
     version = _header(f, root)
     model = _model_fields(f, root)

@@ -1,9 +1,9 @@
 """What a funnel library must satisfy, however it was stored: the cross-field
 checks of the schema (README, "The library file") on a :class:`FunnelLibrary`.
 
-:func:`funnelkit.libio.read_library` runs them after the typed reading of a
-file (:func:`funnelkit.libschema.library_from_raw`), and
-:func:`funnelkit.libio.write_library` before writing one, so nothing is
+:func:`funnelkit.library.io.read_library` runs them after the typed reading of a
+file (:func:`funnelkit.library.schema.library_from_raw`), and
+:func:`funnelkit.library.io.write_library` before writing one, so nothing is
 written that the reader would refuse.  Each failure is one
 LibraryFormatError naming the field.
 """
@@ -14,16 +14,16 @@ import hashlib
 
 import numpy as np
 
-from funnelkit.errors import ConfigError, LibraryFormatError, shown
-from funnelkit.libfields import attr_label
-from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.limits import MAX_YAML_CHARS
+from funnelkit.core.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.core.limits import MAX_YAML_CHARS
+from funnelkit.library.fields import attr_label
+from funnelkit.library.types import Funnel, FunnelLibrary
 
 
 def check_library(library: FunnelLibrary, where) -> None:
     """Cross-field consistency of a library; a LibraryFormatError naming the field."""
+    from funnelkit.config.flight import settings_from_config_text
     from funnelkit.models import MODELS
-    from funnelkit.online.settings import settings_from_config_text
 
     def fail(name, problem):
         return LibraryFormatError(where, f"{name}: {problem}")

@@ -9,7 +9,7 @@ import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Iterable, Iterator
 
-from funnelkit.errors import FunnelkitError
+from funnelkit.core.errors import FunnelkitError
 
 
 class SchedulerError(FunnelkitError):

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError, checked_array, wrap_angle
+from funnelkit.core.arrays import ArrayValidationError, checked_array, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -197,7 +197,7 @@ class FunnelLibrary:
     config_sha256: str = ""
     funnelkit_version: str = ""
     #: What ``composable`` means and where the online stage places a first funnel
-    #: (:data:`funnelkit.choices.INLET_SETS`): ``slice``, condition (5), placed at
+    #: (:data:`funnelkit.core.choices.INLET_SETS`): ``slice``, condition (5), placed at
     #: the state's own pose; ``projection``, condition (4), placed at the pose
     #: that minimises ``V`` over the shifted coordinates.
     inlet_set: str = "slice"

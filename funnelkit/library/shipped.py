@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
-from funnelkit.errors import ConfigError, LibraryFormatError, shown
+from funnelkit.core.errors import ConfigError, LibraryFormatError, shown
 
 #: The folder inside the installed package that the build copies the shipped files into.
 PACKAGED = "_shipped"
@@ -42,7 +42,7 @@ def shipped_root() -> Path | None:
     packaged = importlib.resources.files("funnelkit").joinpath(PACKAGED)
     if packaged.is_dir():
         return Path(str(packaged))
-    checkout = Path(__file__).resolve().parent.parent
+    checkout = Path(__file__).resolve().parent.parent.parent
     if (checkout / "pyproject.toml").is_file() and (checkout / "libraries").is_dir():
         return checkout
     return None

@@ -15,7 +15,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from funnelkit.errors import OutputError
+from funnelkit.core.errors import OutputError
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: What a flight's run folder may hold (``funnelkit fly --out``).
@@ -44,7 +44,7 @@ def _json_format(path: Path):
 
 
 def _is_library(path: Path) -> bool:
-    from funnelkit.libio import is_library_file
+    from funnelkit.library.io import is_library_file
 
     return is_library_file(path)
 

@@ -1,6 +1,6 @@
 """The library file's raw nodes and the typed field readers that name what they
-refuse: shared by :mod:`funnelkit.libschema` (the typed reading of a file) and
-:mod:`funnelkit.libcheck` (the cross-field checks), so neither imports the other.
+refuse: shared by :mod:`funnelkit.library.schema` (the typed reading of a file) and
+:mod:`funnelkit.library.check` (the cross-field checks), so neither imports the other.
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError, checked_array
-from funnelkit.errors import LibraryFormatError, shown
+from funnelkit.core.arrays import ArrayValidationError, checked_array
+from funnelkit.core.errors import LibraryFormatError, shown
 
 
 @dataclass

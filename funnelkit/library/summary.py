@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.library import FunnelLibrary
+from funnelkit.library.types import FunnelLibrary
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def fly_figures(library_path, scenarios_dir, names=SCENARIOS) -> tuple[object, d
 
 def make_figures(out_dir, library_path, scenarios_dir) -> FiguresReport:
     """Write ``fig3.png``, ``fig4.png`` and ``fig5.png`` into ``out_dir``."""
-    from funnelkit.outputs import output_folder
+    from funnelkit.library.outputs import output_folder
     from funnelkit.plots.library import plot_library
     from funnelkit.plots.scenario import plot_scenario
 

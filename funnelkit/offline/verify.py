@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.errors import ConfigError
-from funnelkit.integrate import rk4_step
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.core.errors import ConfigError
+from funnelkit.core.integrate import rk4_step
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.models.base import Model
 

@@ -1,5 +1,5 @@
 """Reading one section of a YAML config: the typed getters both config readers
-share (:mod:`funnelkit.config` for the build, :mod:`funnelkit.online.settings`
+share (:mod:`funnelkit.config.build` for the build, :mod:`funnelkit.config.flight`
 for ``forest:`` and ``flight:``).  Every problem is a ConfigError naming the
 dotted key.
 """
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from funnelkit.errors import ConfigError, shown
+from funnelkit.core.errors import ConfigError, shown
 
 
 class Section:

@@ -1,10 +1,10 @@
 """Reading the YAML build config into plain, validated dataclasses.
 
-Configs are read with :func:`funnelkit.yamltext.load_yaml` (``yaml.safe_load``
+Configs are read with :func:`funnelkit.config.yamltext.load_yaml` (``yaml.safe_load``
 with bounded alias expansion): nothing in them is executed.  Every problem is a
 ConfigError naming the dotted key.  The ``forest:`` and ``flight:`` sections,
 which the build stores for ``fly`` and ``evaluate``, are validated here too
-(:mod:`funnelkit.online.settings`), so a build never writes a library that
+(:mod:`funnelkit.config.flight`), so a build never writes a library that
 those commands refuse.
 """
 
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from funnelkit.choices import INLET_SETS
-from funnelkit.config_section import Section
-from funnelkit.errors import ConfigError, shown
-from funnelkit.limits import MAX_FUNNELS
+from funnelkit.config.section import Section
+from funnelkit.core.choices import INLET_SETS
+from funnelkit.core.errors import ConfigError, shown
+from funnelkit.core.limits import MAX_FUNNELS
 from funnelkit.models import MODELS as MODEL_CLASSES
 
 MODELS = tuple(MODEL_CLASSES)
@@ -111,7 +111,7 @@ class BuildConfig:
     placement: str
     text: str
     extra_sections: dict
-    #: composability.inlet_set (:data:`funnelkit.choices.INLET_SETS`).
+    #: composability.inlet_set (:data:`funnelkit.core.choices.INLET_SETS`).
     inlet_set: str = "slice"
 
     @property
@@ -129,7 +129,7 @@ PASSTHROUGH_SECTIONS = ("forest", "flight")
 def parse_config(text: str, where: str = "<yaml>") -> BuildConfig:
     """The build config in YAML ``text`` (``where`` names it in errors), every key
     checked: one section after the other, then the choices that must agree."""
-    from funnelkit.yamltext import load_yaml
+    from funnelkit.config.yamltext import load_yaml
 
     data = load_yaml(text, where)
     root = Section(data, "")
@@ -381,7 +381,7 @@ def _passthrough_sections(root: Section) -> dict:
 
 def _check_online_sections(data: dict) -> None:
     """The ``forest:`` and ``flight:`` sections, as ``fly`` will read them from the library."""
-    from funnelkit.online.settings import parse_flight_settings, parse_forest_section
+    from funnelkit.config.flight import parse_flight_settings, parse_forest_section
 
     parse_forest_section(data)
     parse_flight_settings(data.get("flight"))
@@ -389,7 +389,7 @@ def _check_online_sections(data: dict) -> None:
 
 def read_config_text(path) -> str:
     """The text of a config file, bounded in size; problems are ConfigErrors on the path."""
-    from funnelkit.limits import MAX_YAML_CHARS
+    from funnelkit.core.limits import MAX_YAML_CHARS
 
     path = Path(path)
     try:
