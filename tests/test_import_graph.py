@@ -1,4 +1,5 @@
-"""funnelkit's modules import each other without cycles (docs: LAYOUT.md).
+"""funnelkit's modules import each other without cycles, and each package only
+the packages below it (docs: LAYOUT.md, README "Layout").
 
 The graph is read from the source with :mod:`ast`, not by importing: an edge
 ``a -> b`` for every ``import`` or ``from ... import`` in module ``a`` that names
@@ -15,6 +16,14 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "funnelkit"
+
+#: funnelkit's layers, bottom first: a module may import its own layer and the
+#: layers before it, never one after it (so ``online`` never imports
+#: ``offline``, and nothing below ``api`` imports the CLI).
+LAYERS = ("core", "models", "config", "library", "online", "offline", "plots", "api", "cli",
+          "__main__")
+#: ``funnelkit`` itself (``__version__`` and the lazy public names) may be imported by anyone.
+ROOT = "funnelkit"
 
 
 def module_names() -> dict[str, Path]:
@@ -128,3 +137,56 @@ def test_the_two_cycles_layout_names_are_cut():
     assert "funnelkit.config.build" not in graph["funnelkit.config.flight"]
     assert "funnelkit.library.schema" not in graph["funnelkit.library.check"]
     assert "funnelkit.library.check" not in graph["funnelkit.library.schema"]
+
+
+def layer_of(module: str) -> str:
+    """The layer of a module: its first name under ``funnelkit`` (ROOT for the package)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ROOT
+
+
+def layer_violations(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """Every edge ``a -> b`` whose ``b`` lies in a higher layer than ``a``."""
+    rank = {layer: i for i, layer in enumerate(LAYERS)}
+    bad = []
+    for source, targets in sorted(graph.items()):
+        for target in sorted(targets):
+            if layer_of(target) == ROOT:
+                continue
+            if layer_of(source) != ROOT and rank[layer_of(target)] > rank[layer_of(source)]:
+                bad.append((source, target))
+            if layer_of(source) == ROOT and layer_of(target) != "core":
+                bad.append((source, target))  # the package's own import stays light
+    return bad
+
+
+def test_every_module_lies_in_a_layer():
+    outside = sorted(m for m in module_names() if layer_of(m) not in LAYERS + (ROOT,))
+    assert outside == [], f"add these to LAYERS (or move them into a layer): {outside}"
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    assert layer_violations(import_graph()) == []
+
+
+def test_the_layer_check_can_fail():
+    graph = {"funnelkit.online.planning.x": {"funnelkit.offline.build", "funnelkit.core.arrays"},
+             "funnelkit.core.arrays": {"funnelkit.library.io"},
+             "funnelkit.offline.build": {"funnelkit.online.world.forest", "funnelkit"},
+             "funnelkit": {"funnelkit.api"}}
+    assert layer_violations(graph) == [
+        ("funnelkit", "funnelkit.api"),
+        ("funnelkit.core.arrays", "funnelkit.library.io"),
+        ("funnelkit.online.planning.x", "funnelkit.offline.build"),
+    ]
+
+
+def test_online_never_imports_offline_even_indirectly():
+    graph = import_graph()
+    seen, todo = set(), [m for m in graph if layer_of(m) == "online"]
+    while todo:
+        module = todo.pop()
+        if module not in seen:
+            seen.add(module)
+            todo.extend(graph[module])
+    assert sorted(m for m in seen if layer_of(m) == "offline") == []
