@@ -31,10 +31,12 @@ __version__ = "0.1.0"
 #: Public names and their modules, imported on first use so that ``import
 #: funnelkit`` (the CLI, the build's worker processes) stays light.
 _LAZY = {
+    "Decision": "funnelkit.api",
     "Library": "funnelkit.api",
     "Plan": "funnelkit.api",
     "PlannedFunnel": "funnelkit.api",
     "Planner": "funnelkit.api",
+    "Supervisor": "funnelkit.api",
     "build": "funnelkit.api",
     "load": "funnelkit.api",
     "ArrayValidationError": "funnelkit.core.arrays",
@@ -42,10 +44,12 @@ _LAZY = {
 }
 
 __all__ = [
+    "Decision",
     "Library",
     "Plan",
     "PlannedFunnel",
     "Planner",
+    "Supervisor",
     "build",
     "load",
     "FunnelkitError",
@@ -61,7 +65,16 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from funnelkit.api import Library, Plan, PlannedFunnel, Planner, build, load  # noqa: F401
+    from funnelkit.api import (  # noqa: F401
+        Decision,
+        Library,
+        Plan,
+        PlannedFunnel,
+        Planner,
+        Supervisor,
+        build,
+        load,
+    )
     from funnelkit.core.arrays import ArrayValidationError  # noqa: F401
     from funnelkit.online.world.geometry import PolygonError  # noqa: F401
 

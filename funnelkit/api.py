@@ -7,12 +7,24 @@ inside it and which input to apply.
     plan = planner.replan(state, obstacles, walls=(-15.0, 15.0), start_edge=0.0)  # None: none
     u = plan.first.control(state, t)        # t: seconds since entering the funnel
 
+To run Algorithm 1 exactly as ``funnelkit fly`` does, replanning and keeping
+or dropping funnels as new obstacles appear, use a :class:`Supervisor`:
+
+    supervisor = Supervisor(library)
+    decision = supervisor.start(state, obstacles, walls, start_edge)
+    while decision.status != "no_safe_plan":     # each control step:
+        u = decision.first.control(state, decision.funnel_time(t))
+        ...                                        # apply u, sense, advance t
+        decision = supervisor.update(state, t, obstacles, walls, start_edge)
+
 This module is a thin layer over the stages the CLI uses: :func:`build` runs
 the offline pipeline of ``funnelkit build`` (imported only when called, so the
 online side never loads CasADi or cvxpy); :class:`Planner` is
 :class:`~funnelkit.online.planning.planner.FunnelPlanner` over the library's
 :class:`~funnelkit.online.planning.funnels.FunnelGeometry` and a
 :class:`~funnelkit.online.planning.collision.CollisionChecker`; a
+:class:`Supervisor` is :class:`~funnelkit.online.supervisor.Supervisor`, the
+object ``fly`` runs, over such a planner; a
 :class:`PlannedFunnel` evaluates the funnel as the flight does
 (:meth:`FunnelGeometry.track`) and clips the input with the model's
 ``saturate``.  Every error is a one-line :class:`~funnelkit.core.errors.FunnelkitError`.
@@ -50,6 +62,7 @@ from funnelkit.online.planning.collision import CollisionChecker, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.planner import FunnelPlanner, PlanStep
+from funnelkit.online.supervisor import Supervisor as OnlineSupervisor
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.walls import start_edge_halfplane, wall_halfplanes
 
@@ -420,13 +433,8 @@ class Planner:
         self.library = library
         self.settings = _planner_settings(library, {k: v for k, v in given.items()
                                                     if v is not None})
-        s = self.settings
         self._lateral = 1 - library.model.progress_axis  # the axis the walls bound
-        self.checker = CollisionChecker(library.geometry.sections, mode=s.collision_check)
-        self._planner = FunnelPlanner(
-            library.geometry, self.checker, s.horizon, s.objective,
-            s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
-        )
+        self.checker, self._planner = _funnel_planner(library, self.settings)
 
     def replan(self, state, obstacles, walls=None, start_edge=None) -> Plan | None:
         """The preferred acceptable sequence of funnels from world state ``state``
@@ -466,6 +474,153 @@ class Planner:
         return self._planner.check_plan([step], trees, interval)[0]
 
 
+def _funnel_planner(library: Library, s: FlightSettings):
+    """The collision checker and the funnel planner ``funnelkit fly`` makes with
+    settings ``s``."""
+    checker = CollisionChecker(library.geometry.sections, mode=s.collision_check)
+    planner = FunnelPlanner(library.geometry, checker, s.horizon, s.objective,
+                            s.margin_cap, s.look_ahead, s.preview, s.preview_chain)
+    return checker, planner
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What Algorithm 1 decided at one control step (:class:`Supervisor`).
+
+    ``status``: ``guaranteed`` (a certified next funnel waits wherever the
+    first one ends), ``nominal_look_ahead`` (the later funnels are clear at
+    their nominal poses only), ``first_funnel_only`` (the first funnel is
+    certified, nothing after it) or ``no_safe_plan`` (stop: no funnel may be
+    flown on).  ``action``: what the supervisor did, one of
+    :data:`~funnelkit.online.supervisor.ACTIONS` (``keep``, ``replan`` for new
+    obstacles, ``truncate``, ``improve``, ``next_plan`` and ``fallback`` at a
+    funnel's end, ``start``, ``stop``).  ``funnels``: the plan flown from now
+    (empty after ``no_safe_plan``); its first funnel, certified, was entered at
+    ``entered_at`` (s, on the caller's clock).  ``replan_seconds``: the wall time
+    of each replan made at this step.
+    """
+
+    status: str
+    action: str
+    funnels: tuple[PlannedFunnel, ...]
+    entered_at: float
+    replan_seconds: tuple[float, ...]
+
+    @property
+    def first(self) -> PlannedFunnel | None:
+        """The funnel to fly now (None after ``no_safe_plan``)."""
+        return self.funnels[0] if self.funnels else None
+
+    def funnel_time(self, t: float) -> float:
+        """The first funnel's own time at time ``t``: ``t - entered_at`` (s)."""
+        return float(t) - self.entered_at
+
+
+class Supervisor:
+    """Algorithm 1 as ``funnelkit fly`` runs it: the same supervisor object
+    (:mod:`funnelkit.online.supervisor`) over the same planner, with a status.
+
+    Call :meth:`start` once, then :meth:`update` at every control step with the
+    state, the time and every obstacle known so far, and fly
+    ``decision.first`` at its own time ``decision.funnel_time(t)``.  Fed the
+    states and the sensed obstacles of a flight, it makes the flight's
+    decisions.  Keywords: those of :class:`Planner`, and ``improve_every_s``
+    (how often to look for a better plan; the stored ``flight:`` value by
+    default).
+    """
+
+    def __init__(self, library: Library, *, improve_every_s: float | None = None, **options):
+        if not isinstance(library, Library):
+            raise ArgumentError(
+                "library", f"expected a Library (funnelkit.load(path)), found {shown(library)}"
+            )
+        unknown = sorted(set(options) - set(PLANNER_OPTIONS))
+        if unknown:
+            raise ArgumentError(unknown[0], f"expected one of {shown(list(PLANNER_OPTIONS))}")
+        given = {k: v for k, v in options.items() if v is not None}
+        if improve_every_s is not None:
+            given["improve_every_s"] = improve_every_s
+        self.library = library
+        self.settings = _planner_settings(library, given)
+        self._lateral = 1 - library.model.progress_axis
+        self.checker, planner = _funnel_planner(library, self.settings)
+        self._online = OnlineSupervisor.for_settings(planner, library.geometry, self.settings,
+                                                     guarantees=True)
+        self._known = None  # (fingerprint, obstacle set) of the last obstacles given
+        self._last = None  # (steps, funnels) of the last decision
+        self._t = None
+
+    def start(self, state, obstacles, walls=None, start_edge=None, t: float = 0.0) -> Decision:
+        """The first plan from ``state`` at time ``t`` (see :meth:`Planner.replan`
+        for ``obstacles``, ``walls`` and ``start_edge``)."""
+        x = self.library.checked_state(state)
+        self._t = None
+        t = self._checked_clock(t)
+        trees, _ = self._obstacles(obstacles, walls, start_edge)
+        return self._answer(self._online.start(x, trees, t))
+
+    def update(self, state, t: float, obstacles, walls=None, start_edge=None) -> Decision:
+        """The decision at time ``t`` (s, not before the last call's) from
+        ``state``, with every obstacle known now."""
+        if self._t is None or not self._online.steps:
+            raise ArgumentError("update", "expected a Supervisor started (start) with a safe "
+                                "plan; found none: call start first, or stop")
+        x = self.library.checked_state(state)
+        t = self._checked_clock(t)
+        trees, changed = self._obstacles(obstacles, walls, start_edge)
+        return self._answer(self._online.update(x, t, trees, changed))
+
+    def _checked_clock(self, t) -> float:
+        try:
+            value = float(t)
+        except (TypeError, ValueError):
+            value = float("nan")
+        earliest = -np.inf if self._t is None else self._t
+        if not (np.isfinite(value) and value >= earliest):
+            raise ArgumentError("t", f"expected a finite time (s) not before {earliest:g}, "
+                                f"found {shown(t)}")
+        self._t = value
+        return value
+
+    def _obstacles(self, obstacles, walls, start_edge):
+        """The obstacle set for the checker, rebuilt (and validated) only when
+        what is given changed; and whether it changed."""
+        fingerprint = _fingerprint(obstacles, walls, start_edge)
+        if fingerprint is not None and self._known is not None and self._known[0] == fingerprint:
+            return self._known[1], False
+        trees = known_obstacles(obstacles, walls, self._lateral, start_edge)
+        self._known = (fingerprint, trees)
+        return trees, True
+
+    def _answer(self, decision) -> Decision:
+        steps = decision.steps
+        if self._last is not None and self._last[0] == steps:
+            funnels = self._last[1]
+        else:
+            funnels, start = [], 0.0
+            for k, step in enumerate(steps):
+                funnels.append(PlannedFunnel(self.library, step.funnel, step.placement, start,
+                                             k == 0))
+                start += funnels[-1].duration
+            funnels = tuple(funnels)
+            self._last = (steps, funnels)
+        return Decision(decision.status, decision.action, funnels, decision.t_start,
+                        tuple(r.seconds for r in decision.replans))
+
+
+def _fingerprint(obstacles, walls, start_edge):
+    """What the obstacles, walls and start edge given are, exactly (None if they
+    cannot be read: :func:`known_obstacles` then says why)."""
+    try:
+        polygons = tuple(obstacles)
+        arrays = [np.asarray(p, dtype=float) for p in (*polygons, walls, start_edge)
+                  if p is not None]
+    except (TypeError, ValueError):
+        return None
+    return (tuple(a.shape for a in arrays), tuple(a.tobytes() for a in arrays),
+            walls is None, start_edge is None)
+
+
 def _planner_settings(library: Library, given: dict) -> FlightSettings:
     """The library's stored flight settings with the keywords ``given`` replacing
     some; a bad keyword is an ArgumentError naming it."""
@@ -480,10 +635,12 @@ def _planner_settings(library: Library, given: dict) -> FlightSettings:
 
 
 __all__ = [
+    "Decision",
     "Library",
     "Plan",
     "PlannedFunnel",
     "Planner",
+    "Supervisor",
     "build",
     "known_obstacles",
     "load",

@@ -17,13 +17,12 @@ floor and ceiling), or behind the start edge, ends the flight with
 ends it with ``goal``.  The planners know the walls and the start edge from the
 start.
 
-Each control step: sense; if new trees make the plan collide, replan (keep
-flying the current funnel if no sequence is acceptable but its remaining part
-is clear, else stop with ``no_safe_plan``).  At the end of a funnel: replan
-from the actual state; if nothing is acceptable, fall back to the plan's next
-funnel, re-checked exactly where it is placed (the actual pose) and passing
-the inlet test; else ``no_safe_plan``.  A funnel that was not checked at the
-placement it is flown at is never entered.
+Each control step: sense, then let Algorithm 1's supervisor
+(:mod:`funnelkit.online.supervisor`, the same object the Python API runs)
+decide what to fly: keep the plan, replan for new trees, look for a better
+plan, take the next plan or fall back at a funnel's end, or stop with
+``no_safe_plan``.  A funnel that was not checked at the placement it is flown
+at is never entered.
 """
 
 from __future__ import annotations
@@ -44,6 +43,7 @@ from funnelkit.online.planning.swept_checker import ObstacleSet
 from funnelkit.online.planning.tracking import PlacedTrack
 from funnelkit.online.simulation.contact import BodyContact
 from funnelkit.online.simulation.wind import Wind
+from funnelkit.online.supervisor import TIME_TOL, Decision, Supervisor
 from funnelkit.online.world.forest import Forest
 from funnelkit.online.world.geometry import distance_to_polygon
 from funnelkit.online.world.sensing import Sensor
@@ -79,8 +79,6 @@ def csv_columns(model) -> tuple[str, ...]:
 
 #: ``V/rho`` above 1 + this counts as outside the funnel.
 EXIT_TOL = 1e-9
-#: A funnel ends when its internal time is this close to its duration (s).
-TIME_TOL = 1e-9
 
 
 @dataclass
@@ -116,28 +114,20 @@ class FlightLog:
     columns: tuple = ()  # the names of the entries of each of ``rows`` (csv_columns)
 
 
-def _quality(plan) -> tuple[bool, int]:
-    """How far a plan reaches: guaranteed next funnel, and its clear depth."""
-    return (bool(plan.guaranteed), int(plan.depth))
-
-
 @dataclass
 class _Course:
-    """What the steps of a flight's loop share: the plan being flown (``steps``,
-    the first entered at ``t_start``), its quality, when the planner was last
-    asked, and the plant's state ``x`` at time ``t`` (s)."""
+    """What the steps of a flight's loop share: the supervisor's latest decision
+    (the plan being flown, its first funnel entered at ``decision.t_start``) and
+    the plant's state ``x`` at time ``t`` (s)."""
 
-    steps: list
-    t_start: float
-    quality: tuple[bool, int]
-    last_try: float
+    decision: Decision
     x: np.ndarray
     t: float = 0.0
 
     @property
     def tau(self) -> float:
         """The time inside the funnel being flown (s)."""
-        return self.t - self.t_start
+        return self.t - self.decision.t_start
 
 
 class Flight:
@@ -202,6 +192,13 @@ class Flight:
         else:
             self.sensor = Sensor3D(forest, settings.sensor_range_m,
                                    math.radians(settings.sensor_half_angle_deg), self.model)
+        self.supervisor = Supervisor.for_settings(self.planner, self.geometry, settings,
+                                                  planner == "funnel")
+        #: ``on_decision(x, t, known, decision)``, called with each decision of the
+        #: supervisor, the state and time it was made at and the obstacles known
+        #: then (a replay of the flight through the API listens here).
+        self.on_decision = None
+        self._known = None
         self.log = FlightLog(planner, wind, seed, objective)
         self.log.columns = csv_columns(self.model)
         self.log.max_abs_input = [0.0] * self.model.n_inputs
@@ -215,43 +212,45 @@ class Flight:
 
     # -- planning -------------------------------------------------------------
     def _trees(self):
-        if self.dimension == 2:
-            return TreeSet.of(self.forest, self.sensor.indices)
-        return ObstacleSet.of(self.forest, self.sensor.indices)
+        """The known obstacles (rebuilt after the sensor found new ones)."""
+        if self._known is None:
+            if self.dimension == 2:
+                self._known = TreeSet.of(self.forest, self.sensor.indices)
+            else:
+                self._known = ObstacleSet.of(self.forest, self.sensor.indices)
+        return self._known
 
-    def _replan(self, x):
-        result = self.planner.replan(x, self._trees())
-        self.log.replans += 1
-        self.log.plans_guaranteed += bool(result.plan is not None and result.plan.guaranteed)
-        self.log.replan_ms.append(1e3 * result.seconds)
-        return result.plan
-
-    def _fallback(self, x, step: PlanStep):
-        """The planned next funnel, placed for the actual state and checked exactly."""
-        if not self.geometry.admits(x)[step.funnel]:
-            return None
-        exact = PlanStep(step.funnel, self.geometry.place(step.funnel, x))
-        if not self.planner.check_plan([exact], self._trees())[0]:
-            return None
-        return exact
+    def _take(self, decision: Decision) -> str | None:
+        """Log the supervisor's decision and enter the funnels it entered;
+        ``no_safe_plan`` if it stopped."""
+        log = self.log
+        for replan in decision.replans:
+            log.replans += 1
+            log.plans_guaranteed += replan.guaranteed
+            log.replan_ms.append(1e3 * replan.seconds)
+        log.improvements += decision.action == "improve"
+        log.fallbacks += decision.action == "fallback"
+        for step in decision.entered:
+            self._enter(step, decision.t_start)
+        return "no_safe_plan" if decision.action == "stop" else None
 
     # -- the loop ---------------------------------------------------------------
     def run(self) -> FlightLog:
-        """Fly until an outcome: each control step, keep the plan fit to fly (new
-        trees, a better plan, the end of a funnel), then fly one control step."""
+        """Fly until an outcome: each control step, sense and let the supervisor
+        keep the plan fit to fly, then fly one control step."""
         log = self.log
         x = start_state(self.library)
         self.sensor.update(x)
-        plan = self._replan(x)
-        if plan is None:
+        decision = self.supervisor.start(x, self._trees(), 0.0)
+        if self.on_decision is not None:
+            self.on_decision(x, 0.0, self.sensor.indices, decision)
+        if self._take(decision):
             log.outcome = "no_safe_plan"
             return log
-        course = _Course(list(plan.steps), t_start=0.0, quality=_quality(plan), last_try=0.0,
-                         x=x)
-        self._enter(course.steps[0], course.t)
+        course = _Course(decision, x=x)
         nearby = self._tree_filter()
         while True:
-            outcome = self._keep_plan_fit(course) or self._fly_control_step(course, nearby)
+            outcome = self._supervise(course) or self._fly_control_step(course, nearby)
             if outcome:
                 log.outcome = outcome
                 break
@@ -260,90 +259,21 @@ class Flight:
         log.qps = self.checker.stats.qps
         return log
 
-    def _best_quality(self) -> tuple[bool, int]:
-        """The best plan this planner can return: guaranteed only where it asks."""
-        s = self.settings
-        can_guarantee = (
-            self.planner_name == "funnel" and s.look_ahead != "nominal" and s.horizon > 1
-        )
-        return (can_guarantee, s.horizon + s.preview)
-
-    def _keep_plan_fit(self, course: _Course) -> str | None:
-        """Replan where the flight must (new trees meet the plan, the funnel ends)
-        or may (a better plan); ``no_safe_plan`` if nothing may be flown on."""
-        funnel = self.library.funnels[course.steps[0].funnel]
-        outcome, replanned = self._react_to_new_trees(course, funnel)
-        if outcome:
-            return outcome
-        if not replanned:
-            self._try_a_better_plan(course, funnel)
-        if course.tau >= funnel.duration - TIME_TOL:
-            return self._at_funnel_end(course)
-        return None
-
-    def _switch(self, course: _Course, plan) -> None:
-        """Fly ``plan`` from now on."""
-        course.steps, course.t_start = list(plan.steps), course.t
-        course.quality = _quality(plan)
-        self._enter(course.steps[0], course.t)
-
-    def _react_to_new_trees(self, course: _Course, funnel) -> tuple[str | None, bool]:
-        """Sense; if the new trees make the plan collide, replan.  Keep flying the
-        current funnel if nothing is acceptable but its remaining part is clear.
-        Returns ``(outcome, replanned)``."""
-        if not self.sensor.update(course.x).size:
-            return None, False
-        last = len(funnel.t) - 2
-        interval = int(np.clip(np.searchsorted(funnel.t, course.tau, side="right") - 1, 0, last))
-        clear = self.planner.check_plan(course.steps, self._trees(), interval)
-        if all(clear):
-            return None, False
-        plan, course.last_try = self._replan(course.x), course.t
-        if plan is not None:
-            self._switch(course, plan)
-        elif clear[0]:
-            course.steps, course.quality = course.steps[:1], (False, 1)
-        else:
-            return "no_safe_plan", True
-        return None, True
-
-    def _try_a_better_plan(self, course: _Course, funnel) -> None:
-        """The plan is short of a guaranteed, full-depth one: look again from here
-        (every ``improve_every_s``), and switch only to a better plan."""
-        s = self.settings
-        if not (
-            s.improve_every_s > 0
-            and course.quality < self._best_quality()
-            and course.t - course.last_try >= s.improve_every_s - TIME_TOL
-            and course.tau < funnel.duration - TIME_TOL
-        ):
-            return
-        plan, course.last_try = self._replan(course.x), course.t
-        if plan is not None and _quality(plan) > course.quality:
-            self.log.improvements += 1
-            self._switch(course, plan)
-
-    def _at_funnel_end(self, course: _Course) -> str | None:
-        """Replan from the actual state; if nothing is acceptable, fall back to the
-        plan's next funnel, checked where it is placed; else ``no_safe_plan``."""
-        plan, course.last_try = self._replan(course.x), course.t
-        if plan is not None:
-            self._switch(course, plan)
-            return None
-        steps = course.steps
-        nxt = self._fallback(course.x, steps[1]) if len(steps) > 1 else None
-        if nxt is None:
-            return "no_safe_plan"
-        self.log.fallbacks += 1
-        course.steps, course.t_start, course.quality = [nxt], course.t, (False, 1)
-        self._enter(nxt, course.t)
-        return None
+    def _supervise(self, course: _Course) -> str | None:
+        """Sense, and ask the supervisor what to fly from here."""
+        changed = bool(self.sensor.update(course.x).size)
+        if changed:
+            self._known = None
+        course.decision = self.supervisor.update(course.x, course.t, self._trees(), changed)
+        if self.on_decision is not None:
+            self.on_decision(course.x, course.t, self.sensor.indices, course.decision)
+        return self._take(course.decision)
 
     def _fly_control_step(self, course: _Course, nearby) -> str | None:
         """One control step of the plan's first funnel: the controller's input,
         clipped and held while the plant is integrated; the outcome if it ends."""
         s, log = self.settings, self.log
-        step = course.steps[0]
+        step = course.decision.first
         funnel = self.library.funnels[step.funnel]
         track = self._track(step)
         x, t, tau = course.x, course.t, course.tau
