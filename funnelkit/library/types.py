@@ -4,10 +4,12 @@ funnels and the funnel library.  Numpy only; validated once on creation."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from funnelkit.core.arrays import ArrayValidationError, checked_array, wrap_angle
+from funnelkit.library.derived import DerivedFunnel
 
 
 @dataclass(frozen=True)
@@ -99,15 +101,15 @@ class Funnel:
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
 
-    def _weights(self, t: float):
-        t = float(np.clip(t, self.t[0], self.t[-1]))
-        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
-        a = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
-        return i, a
+    @cached_property
+    def derived(self) -> DerivedFunnel:
+        """Shape, shadows, half-widths and interpolation weights, computed once
+        (:class:`~funnelkit.library.derived.DerivedFunnel`)."""
+        return DerivedFunnel(self)
 
     def interpolate(self, name: str, t: float) -> np.ndarray:
         """Linear interpolation of field ``name`` (``x0``, ``u0``, ``K``, ``S``, ``rho``)."""
-        i, a = self._weights(t)
+        i, a = self.derived.weights(t)
         data = getattr(self, name)
         return (1.0 - a) * data[i] + a * data[i + 1]
 
@@ -134,7 +136,7 @@ class Funnel:
 
     def half_widths(self, index: int) -> np.ndarray:
         """Half-widths of the ellipsoid at sample ``index`` along each coordinate."""
-        return np.sqrt(self.rho[index] * np.diag(np.linalg.inv(self.S[index])))
+        return self.derived.half_widths(index)
 
     def _input_spread(self) -> np.ndarray:
         """``(N, m)``: ``K_r S^-1 K_r'`` at each sample, for each input ``r``."""

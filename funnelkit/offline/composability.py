@@ -71,7 +71,7 @@ def ellipsoid_contains(A_outer, c_outer, A_inner, c_inner) -> tuple[bool, float]
 def _projection(funnel: Funnel, k: int, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape ``A`` and centre of sample ``k``'s ellipsoid projected onto ``keep``."""
     keep = np.asarray(keep, bool)
-    S_inv = np.linalg.inv(funnel.S[k])
+    S_inv = funnel.derived.S_inv[k]
     return np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[k], funnel.x0[k][keep]
 
 
@@ -83,7 +83,7 @@ def outlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
 def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape and centre of the inlet sliced at zero deviation outside ``keep``."""
     keep = np.asarray(keep, bool)
-    A = funnel.S[0][np.ix_(keep, keep)] / funnel.rho[0]
+    A = funnel.derived.shape[0][np.ix_(keep, keep)]
     return A, funnel.x0[0][keep]
 
 
@@ -143,7 +143,7 @@ def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[b
     centre_in[cyclic] = f_i.x0[-1][cyclic]
     d = f_i.x0[-1] - centre_in
     d = np.where(f_i.angular, wrap_angle(d), d)
-    A_out = f_i.S[-1] / f_i.rho[-1]
+    A_out = f_i.derived.shape[-1]
     return ellipsoid_contains(S_in, np.zeros_like(d), A_out, d)
 
 

@@ -22,7 +22,7 @@ from funnelkit.plots.flight_style import (
     PATH_COLOR,
     UNKNOWN_COLOR,
 )
-from funnelkit.plots.library import projected_ellipse
+from funnelkit.plots.library import sample_outline
 
 
 def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
@@ -35,7 +35,7 @@ def funnel_shadows(library: FunnelLibrary, flown) -> list[np.ndarray]:
         funnel = library.funnels[index]
         stop = funnel.duration if t_end is None else t_end - t_start
         for k in np.flatnonzero(funnel.t - funnel.t[0] <= stop + 1e-9):
-            own = projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k], (0, 1), 48)
+            own = sample_outline(funnel, k, (0, 1), 48)
             outlines.append(placement.to_world(own))
     return outlines
 

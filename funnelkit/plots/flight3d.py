@@ -22,7 +22,7 @@ from funnelkit.plots.flight_style import (
     PATH_COLOR,
     UNKNOWN_COLOR,
 )
-from funnelkit.plots.library import projected_ellipse
+from funnelkit.plots.library import sample_outline
 
 AXIS_NAMES = "xyz"
 
@@ -42,7 +42,7 @@ def funnel_outlines(library: FunnelLibrary, flown, axes) -> list[np.ndarray]:
         stop = funnel.duration if t_end is None else t_end - t_start
         d = placement.dimension
         for k in np.flatnonzero(funnel.t - funnel.t[0] <= stop + 1e-9):
-            own = projected_ellipse(funnel.S[k], funnel.rho[k], funnel.x0[k], tuple(axes), 36)
+            own = sample_outline(funnel, k, tuple(axes), 36)
             start = np.asarray(placement.start)[list(axes)]
             world = np.asarray(placement.position)[list(axes)]
             out.append(own - start + world if d == 3 else placement.to_world(own))

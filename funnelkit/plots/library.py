@@ -47,24 +47,30 @@ def projected_ellipse(
     """
     S = np.asarray(S, dtype=float)
     index = np.asarray(coords)
-    M = np.linalg.inv(S)[np.ix_(index, index)]
-    L = np.linalg.cholesky(0.5 * (M + M.T))
     center = np.asarray(center, dtype=float)
     if center.shape != (2,):
         center = center[index]
+    return shadow_outline(rho * np.linalg.inv(S)[np.ix_(index, index)], center, n)
+
+
+def shadow_outline(W: np.ndarray, center: np.ndarray, n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Boundary (n, 2), counter-clockwise, of the ellipse ``{center + z : z' W^-1 z <= 1}``
+    (a section's shadow ``W = (rho S^-1)[c, c]``; support ``sqrt(d' W d)`` in direction ``d``)."""
+    L = np.linalg.cholesky(0.5 * (W + W.T))
     angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     circle = np.stack([np.cos(angle), np.sin(angle)])
-    return center + np.sqrt(rho) * (L @ circle).T
+    return np.asarray(center, dtype=float) + (L @ circle).T
+
+
+def sample_outline(funnel: Funnel, k: int, coords=(0, 1), n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Own-frame boundary (n, 2) of sample ``k``'s section of ``funnel`` projected
+    onto ``coords``: its shadow (:meth:`DerivedFunnel.shadow`) around ``x0_k``."""
+    return shadow_outline(funnel.derived.shadow(coords)[k], funnel.x0[k][list(coords)], n)
 
 
 def funnel_outlines(funnel: Funnel, coords: tuple[int, int] = (0, 1)) -> np.ndarray:
     """Projected boundaries (N, ELLIPSE_POINTS, 2) at every sample of ``funnel``."""
-    return np.stack(
-        [
-            projected_ellipse(S, rho, x0, coords)
-            for S, rho, x0 in zip(funnel.S, funnel.rho, funnel.x0)
-        ]
-    )
+    return np.stack([sample_outline(funnel, k, coords) for k in range(len(funnel.t))])
 
 
 def _swept_path(outlines: np.ndarray) -> MplPath:

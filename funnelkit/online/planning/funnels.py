@@ -107,7 +107,7 @@ class FunnelGeometry:
         self.shifted = model.shifted_coordinates(library.placement)
         self.angular = np.asarray(model.angular, dtype=bool)
         self.x00 = np.array([f.x0[0] for f in funnels])
-        A = np.array([f.S[0] / f.rho[0] for f in funnels])
+        A = np.array([f.derived.shape[0] for f in funnels])
         # offset[f] @ dev: the start's position deviation c* of funnel f (zero: slice).
         self.offset = np.zeros((F, d, n))
         if self.projection:
@@ -125,7 +125,7 @@ class FunnelGeometry:
         self.start_offset = 0.0
         if self.projection:
             pos = list(model.position)
-            shadows = [f.rho[0] * np.linalg.inv(f.S[0])[np.ix_(pos, pos)] for f in funnels]
+            shadows = [f.derived.shadow(pos)[0] for f in funnels]
             self.start_offset = max(float(np.sqrt(np.linalg.eigvalsh(W)[-1])) for W in shadows)
         # Nominal start offset of j after i: c* of j at i's nominal end.
         ends = np.array([f.x0[-1] for f in funnels])
@@ -220,8 +220,7 @@ class FunnelGeometry:
     def position_start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (d, d)``: the start position errors of funnel ``j`` placed for any
         state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
-        f = self.library.funnels[i]
-        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        outlet = self.library.funnels[i].derived.shape_inv[-1]
         P = np.zeros((self.dimension, len(self.shifted)))
         P[np.arange(self.dimension), list(self.model.position)] = 1.0
         P -= self.offset[j]
@@ -230,8 +229,7 @@ class FunnelGeometry:
     def start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed
         for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
-        f = self.library.funnels[i]
-        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        outlet = self.library.funnels[i].derived.shape_inv[-1]
         P = np.zeros((3, len(self.shifted)))
         P[[0, 1], list(self.model.position)] = 1.0
         P[:2] -= self.offset[j]

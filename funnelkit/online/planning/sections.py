@@ -158,8 +158,8 @@ def raw_sections(funnel: Funnel) -> dict[str, np.ndarray]:
     x0 = funnel.x0
     delta = np.diff(x0, axis=0)
     delta[:, list(funnel.angular)] = wrap_angle(delta[:, list(funnel.angular)])
-    W_all = funnel.rho[:, None, None] * np.linalg.inv(funnel.S)[:, :2, :2]
-    F_all = np.linalg.cholesky(funnel.S / funnel.rho[:, None, None])  # S / rho = F F'
+    W_all = funnel.derived.shadow((0, 1))
+    F_all = np.linalg.cholesky(funnel.derived.shape)  # S / rho = F F'
     G_all = np.linalg.inv(np.swapaxes(F_all, 1, 2))[:, :2, :]
     intervals = np.repeat(np.arange(N - 1), 2)
     ends = intervals + np.tile([0, 1], N - 1)
@@ -284,7 +284,7 @@ def outlet_pose_shape(funnel: Funnel, heading: int | None) -> np.ndarray:
     """``Sigma (3, 3)``: the outlet's pose errors ``(dx, dy, dpsi)`` (own frame) fill
     ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the position and the
     heading ``heading``; without a heading, the third row and column are zero)."""
-    S_inv = funnel.rho[-1] * np.linalg.inv(funnel.S[-1])
+    S_inv = funnel.derived.shape_inv[-1]
     if heading is None:
         Sigma = np.zeros((3, 3))
         Sigma[:2, :2] = S_inv[:2, :2]
@@ -383,7 +383,7 @@ def library_sections(
     shift = np.empty(F)
     turn = np.empty(F)
     for i, fi in enumerate(funnels):
-        S_inv = np.linalg.inv(fi.S[-1])
+        S_inv = fi.derived.S_inv[-1]
         turn[i] = np.sqrt(fi.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
         if start_error is None:  # every successor starts at the actual end pose
             outlet = outlet_pose_shape(fi, heading if rotate else None)

@@ -83,11 +83,19 @@ class SweptShadows:
     def from_arrays(cls, x0, S, rho, position, body_radius: float = 0.0) -> SweptShadows:
         """From the stored samples ``x0 (N, n)``, ``S (N, n, n)``, ``rho (N,)``;
         ``position``: the state indices of the workspace's coordinates."""
-        x0, S, rho = (np.asarray(a, dtype=float) for a in (x0, S, rho))
+        S, rho = (np.asarray(a, dtype=float) for a in (S, rho))
         p = list(position)
         shadow = rho[:, None, None] * np.linalg.inv(S)[:, p][:, :, p]  # (N, d, d)
+        return cls.from_shadows(x0, shadow, position, body_radius)
+
+    @classmethod
+    def from_shadows(cls, x0, shadow, position, body_radius: float = 0.0) -> SweptShadows:
+        """From the samples ``x0 (N, n)`` and the sections' position shadows
+        ``rho S^-1 (N, d, d)`` (:meth:`DerivedFunnel.shadow`)."""
+        x0 = np.asarray(x0, dtype=float)
+        p = list(position)
         shadow = inflate_shape(0.5 * (shadow + np.swapaxes(shadow, 1, 2)), body_radius)
-        N = len(rho)
+        N = len(shadow)
         intervals = np.repeat(np.arange(N - 1), 2)
         ends = intervals + np.tile([0, 1], N - 1)
         origin = x0[intervals][:, p]
@@ -101,7 +109,8 @@ class SweptShadows:
     @classmethod
     def from_funnel(cls, funnel, position, body_radius: float = 0.0) -> SweptShadows:
         """A library :class:`~funnelkit.library.types.Funnel`'s (positions are never angular)."""
-        return cls.from_arrays(funnel.x0, funnel.S, funnel.rho, position, body_radius)
+        return cls.from_shadows(funnel.x0, funnel.derived.shadow(position), position,
+                                body_radius)
 
     @property
     def dimension(self) -> int:

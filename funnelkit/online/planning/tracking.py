@@ -1,11 +1,12 @@
 """One placed funnel evaluated along a flight, fast: the simulation asks for
 ``V/rho``, the control and ``dV/dx`` thousands of times per second of flight.
-Same interpolation as :class:`funnelkit.library.types.Funnel` (linear, heading
-difference wrapped), one lookup per call."""
+The interpolation weights are the funnel's own
+(:meth:`~funnelkit.library.derived.DerivedFunnel.weights`, as
+:meth:`Funnel.interpolate` uses them; heading difference wrapped), one lookup
+per call."""
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
@@ -20,7 +21,7 @@ class PlacedTrack:
     def __init__(self, funnel: Funnel, placement: Placement):
         self.funnel = funnel
         self.placement = placement
-        self.times = [float(t) for t in funnel.t]
+        self.weights = funnel.derived.weights
         self.angular = [k for k, a in enumerate(funnel.angular) if a]
         self.cos, self.sin = math.cos(placement.turn), math.sin(placement.turn)
         # The coordinates beyond the turned pair only shift (a 3-D workspace's vertical).
@@ -40,16 +41,10 @@ class PlacedTrack:
             out[p.heading] = x[p.heading] - p.turn
         return out
 
-    def _weights(self, tau: float):
-        t = self.times
-        tau = min(max(tau, t[0]), t[-1])
-        i = min(max(bisect.bisect_right(t, tau) - 1, 0), len(t) - 2)
-        return i, (tau - t[i]) / (t[i + 1] - t[i])
-
     def evaluate(self, x, tau: float):
         """``(V/rho, u, dV/dx (own frame), own state)`` at world state ``x``, time ``tau``."""
         f = self.funnel
-        i, a = self._weights(tau)
+        i, a = self.weights(tau)
         b = 1.0 - a
         own = self.own(x)
         xbar = own - (b * f.x0[i] + a * f.x0[i + 1])
