@@ -24,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from funnelkit.library.shipped import resolve_library  # noqa: E402
 from funnelkit.online.experiment.capacity import SearchBound  # noqa: E402
 from funnelkit.online.experiment.capacity_runs import (  # noqa: E402
     PLANNERS,
@@ -31,7 +32,6 @@ from funnelkit.online.experiment.capacity_runs import (  # noqa: E402
     summarize_capacity,
 )
 from funnelkit.online.experiment.evaluate import make_plan, run_evaluation  # noqa: E402
-from funnelkit.shipped import resolve_library  # noqa: E402
 
 
 def _rate(rate) -> str:

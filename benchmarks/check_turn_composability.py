@@ -34,7 +34,7 @@ def _boundary(funnel, rng, count):
 
 def check(path: str, samples: int, seed: int = 0) -> int:
     from funnelkit.core.state_motion import StateMotion
-    from funnelkit.libio import read_library
+    from funnelkit.library.io import read_library
     from funnelkit.models import model_for_library
     from funnelkit.offline.composability import composable_turned
     from funnelkit.online.planning.funnels import FunnelGeometry

@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from funnelkit.config import make_model, parse_config  # noqa: E402
+from funnelkit.config.build import make_model, parse_config  # noqa: E402
 from funnelkit.offline.build import FunnelJob, build_one  # noqa: E402
 from funnelkit.offline.composability import inlet_projection, outlet_projection  # noqa: E402
 

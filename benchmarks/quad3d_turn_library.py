@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg as sl
 from scipy.optimize import fsolve
 
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.models.quad3d import Quad3D
 from funnelkit.offline.composability import composability_matrix, composable_turned
 
@@ -147,7 +147,7 @@ def turn_library(names=tuple(MANOEUVRES), duration: float = 1.5, samples: int = 
 
 
 if __name__ == "__main__":
-    from funnelkit.libio import write_library
+    from funnelkit.library.io import write_library
 
     library = turn_library()
     write_library(library, sys.argv[1])

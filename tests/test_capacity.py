@@ -207,8 +207,8 @@ def test_chains_are_as_short_as_the_goal_allows(search, lib):
 
 def test_capacity_is_at_least_the_funnel_planners_success(lib, geometry, search):
     """If the planner reached the goal on a forest, a chain exists there."""
+    from funnelkit.config.flight import ForestSettings, settings_from_config_text
     from funnelkit.online.experiment.runner import simulate_flight
-    from funnelkit.online.settings import ForestSettings, settings_from_config_text
     from funnelkit.online.world.forest import generate_forest
 
     _, flight = settings_from_config_text(lib.config_yaml)
@@ -248,11 +248,11 @@ def test_the_start_edge_and_walls_count(search, lib):
 def test_shipped_libraries_of_other_models_search_and_recheck(name):
     """quad2d: a projection inlet, so every start is offset (c*); quad3d: 3-D,
     and funnels that do not compose (chains of one)."""
-    from funnelkit.libio import read_library
+    from funnelkit.config.flight import settings_from_config_text
+    from funnelkit.library.io import read_library
+    from funnelkit.library.shipped import resolve_library
     from funnelkit.models import MODELS
-    from funnelkit.online.settings import settings_from_config_text
     from funnelkit.online.world.forest3d import generate_any_forest
-    from funnelkit.shipped import resolve_library
 
     library = read_library(resolve_library(name))
     geometry = FunnelGeometry(library)

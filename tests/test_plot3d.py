@@ -22,8 +22,8 @@ from cli_helpers import assert_one_line_error, funnelkit
 from matplotlib.path import Path as MplPath
 from PIL import Image
 
-from funnelkit.libio import read_library, write_library
-from funnelkit.online.settings import settings_from_config_text
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.library.io import read_library, write_library
 from funnelkit.online.simulation.report import write_flight_csv
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.world.forest3d import generate_forest3d

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from funnelkit.config import make_model, parse_config
-from funnelkit.errors import NumericalError
-from funnelkit.library import Trajectory
+from funnelkit.config.build import make_model, parse_config
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Trajectory
 from funnelkit.offline.outlet import capped_step, inlet_cylinder
 from funnelkit.offline.remainder import interval_linear_model
 from funnelkit.offline.riccati import solve_riccati
@@ -174,7 +174,7 @@ def test_inlet_cylinder_holds_exactly_the_states_a_shift_places_in_the_inlet():
     ("certificate: quadratic\n  outlet_target: 0.01", "funnel.outlet_target"),
 ])
 def test_new_funnel_keys_are_validated_naming_the_key(funnel_keys, key):
-    from funnelkit.errors import ConfigError
+    from funnelkit.core.errors import ConfigError
 
     text = CONFIG.replace("  certificate: quadratic\n  shape: free\n  max_step: 0.02",
                           f"  {funnel_keys}\n  shape: free")
@@ -187,7 +187,7 @@ def test_new_funnel_keys_are_validated_naming_the_key(funnel_keys, key):
 
 @pytest.mark.parametrize("value", ["-0.1", "fast"])
 def test_input_rate_weight_is_validated(value):
-    from funnelkit.errors import ConfigError
+    from funnelkit.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="trajectories.input_rate_weight"):
         parse_config(CONFIG.replace("input_rate_weight: 0.3", f"input_rate_weight: {value}"))

@@ -23,18 +23,18 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from funnelkit.config import parse_config
+from funnelkit.config.build import parse_config
+from funnelkit.config.flight import settings_from_config_text
+from funnelkit.core.errors import ConfigError, LibraryFormatError
+from funnelkit.core.integrate import rk4_step
 from funnelkit.core.rigid import RigidMotion
 from funnelkit.core.state_motion import StateMotion
-from funnelkit.errors import ConfigError, LibraryFormatError
-from funnelkit.integrate import rk4_step
-from funnelkit.libio import read_library, write_library
+from funnelkit.library.io import read_library, write_library
 from funnelkit.models.quad3d import Quad3D
 from funnelkit.offline.composability import composable_turned
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.swept_shadow import SweptShadowChecker, SweptShadows
 from funnelkit.online.planning.tracking import PlacedTrack
-from funnelkit.online.settings import settings_from_config_text
 from funnelkit.online.simulation.simulate import Flight
 from funnelkit.online.world.forest3d import generate_forest3d
 

@@ -12,8 +12,8 @@ import typer
 
 from funnelkit.cli.common import app, ascii_int, guarded
 from funnelkit.cli.online import LIBRARY_HELP
-from funnelkit.errors import ConfigError, shown
-from funnelkit.limits import MAX_JOBS, MAX_SEED
+from funnelkit.core.errors import ConfigError, shown
+from funnelkit.core.limits import MAX_JOBS, MAX_SEED
 from funnelkit.online.experiment.capacity import (
     DEFAULT_CELL_DEG,
     DEFAULT_CELL_M,
@@ -28,7 +28,7 @@ MAX_DEPTH = 10_000
 
 
 def _number(option: str, text: str, low: float, high: float) -> float:
-    from funnelkit.numtext import parse_float
+    from funnelkit.config.numtext import parse_float
 
     try:
         value = parse_float(text)
@@ -98,7 +98,7 @@ def capacity_command(
             raise ConfigError("--forest", "expected either --forest SPEC (one forest) or "
                               "--density D (seeded forests), not both or neither")
         if out is not None:
-            from funnelkit.outputs import check_output_folder
+            from funnelkit.library.outputs import check_output_folder
 
             check_output_folder(out, "capacity", force)
         if forest is not None:
@@ -111,7 +111,7 @@ def capacity_command(
 
 
 def _write_json(path: Path, record: dict) -> None:
-    from funnelkit.libio import atomic_writer
+    from funnelkit.library.io import atomic_writer
 
     text = json.dumps(record, indent=1, allow_nan=False) + "\n"
     atomic_writer(path, lambda tmp: Path(tmp).write_text(text))
@@ -119,12 +119,12 @@ def _write_json(path: Path, record: dict) -> None:
 
 def _one_forest(library_path, spec: str, bound: SearchBound, out, allow_unverified) -> None:
     from funnelkit.cli.online import _forest, _settings, _unverified_funnels
-    from funnelkit.libio import file_sha256, read_library
+    from funnelkit.library.io import file_sha256, read_library
+    from funnelkit.library.shipped import resolve_library
     from funnelkit.models import MODELS
     from funnelkit.online.experiment.capacity import ChainSearch, validate_chain
     from funnelkit.online.planning.funnels import FunnelGeometry
     from funnelkit.online.simulation.simulate import start_state
-    from funnelkit.shipped import resolve_library
 
     library_path = resolve_library(library_path)
     library = read_library(library_path)
@@ -148,7 +148,7 @@ def _one_forest(library_path, spec: str, bound: SearchBound, out, allow_unverifi
              f"pose, deepest {result.deepest}, {result.seconds:.2f} s")
     where = ""
     if out is not None:
-        from funnelkit.outputs import output_folder
+        from funnelkit.library.outputs import output_folder
 
         with output_folder(out) as folder:
             _write_json(folder / "capacity.json", {
@@ -190,8 +190,8 @@ def _flights(plan, evaluation, fly: bool, jobs: int, out) -> list[dict]:
         return paired_rows(plan, evaluation)
     if out is None or not fly:
         return []
+    from funnelkit.library.outputs import check_output_folder
     from funnelkit.online.experiment.evaluate import run_evaluation
-    from funnelkit.outputs import check_output_folder
 
     folder = Path(out) / "evaluation"
     check_output_folder(folder, "evaluation")
@@ -201,6 +201,7 @@ def _flights(plan, evaluation, fly: bool, jobs: int, out) -> list[dict]:
 
 def _seeded(library, densities, forests, wind, seed, evaluation, fly, jobs, bound, out,
             allow_unverified) -> None:
+    from funnelkit.library.shipped import resolve_library
     from funnelkit.online.experiment.capacity_runs import (
         PLANNERS,
         capacity_exceeded,
@@ -208,7 +209,6 @@ def _seeded(library, densities, forests, wind, seed, evaluation, fly, jobs, boun
         summarize_capacity,
     )
     from funnelkit.online.experiment.evaluate import make_plan
-    from funnelkit.shipped import resolve_library
 
     library = resolve_library(library)
     plan = make_plan([library], densities, forests, [wind], PLANNERS, seed, allow_unverified)
@@ -237,7 +237,7 @@ def _write_seeded(out, plan, bound, verdicts, summary, wind, exceeded) -> None:
     import csv
     import io
 
-    from funnelkit.outputs import output_folder
+    from funnelkit.library.outputs import output_folder
     from funnelkit.plots.capacity import plot_capacity
 
     spec = plan.libraries[0]
@@ -252,7 +252,7 @@ def _write_seeded(out, plan, bound, verdicts, summary, wind, exceeded) -> None:
         writer = csv.DictWriter(text, fieldnames=list(records[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(records)
-        from funnelkit.libio import atomic_writer
+        from funnelkit.library.io import atomic_writer
 
         atomic_writer(folder / "capacity.csv", lambda tmp: Path(tmp).write_text(text.getvalue()))
         plot_capacity(summary, folder / "capacity_vs_density.png",

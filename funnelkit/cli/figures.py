@@ -9,8 +9,8 @@ from typing import Optional
 import typer
 
 from funnelkit.cli.common import app, guarded
-from funnelkit.errors import OutputError
-from funnelkit.shipped import DEFAULT_LIBRARY
+from funnelkit.core.errors import OutputError
+from funnelkit.library.shipped import DEFAULT_LIBRARY
 
 DEFAULT_OUT = Path("docs/figures")
 DEFAULT_LIBRARY3D = "quad3d"
@@ -35,10 +35,10 @@ def figures_command(
     """Fly the Figure 4 and 5 scenarios and draw Figures 3, 4 and 5 (PNG); fly the 3-D
     library through a seeded 3-D forest and draw it (PNG, GIF)."""
     with guarded():
-        from funnelkit.figures import FIGURE_FILES, make_figures
-        from funnelkit.outputs import check_output_file
+        from funnelkit.library.outputs import check_output_file
+        from funnelkit.library.shipped import resolve_library, scenarios_dir
         from funnelkit.plots.figures3d import FIGURES3D_FILES
-        from funnelkit.shipped import resolve_library, scenarios_dir
+        from funnelkit.plots.paper import FIGURE_FILES, make_figures
 
         library = resolve_library(library)
         library3d = _checked_library3d(resolve_library(library3d)) if three_d else None
@@ -72,8 +72,8 @@ def figures_command(
 
 def _checked_library3d(path: Path) -> Path:
     """``path`` if it is a library whose model flies in 3-D (read to know)."""
-    from funnelkit.errors import LibraryFormatError
-    from funnelkit.libio import read_library
+    from funnelkit.core.errors import LibraryFormatError
+    from funnelkit.library.io import read_library
     from funnelkit.models import MODELS
 
     model = MODELS[read_library(path).model]

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError
+from funnelkit.core.arrays import ArrayValidationError
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class Model(ABC):
     #: above: ``+1`` counter-clockwise (the quadrotor's yaw), ``-1`` clockwise (the
     #: plane's psi, whose velocity is ``(-cos psi, sin psi)``).
     heading_sense: float = -1.0
-    #: The placements (:data:`funnelkit.choices.PLACEMENTS`) this model allows.  In
+    #: The placements (:data:`funnelkit.core.choices.PLACEMENTS`) this model allows.  In
     #: 3-D, ``shift-xy`` translates along every position axis (x, y and z) and
     #: ``shift-xy-heading`` also turns about ``vertical_axis``.
     placements: tuple[str, ...] = ("shift-xy",)
@@ -217,7 +217,7 @@ class Model(ABC):
     @abstractmethod
     def config_parameters(cls, parameters, uncertainty) -> dict:
         """The model's parameters from a build config's ``parameters:`` and
-        ``uncertainty:`` sections (:class:`funnelkit.config_section.Section` objects:
+        ``uncertainty:`` sections (:class:`funnelkit.config.section.Section` objects:
         ``number``, ``integer``, ``choice``; unknown keys are refused after)."""
 
     # -- geometry -------------------------------------------------------------------

@@ -33,8 +33,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.library import Funnel
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.library.types import Funnel
 
 #: Containment is accepted when the S-lemma matrix has eigenvalue >= -tol.
 CONTAINMENT_TOL = 1e-10
@@ -80,7 +80,7 @@ def ellipsoid_contains(A_outer, c_outer, A_inner, c_inner) -> tuple[bool, float]
 def _projection(funnel: Funnel, k: int, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape ``A`` and centre of sample ``k``'s ellipsoid projected onto ``keep``."""
     keep = np.asarray(keep, bool)
-    S_inv = np.linalg.inv(funnel.S[k])
+    S_inv = funnel.derived.S_inv[k]
     return np.linalg.inv(S_inv[np.ix_(keep, keep)]) / funnel.rho[k], funnel.x0[k][keep]
 
 
@@ -92,7 +92,7 @@ def outlet_projection(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
 def inlet_slice(funnel: Funnel, keep) -> tuple[np.ndarray, np.ndarray]:
     """Shape and centre of the inlet sliced at zero deviation outside ``keep``."""
     keep = np.asarray(keep, bool)
-    A = funnel.S[0][np.ix_(keep, keep)] / funnel.rho[0]
+    A = funnel.derived.shape[0][np.ix_(keep, keep)]
     return A, funnel.x0[0][keep]
 
 
@@ -127,7 +127,7 @@ def turned_outlet(f_i: Funnel, f_j: Funnel, model) -> tuple[np.ndarray, np.ndarr
     h = model.heading_index
     delta = float(wrap_angle(f_i.x0[-1][h] - f_j.x0[0][h]))
     P = model.turn_matrix(delta)
-    A = P.T @ (f_i.S[-1] / f_i.rho[-1]) @ P
+    A = P.T @ f_i.derived.shape[-1] @ P
     d = P.T @ f_i.x0[-1] - f_j.x0[0]
     d[h] -= delta
     d = np.where(f_i.angular, wrap_angle(d), d)
@@ -154,7 +154,7 @@ RULES = {"slice": composable_pair, "projection": composable_projection}
 def composability_rule(inlet_set: str, placement: str):
     """The containment test of a library's relation: :data:`RULES`, or
     :func:`composable_turned` for a placement that turns the state."""
-    from funnelkit.choices import YAW_PLACEMENTS
+    from funnelkit.core.choices import YAW_PLACEMENTS
 
     if placement in YAW_PLACEMENTS:
         if inlet_set != "projection":
@@ -193,7 +193,7 @@ def composable_fixed(f_i: Funnel, f_j: Funnel, placement: str, model) -> tuple[b
     centre_in[cyclic] = f_i.x0[-1][cyclic]
     d = f_i.x0[-1] - centre_in
     d = np.where(f_i.angular, wrap_angle(d), d)
-    A_out = f_i.S[-1] / f_i.rho[-1]
+    A_out = f_i.derived.shape[-1]
     return ellipsoid_contains(S_in, np.zeros_like(d), A_out, d)
 
 

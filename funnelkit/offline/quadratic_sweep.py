@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
-from funnelkit.library import Controller, Funnel, Trajectory
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Controller, Funnel, Trajectory
 from funnelkit.offline.outlet import capped_step, inlet_cylinder
 from funnelkit.offline.quadratic import (
     build_quadratic_interval,
@@ -124,7 +124,7 @@ def fit_funnel_quadratic(
     placement: str | None = None,
 ) -> Funnel:
     """The funnel of one trajectory, certified on every interval by the
-    quadratic route.  ``config``: :class:`funnelkit.config.FunnelConfig`;
+    quadratic route.  ``config``: :class:`funnelkit.config.build.FunnelConfig`;
     ``placement`` (``composability.placement``) says which coordinates
     ``funnel.outlet_target`` leaves free (:mod:`funnelkit.offline.outlet`).
     Raises NumericalError when an interval cannot be certified even at the

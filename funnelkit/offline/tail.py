@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from funnelkit.errors import NumericalError
-from funnelkit.library import Trajectory
+from funnelkit.core.errors import NumericalError
+from funnelkit.library.types import Trajectory
 
 #: A state is a trim when its non-position derivatives are at most this (SI units / s).
 TRIM_TOL = 1e-9

@@ -27,8 +27,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
-from funnelkit.errors import OutputError
-from funnelkit.library import FunnelLibrary
+from funnelkit.core.errors import OutputError
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.plots.flight3d import (
     FUNNEL_COLOR,
     KNOWN_COLOR,
@@ -162,7 +162,7 @@ def animate_flight(path, library: FunnelLibrary, forest, log, *, frames: int = M
     atomically (an unwritable path is an OutputError); returns its path."""
     from matplotlib.animation import PillowWriter
 
-    from funnelkit.libio import atomic_writer
+    from funnelkit.library.io import atomic_writer
 
     path = Path(path)
     if path.suffix.lower() != ".gif":

@@ -52,7 +52,7 @@ def flight_settings_for(library):
     """``(ForestSettings, FlightSettings, one_at_a_time)``: the library's stored
     settings, the flight's with :data:`ONE_AT_A_TIME` if none of its funnel pairs
     compose."""
-    from funnelkit.online.settings import parse_flight_settings, settings_from_config_text
+    from funnelkit.config.flight import parse_flight_settings, settings_from_config_text
 
     forest_settings, stored = settings_from_config_text(library.config_yaml)
     if library.composable.any():
@@ -84,7 +84,7 @@ def flight_title(spec: Flight3DSpec, log, one_at_a_time: bool) -> str:
 def make_figures3d(out_dir, library_path, spec: Flight3DSpec = FLIGHT3D,
                    frames: int | None = None) -> Flight3DFigures:
     """Write :data:`FIGURES3D_FILES` into ``out_dir`` (which must exist)."""
-    from funnelkit.libio import read_library
+    from funnelkit.library.io import read_library
     from funnelkit.plots.animation import MAX_FRAMES, animate_flight
     from funnelkit.plots.flight3d import plot_flight3d
     from funnelkit.plots.library import plot_library

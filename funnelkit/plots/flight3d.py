@@ -24,7 +24,7 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from scipy.spatial import ConvexHull
 
-from funnelkit.library import FunnelLibrary
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.plots.common import WALL_COLOR, save_figure
 from funnelkit.plots.flight_style import (
     DPI,
@@ -108,8 +108,9 @@ def flown_shadows(library: FunnelLibrary, flown, position) -> list[Shadow]:
         funnel = library.funnels[funnel_index]
         stop = funnel.duration if t_end is None else t_end - t_start
         R = np.asarray(placement.to_world_rotation, dtype=float)
+        W = funnel.derived.shadow(index)
         for i in np.flatnonzero(funnel.t - funnel.t[0] <= stop + TIME_TOL):
-            M = funnel.rho[i] * np.linalg.inv(funnel.S[i])[np.ix_(index, index)]
+            M = W[i]
             center = placement.to_world(funnel.x0[i][index])
             out.append(Shadow(center, R @ M @ R.T, t_start + funnel.t[i] - funnel.t[0], k))
     return out

@@ -19,8 +19,8 @@ from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 from scipy.spatial import ConvexHull
 
-from funnelkit.errors import ConfigError
-from funnelkit.library import Funnel, FunnelLibrary
+from funnelkit.core.errors import ConfigError
+from funnelkit.library.types import Funnel, FunnelLibrary
 from funnelkit.plots.common import save_figure
 from funnelkit.plots.views import View, position_views
 
@@ -50,24 +50,30 @@ def projected_ellipse(
     """
     S = np.asarray(S, dtype=float)
     index = np.asarray(coords)
-    M = np.linalg.inv(S)[np.ix_(index, index)]
-    L = np.linalg.cholesky(0.5 * (M + M.T))
     center = np.asarray(center, dtype=float)
     if center.shape != (2,):
         center = center[index]
+    return shadow_outline(rho * np.linalg.inv(S)[np.ix_(index, index)], center, n)
+
+
+def shadow_outline(W: np.ndarray, center: np.ndarray, n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Boundary (n, 2), counter-clockwise, of the ellipse ``{center + z : z' W^-1 z <= 1}``
+    (a section's shadow ``W = (rho S^-1)[c, c]``; support ``sqrt(d' W d)`` in direction ``d``)."""
+    L = np.linalg.cholesky(0.5 * (W + W.T))
     angle = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     circle = np.stack([np.cos(angle), np.sin(angle)])
-    return center + np.sqrt(rho) * (L @ circle).T
+    return np.asarray(center, dtype=float) + (L @ circle).T
+
+
+def sample_outline(funnel: Funnel, k: int, coords=(0, 1), n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Own-frame boundary (n, 2) of sample ``k``'s section of ``funnel`` projected
+    onto ``coords``: its shadow (:meth:`DerivedFunnel.shadow`) around ``x0_k``."""
+    return shadow_outline(funnel.derived.shadow(coords)[k], funnel.x0[k][list(coords)], n)
 
 
 def funnel_outlines(funnel: Funnel, coords: tuple[int, int] = (0, 1)) -> np.ndarray:
     """Projected boundaries (N, ELLIPSE_POINTS, 2) at every sample of ``funnel``."""
-    return np.stack(
-        [
-            projected_ellipse(S, rho, x0, coords)
-            for S, rho, x0 in zip(funnel.S, funnel.rho, funnel.x0)
-        ]
-    )
+    return np.stack([sample_outline(funnel, k, coords) for k in range(len(funnel.t))])
 
 
 def _swept_path(outlines: np.ndarray) -> MplPath:
@@ -198,7 +204,7 @@ def plot_library(
     (b), unless ``trajectories_only``, the funnels in ``names`` (all by
     default) projected onto the same plane, unverified ones hatched red.  A 2-D
     model has one row, its position plane; a 3-D model two, the top view (x-y)
-    and the side view (x-z).  Raises :class:`~funnelkit.errors.OutputError` if
+    and the side view (x-z).  Raises :class:`~funnelkit.core.errors.OutputError` if
     ``path`` cannot be written.
     """
     fig = draw_library(library, trajectories_only, names=names)

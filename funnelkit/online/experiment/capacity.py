@@ -64,7 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
+from funnelkit.core.arrays import wrap_angle
 from funnelkit.online.planning.collision import PlacedBatch, PlacedFunnel, TreeSet
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.swept_checker import ObstacleSet

@@ -17,7 +17,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from funnelkit.errors import ConfigError
+from funnelkit.core.errors import ConfigError
 from funnelkit.online.experiment.capacity import (
     CapacityResult,
     ChainSearch,

@@ -45,9 +45,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnelkit.arrays import wrap_angle
-from funnelkit.choices import PREVIEW_CHAINS, YAW_PLACEMENTS
-from funnelkit.library import FunnelLibrary
+from funnelkit.core.arrays import wrap_angle
+from funnelkit.core.choices import PREVIEW_CHAINS, YAW_PLACEMENTS
+from funnelkit.library.types import FunnelLibrary
 from funnelkit.models import model_for_library
 from funnelkit.online.planning.collision import CollisionChecker
 from funnelkit.online.planning.placement import Placement, place, pose_of, turned_pairs
@@ -126,7 +126,7 @@ class FunnelGeometry:
             self.translated[self.heading] = False
         self.angular = np.asarray(model.angular, dtype=bool)
         self.x00 = np.array([f.x0[0] for f in funnels])
-        A = np.array([f.S[0] / f.rho[0] for f in funnels])
+        A = np.array([f.derived.shape[0] for f in funnels])
         # offset[f] @ dev: the start's position deviation c* of funnel f (zero: slice).
         self.offset = np.zeros((F, d, n))
         if self.projection:
@@ -144,7 +144,7 @@ class FunnelGeometry:
         self.start_offset = 0.0
         if self.projection:
             pos = list(model.position)
-            shadows = [f.rho[0] * np.linalg.inv(f.S[0])[np.ix_(pos, pos)] for f in funnels]
+            shadows = [f.derived.shadow(pos)[0] for f in funnels]
             self.start_offset = max(float(np.sqrt(np.linalg.eigvalsh(W)[-1])) for W in shadows)
         # Nominal start offset of j after i: c* of j at i's nominal end.
         ends = np.array([f.x0[-1] for f in funnels])
@@ -300,10 +300,10 @@ class FunnelGeometry:
     def position_start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (d, d)``: the start position errors of funnel ``j`` placed for any
         state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
-        f = self.library.funnels[i]
-        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        outlet = self.library.funnels[i].derived.shape_inv[-1]
         if self.yaw:  # the outlet in j's frame, turned by the nominal successor turn
             h = self.heading
+            f = self.library.funnels[i]
             Q = self.model.turn_matrix(float(wrap_angle(f.x0[-1][h] - self.x00[j, h])))
             outlet = Q.T @ outlet @ Q
         P = np.zeros((self.dimension, len(self.shifted)))
@@ -314,8 +314,7 @@ class FunnelGeometry:
     def start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed
         for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
-        f = self.library.funnels[i]
-        outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
+        outlet = self.library.funnels[i].derived.shape_inv[-1]
         P = np.zeros((3, len(self.shifted)))
         P[[0, 1], list(self.model.position)] = 1.0
         P[:2] -= self.offset[j]

@@ -1,6 +1,6 @@
 """The library file's schema, checked once at the door (README, "The library file").
 
-:mod:`funnelkit.libio` turns an HDF5 file into plain nodes (:class:`RawGroup`
+:mod:`funnelkit.library.io` turns an HDF5 file into plain nodes (:class:`RawGroup`
 and :class:`RawDataset`, numpy values, sizes bounded) and
 :func:`library_from_raw` turns those into a :class:`FunnelLibrary` or refuses
 with a one-line LibraryFormatError that names the field, e.g.
@@ -12,10 +12,10 @@ text as text; nothing is coerced (the string ``"False"`` is not false, and
 required, and nothing outside the schema is accepted, except scalar
 diagnostics on a funnel and numeric ``/extras``.
 
-:func:`funnelkit.libio.read_library` then runs
-:func:`funnelkit.libcheck.check_library`, the checks that do not depend on how
+:func:`funnelkit.library.io.read_library` then runs
+:func:`funnelkit.library.check.check_library`, the checks that do not depend on how
 the file typed its values (this module does not: it only reads);
-:func:`funnelkit.libio.write_library` runs them too, so nothing is written that
+:func:`funnelkit.library.io.write_library` runs them too, so nothing is written that
 the reader would refuse.
 """
 
@@ -25,19 +25,19 @@ import re
 
 import numpy as np
 
-from funnelkit.arrays import ArrayValidationError
-from funnelkit.errors import LibraryFormatError, shown
-from funnelkit.libfields import Fields as _Fields
-from funnelkit.libfields import RawDataset, RawGroup, attr_label, kind_of
-from funnelkit.library import Funnel, FunnelLibrary
-from funnelkit.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
+from funnelkit.core.arrays import ArrayValidationError
+from funnelkit.core.errors import LibraryFormatError, shown
+from funnelkit.core.limits import MAX_FUNNEL_SAMPLES, MAX_FUNNELS
+from funnelkit.library.fields import Fields as _Fields
+from funnelkit.library.fields import RawDataset, RawGroup, attr_label, kind_of
+from funnelkit.library.types import Funnel, FunnelLibrary
 
 FORMAT = "funnelkit.library"
 #: Version 3 adds ``/composable`` attribute ``inlet_set`` (what the relation means
 #: and where a first funnel is placed); version 2 files are read as ``slice``.
 FORMAT_VERSION = 3
 #: Version 4 is written for a library whose placement turns the state
-#: (:data:`funnelkit.choices.YAW_PLACEMENTS`): ``/composable`` gains attribute
+#: (:data:`funnelkit.core.choices.YAW_PLACEMENTS`): ``/composable`` gains attribute
 #: ``successor_turn = "nominal-end"`` (a successor is turned by its predecessor's
 #: nominal end yaw, its inlet the projection over translations).  Every other
 #: library is still written, and read, as version 3.
@@ -49,7 +49,7 @@ SUCCESSOR_TURNS = ("nominal-end",)
 
 def format_version_of(library) -> int:
     """The format version a library is written in (see :data:`YAW_FORMAT_VERSION`)."""
-    from funnelkit.choices import YAW_PLACEMENTS
+    from funnelkit.core.choices import YAW_PLACEMENTS
 
     return YAW_FORMAT_VERSION if library.placement in YAW_PLACEMENTS else FORMAT_VERSION
 FUNNEL_DATASETS = ("t", "x0", "u0", "K", "S", "Sdot", "rho")
@@ -161,7 +161,7 @@ def _names(f: _Fields, root: RawGroup) -> list[str]:
 
 
 def _diagnostic_attr(f: _Fields, value, name: str, key: str):
-    from funnelkit.config import CERTIFICATES, SHAPES, UNCERTAINTY_METHODS
+    from funnelkit.config.build import CERTIFICATES, SHAPES, UNCERTAINTY_METHODS
 
     kind = DIAGNOSTIC_ATTRS[key]
     if kind == "duration":
@@ -234,7 +234,7 @@ def _funnel(f: _Fields, group: RawGroup, name: str, n: int, m: int) -> Funnel:
 
 
 def _composable(f: _Fields, root: RawGroup, F: int, version: int) -> tuple[np.ndarray, str, str]:
-    from funnelkit.choices import INLET_SETS, PLACEMENTS
+    from funnelkit.core.choices import INLET_SETS, PLACEMENTS
 
     node = f.dataset(root, "composable", "")
     value = node.value
@@ -258,7 +258,7 @@ def _composable(f: _Fields, root: RawGroup, F: int, version: int) -> tuple[np.nd
 
 def _check_yaw_version(f: _Fields, node, version: int, placement: str) -> None:
     """Version 4 and a turning placement come together (:data:`YAW_FORMAT_VERSION`)."""
-    from funnelkit.choices import YAW_PLACEMENTS
+    from funnelkit.core.choices import YAW_PLACEMENTS
 
     turning = placement in YAW_PLACEMENTS
     if turning != (version >= YAW_FORMAT_VERSION):
@@ -295,7 +295,7 @@ def _extras(f: _Fields, root: RawGroup, F: int) -> dict:
 
 def library_from_raw(root: RawGroup, where) -> FunnelLibrary:
     """The typed library of a file read into raw nodes (see the module docstring);
-    the cross-field checks are :func:`funnelkit.libcheck.check_library`'s."""
+    the cross-field checks are :func:`funnelkit.library.check.check_library`'s."""
     f = _Fields(where)
     version = _header(f, root)
     model = _model_fields(f, root)
