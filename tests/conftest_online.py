@@ -22,6 +22,8 @@ from funnelkit.models.plane2d import Plane2D, UncertaintyBounds
 
 #: The plane's heading coordinate, which placements of its funnels turn.
 PLANE_HEADING = Plane2D.heading_index
+#: The plane's position coordinates (the sections' planar QP (7) check takes them).
+PLANE_POSITION = Plane2D.position
 
 START = np.array([0.0, 0.0, math.pi / 2, 0.0])
 Q = np.diag([10.0, 0.5, 10.0, 1.0])

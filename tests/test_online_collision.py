@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest_online import PLANE_HEADING
+from conftest_online import PLANE_HEADING, PLANE_POSITION
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -274,7 +274,7 @@ def test_look_ahead_rows_cover_every_placement_the_outlet_allows(lib, sections, 
     result = CollisionChecker(sections).check([PlacedFunnel(row, nominal)], trees)[0]
     if not result.clear:
         return
-    Sigma = outlet_pose_shape(fi, PLANE_HEADING)
+    Sigma = outlet_pose_shape(fi, PLANE_HEADING, PLANE_POSITION)
     L = np.linalg.cholesky(Sigma)
     for _ in range(6):
         u = rng.normal(size=3)
@@ -291,8 +291,8 @@ def test_cover_sections_contain_the_funnel_at_every_instant(lib):
     from funnelkit.online.planning.sections import merge_sections, raw_sections
 
     funnel = lib.funnels[1]
-    raw = raw_sections(funnel)
-    merged = merge_sections(raw, tol=0.3)
+    raw = raw_sections(funnel, PLANE_POSITION)
+    merged = merge_sections(raw, PLANE_POSITION, tol=0.3)
     assert len(merged["W"]) < len(raw["W"])
     rng = np.random.default_rng(0)
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
+from conftest_online import DEFAULT_TURNS, PLANE_HEADING, PLANE_POSITION, make_library
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from test_online_collision import funnel_min_ratio, random_polygon
@@ -77,7 +77,7 @@ def test_a_returned_plan_misses_every_known_tree_and_composes(
     if not plan.guaranteed:
         return
     # Guaranteed: the second funnel misses the trees wherever in the outlet the plane arrives.
-    L = np.linalg.cholesky(outlet_pose_shape(f1, PLANE_HEADING))
+    L = np.linalg.cholesky(outlet_pose_shape(f1, PLANE_HEADING, PLANE_POSITION))
     for _ in range(4):
         u = rng.normal(size=3)
         end = f1.x0[-1].copy()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest_online import DEFAULT_TURNS, PLANE_HEADING, make_library
+from conftest_online import DEFAULT_TURNS, PLANE_HEADING, PLANE_POSITION, make_library
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -161,7 +161,7 @@ def test_look_ahead_rows_keep_every_outlet_placement_off_the_walls(lib, sections
         0
     ].clear:
         return
-    L = np.linalg.cholesky(outlet_pose_shape(fi, PLANE_HEADING))
+    L = np.linalg.cholesky(outlet_pose_shape(fi, PLANE_HEADING, PLANE_POSITION))
     for _ in range(6):
         u = rng.normal(size=3)
         actual_own = fi.x0[-1].copy()

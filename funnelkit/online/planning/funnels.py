@@ -229,10 +229,12 @@ class FunnelGeometry:
 
     def start_error(self, i: int, j: int) -> np.ndarray:
         """``Sigma (3, 3)``: the start errors ``(dx, dy, 0)`` of funnel ``j`` placed
-        for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``."""
+        for any state of funnel ``i``'s outlet fill ``{e : e' Sigma^-1 e <= 1}``
+        (the planar pose errors: the position rows, then a zero heading row)."""
         f = self.library.funnels[i]
         outlet = f.rho[-1] * np.linalg.inv(f.S[-1])
-        P = np.zeros((3, len(self.shifted)))
-        P[[0, 1], list(self.model.position)] = 1.0
-        P[:2] -= self.offset[j]
+        d = self.dimension
+        P = np.zeros((d + 1, len(self.shifted)))
+        P[np.arange(d), list(self.model.position)] = 1.0
+        P[:d] -= self.offset[j]
         return P @ outlet @ P.T

@@ -92,8 +92,9 @@ class NominalPlanner:
         if geometry.dimension != 2:
             self._swept = SweptPaths(geometry)
             return
-        self._paths = padded_paths([simplified_path(f.x0[:, :2]) for f in library.funnels])
-        self._samples = [f.x0[:, :2] for f in library.funnels]
+        self._paths = padded_paths([simplified_path(geometry.positions(f.x0))
+                                    for f in library.funnels])
+        self._samples = [geometry.positions(f.x0) for f in library.funnels]
 
     def _world(self, funnel, turn, start, position, paths=None) -> np.ndarray:
         """Placed nominal paths ``(Q, P, 2)`` of ``funnel (Q,)`` (or of ``paths``)."""

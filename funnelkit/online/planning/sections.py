@@ -110,16 +110,18 @@ class LibrarySections:
         return self.count + np.asarray(parent) * self.count + np.asarray(child)
 
 
-def shadow_whitening(W: np.ndarray, delta: np.ndarray):
+def shadow_whitening(W: np.ndarray, delta: np.ndarray, position):
     """``G (.., 2, n)`` and ``d (.., n)`` of QP (7) for a section known only by
-    its position shadow ``W`` (``n`` the state dimension, ``delta (.., n)``):
-    the pseudo shape ``S/rho = blockdiag(W^-1, I)`` has exactly that shadow, and
-    its free non-position coordinates drop out."""
+    its position shadow ``W`` (``n`` the state dimension, ``delta (.., n)``,
+    ``position`` the model's position coordinates): the pseudo shape ``S/rho =
+    blockdiag(W^-1, I)`` has exactly that shadow, and its free non-position
+    coordinates drop out."""
+    pos = list(position)
     F2 = np.linalg.cholesky(np.linalg.inv(W))  # W^-1 = F2 F2'
-    G = np.zeros(W.shape[:-2] + (2, np.shape(delta)[-1]))
-    G[..., :2] = np.linalg.inv(np.swapaxes(F2, -1, -2))
+    G = np.zeros(W.shape[:-2] + (len(pos), np.shape(delta)[-1]))
+    G[..., pos] = np.linalg.inv(np.swapaxes(F2, -1, -2))
     d = np.array(delta, dtype=float, copy=True)
-    d[..., :2] = np.einsum("...ji,...j->...i", F2, delta[..., :2])
+    d[..., pos] = np.einsum("...ji,...j->...i", F2, d[..., pos])
     return G, d
 
 
@@ -152,22 +154,24 @@ def _cover(W: np.ndarray, points: np.ndarray):
     return cover, inflation, off
 
 
-def raw_sections(funnel: Funnel) -> dict[str, np.ndarray]:
-    """The two swept sections of every interval, with QP (7) in the full state."""
+def raw_sections(funnel: Funnel, position) -> dict[str, np.ndarray]:
+    """The two swept sections of every interval, with QP (7) in the full state
+    (``position``: the model's position coordinates)."""
+    pos = list(position)
     N = len(funnel.t)
     x0 = funnel.x0
     delta = np.diff(x0, axis=0)
     delta[:, list(funnel.angular)] = wrap_angle(delta[:, list(funnel.angular)])
-    W_all = funnel.rho[:, None, None] * np.linalg.inv(funnel.S)[:, :2, :2]
+    W_all = funnel.rho[:, None, None] * np.linalg.inv(funnel.S)[:, pos][:, :, pos]
     F_all = np.linalg.cholesky(funnel.S / funnel.rho[:, None, None])  # S / rho = F F'
-    G_all = np.linalg.inv(np.swapaxes(F_all, 1, 2))[:, :2, :]
+    G_all = np.linalg.inv(np.swapaxes(F_all, 1, 2))[:, pos, :]
     intervals = np.repeat(np.arange(N - 1), 2)
     ends = intervals + np.tile([0, 1], N - 1)
     return {
         "interval": intervals,
         "interval_end": intervals,
         "t_end": funnel.t[intervals + 1],
-        "origin": x0[intervals, :2],
+        "origin": x0[intervals][:, pos],
         "delta": delta[intervals],
         "W": W_all[ends],
         "G": G_all[ends],
@@ -176,12 +180,14 @@ def raw_sections(funnel: Funnel) -> dict[str, np.ndarray]:
     }
 
 
-def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
+def merge_sections(sec: dict, position, tol: float = MERGE_TOL) -> dict:
     """Greedily cover runs of consecutive sections by one section each (sound: see
     the module docstring) while the cover's inflation is at most ``1 + tol`` and
-    its chord offset at most ``tol`` times its smallest semi-axis."""
+    its chord offset at most ``tol`` times its smallest semi-axis (``position``:
+    the model's position coordinates)."""
+    pos = list(position)
     W, origin, delta, grow = sec["W"], sec["origin"], sec["delta"], sec["grow"]
-    ends = origin + delta[:, :2]
+    ends = origin + delta[:, pos]
     M = len(W)
     out = {key: [] for key in sec}
     i = 0
@@ -189,7 +195,7 @@ def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
         j, best = i + 1, None
         while j < M:
             points = np.concatenate([origin[i : j + 1, None], ends[i : j + 1, None]], axis=1)
-            cover, inflation, off = _cover(W[i : j + 1], points.reshape(-1, 2))
+            cover, inflation, off = _cover(W[i : j + 1], points.reshape(-1, len(pos)))
             extra = off + float(np.max(grow[i : j + 1]))
             if inflation > 1.0 + tol or extra > tol * np.sqrt(np.linalg.eigvalsh(cover)[0]):
                 break
@@ -202,8 +208,8 @@ def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
             continue
         cover, extra, j = best
         chord = np.zeros(delta.shape[-1])
-        chord[:2] = ends[j] - origin[i]
-        G, d = shadow_whitening(cover, chord)
+        chord[pos] = ends[j] - origin[i]
+        G, d = shadow_whitening(cover, chord, pos)
         for key, value in (
             ("interval", sec["interval"][i]),
             ("interval_end", sec["interval_end"][j]),
@@ -220,13 +226,16 @@ def merge_sections(sec: dict, tol: float = MERGE_TOL) -> dict:
     return {key: np.array(value) for key, value in out.items()}
 
 
-def finish_sections(sec: dict, start: np.ndarray) -> dict:
-    """Add the derived arrays: ``Winv``, segment box, half-widths, reach."""
+def finish_sections(sec: dict, start: np.ndarray, position) -> dict:
+    """Add the derived arrays: ``Winv``, segment box, half-widths, reach
+    (``position``: the model's position coordinates)."""
+    pos = list(position)
     W = sec["W"]
     a = sec["origin"]
-    b = a + sec["delta"][:, :2]
+    b = a + sec["delta"][:, pos]
     semi = np.sqrt(np.linalg.eigvalsh(W)[:, -1])
-    reach = np.maximum(np.linalg.norm(a - start[:2], axis=1), np.linalg.norm(b - start[:2], axis=1))
+    p0 = start[pos]
+    reach = np.maximum(np.linalg.norm(a - p0, axis=1), np.linalg.norm(b - p0, axis=1))
     return dict(
         sec,
         Winv=np.linalg.inv(W),
@@ -272,29 +281,31 @@ def _padded(per: list[dict], M: int) -> dict[str, np.ndarray]:
     for f, p in enumerate(per):
         n = len(p["interval"])
         valid[f, :n] = True
-        out["W"][f, n:] = np.eye(2)
-        out["Winv"][f, n:] = np.eye(2)
+        out["W"][f, n:] = np.eye(out["W"].shape[-1])
+        out["Winv"][f, n:] = np.eye(out["W"].shape[-1])
         out["seg_lo"][f, n:] = np.inf
         out["seg_hi"][f, n:] = -np.inf
     out["valid"] = valid
     return out
 
 
-def outlet_pose_shape(funnel: Funnel, heading: int | None) -> np.ndarray:
+def outlet_pose_shape(funnel: Funnel, heading: int | None, position) -> np.ndarray:
     """``Sigma (3, 3)``: the outlet's pose errors ``(dx, dy, dpsi)`` (own frame) fill
-    ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the position and the
-    heading ``heading``; without a heading, the third row and column are zero)."""
+    ``{e : e' Sigma^-1 e <= 1}`` (the outlet's shadow on the position coordinates
+    ``position`` and the heading ``heading``; without a heading, the last row and
+    column are zero)."""
+    pos = list(position)
     S_inv = funnel.rho[-1] * np.linalg.inv(funnel.S[-1])
     if heading is None:
-        Sigma = np.zeros((3, 3))
-        Sigma[:2, :2] = S_inv[:2, :2]
+        Sigma = np.zeros((len(pos) + 1, len(pos) + 1))
+        Sigma[: len(pos), : len(pos)] = S_inv[np.ix_(pos, pos)]
         return Sigma
-    index = [0, 1, heading]
+    index = [*pos, heading]
     return S_inv[np.ix_(index, index)]
 
 
 def grown_sections(
-    sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float, rotate: bool
+    sec: dict, start: np.ndarray, Sigma: np.ndarray, phi: float, rotate: bool, position
 ) -> dict:
     """A funnel's sections ``sec`` grown for every placement its predecessor's outlet allows.
 
@@ -311,16 +322,18 @@ def grown_sections(
     disc(``grow``); the ellipse sum is covered by ``(1 + 1/l) W + (1 + l) D``
     (``l = sqrt(tr W / tr D)``, the trace-optimal outer ellipse), and ``grow``
     is added to the trees.  With placement ``shift-xy`` nothing rotates:
-    ``L = [I, 0]``, ``grow = 0``.
+    ``L = [I, 0]``, ``grow = 0``.  ``position``: the model's position coordinates.
     """
+    pos = list(position)
     W, origin, delta = sec["W"], sec["origin"], sec["delta"]
     M = len(W)
     c, s = np.cos(phi), np.sin(phi)
-    v = origin + 0.5 * delta[:, :2] - start[:2]
-    L = np.zeros((M, 2, 3))
-    L[:, :, :2] = np.array([[c, -s], [s, c]]) if rotate else np.eye(2)
+    v = origin + 0.5 * delta[:, pos] - start[pos]
+    p = len(pos)  # the planar pose errors: p position rows, then the heading
+    L = np.zeros((M, p, p + 1))
+    L[:, :, :p] = np.array([[c, -s], [s, c]]) if rotate else np.eye(p)
     if rotate:
-        L[:, 0, 2], L[:, 1, 2] = v[:, 1], -v[:, 0]
+        L[:, 0, p], L[:, 1, p] = v[:, 1], -v[:, 0]
     D = L @ Sigma @ np.swapaxes(L, 1, 2)
     trW = np.trace(W, axis1=1, axis2=2)
     trD = np.trace(D, axis1=1, axis2=2)
@@ -328,10 +341,10 @@ def grown_sections(
         lam = np.sqrt(trW / trD)[:, None, None]
         Wg = np.where(np.isfinite(lam), (1.0 + 1.0 / lam) * W + (1.0 + lam) * D, W)
     tau = float(np.sqrt(Sigma[2, 2])) if rotate else 0.0
-    a = 0.5 * np.linalg.norm(delta[:, :2], axis=1) + np.sqrt(np.linalg.eigvalsh(W)[:, -1])
+    a = 0.5 * np.linalg.norm(delta[:, pos], axis=1) + np.sqrt(np.linalg.eigvalsh(W)[:, -1])
     a = a + sec["grow"]
     grow = tau * a + (0.5 * tau**2 + tau**3 / 6.0) * (np.linalg.norm(v, axis=1) + a)
-    G, d = shadow_whitening(Wg, delta)
+    G, d = shadow_whitening(Wg, delta, pos)
     return dict(sec, W=Wg, G=G, d=d, grow=sec["grow"] + grow)
 
 
@@ -348,12 +361,12 @@ def reduce_whitening(G: np.ndarray, d: np.ndarray, k: int = QP_DIM):
     |w_perp|^2``, so the optimum has ``w_perp = 0`` and the QP in ``(G Q, Q'd)``
     has the same value, exactly.  States of dimension <= k are left as they are.
     """
-    n = G.shape[-1]
+    p, n = G.shape[-2:]
     if n <= k:
         return G, d
-    flat_G = G.reshape(-1, 2, n)
+    flat_G = G.reshape(-1, p, n)
     flat_d = d.reshape(-1, n)
-    out_G = np.zeros((len(flat_G), 2, k))
+    out_G = np.zeros((len(flat_G), p, k))
     out_d = np.zeros((len(flat_d), k))
     for i, (g, v) in enumerate(zip(flat_G, flat_d)):
         Q, R = np.linalg.qr(np.column_stack([g.T, v]))  # (n, 3)
@@ -374,11 +387,16 @@ def library_sections(
     (:func:`outlet_pose_shape`; ``j`` placed at the actual end pose), else
     ``start_error(i, j)`` (a translation-only placement off the end pose,
     :mod:`funnels`)."""
-    heading = model_for_library(library).heading_index
+    model = model_for_library(library)
+    heading, position = model.heading_index, list(model.position)
+    if len(position) != 2:
+        raise ValueError(f"the planar QP (7) check needs a 2-D workspace; the {model.name} "
+                         f"model's is {len(position)}-D (use the swept-shadow check)")
+    block, p = np.ix_(position, position), len(position)
     funnels = library.funnels
     F = len(funnels)
-    merged = [merge_sections(raw_sections(f), tol) for f in funnels]
-    per = [finish_sections(m, f.x0[0]) for m, f in zip(merged, funnels)]
+    merged = [merge_sections(raw_sections(f, position), position, tol) for f in funnels]
+    per = [finish_sections(m, f.x0[0], position) for m, f in zip(merged, funnels)]
     rotate = library.placement == "shift-xy-heading" and heading is not None
     shift = np.empty(F)
     turn = np.empty(F)
@@ -386,16 +404,17 @@ def library_sections(
         S_inv = np.linalg.inv(fi.S[-1])
         turn[i] = np.sqrt(fi.rho[-1] * S_inv[heading, heading]) if rotate else 0.0
         if start_error is None:  # every successor starts at the actual end pose
-            outlet = outlet_pose_shape(fi, heading if rotate else None)
+            outlet = outlet_pose_shape(fi, heading if rotate else None, position)
             sigmas = [outlet] * F
-            shift[i] = np.sqrt(fi.rho[-1] * np.linalg.eigvalsh(S_inv[:2, :2])[-1])
-        else:
+            shift[i] = np.sqrt(fi.rho[-1] * np.linalg.eigvalsh(S_inv[block])[-1])
+        else:  # pose errors: the position rows first, then the heading
             sigmas = [start_error(i, j) for j in range(F)]
-            shift[i] = max(float(np.sqrt(np.linalg.eigvalsh(Sg[:2, :2])[-1])) for Sg in sigmas)
+            shift[i] = max(float(np.sqrt(np.linalg.eigvalsh(Sg[:p, :p])[-1])) for Sg in sigmas)
         for j, (fj, Sigma) in enumerate(zip(funnels, sigmas)):
             phi = float(wrap_angle(fi.x0[-1, heading] - fj.x0[0, heading])) if rotate else 0.0
-            grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate)
-            per.append(finish_sections(merge_sections(grown, tol_look_ahead), fj.x0[0]))
+            grown = grown_sections(merged[j], fj.x0[0], Sigma, phi, rotate, position)
+            per.append(finish_sections(merge_sections(grown, position, tol_look_ahead),
+                                       fj.x0[0], position))
     out = _padded(per, max(len(p["interval"]) for p in per))
     out["G"], out["d"] = reduce_whitening(out["G"], out["d"])
     return LibrarySections(

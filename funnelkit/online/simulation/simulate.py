@@ -433,7 +433,7 @@ class Flight:
         if self.dimension == 3:
             return self._judge_ball(x, t, close)
         log = self.log
-        position = x[:2]
+        position = self.geometry.positions(x)
         for i in close:
             d = float(distance_to_polygon(self.forest.obstacles[i], position))
             log.min_clearance = min(log.min_clearance, d)
@@ -441,15 +441,15 @@ class Flight:
                 return "collision"
         forest = self.forest
         lo, hi = forest.lateral_bounds()  # Forest.wall_distance, at plant-step speed
-        across = float(x[forest.lateral_axis])
+        across = float(position[forest.lateral_axis])
         wall = min(across - lo, hi - across)
         log.min_wall_clearance = min(log.min_wall_clearance, wall)
         if wall <= 0.0:
             return "left_forest"
         # The flight starts on the start edge: behind it, not on it, is outside.
-        if x[forest.progress_axis] < forest.progress_bounds()[0]:
+        if position[forest.progress_axis] < forest.progress_bounds()[0]:
             return "left_forest"
-        if x[forest.progress_axis] >= forest.goal:
+        if position[forest.progress_axis] >= forest.goal:
             return "goal"
         if t >= self.settings.max_time_s - TIME_TOL:
             return "timeout"

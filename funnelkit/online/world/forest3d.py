@@ -33,6 +33,7 @@ import numpy as np
 
 from funnelkit.arrays import ArrayValidationError, checked_array
 from funnelkit.core.polytope import GeometryError, HPolytope
+from funnelkit.core.rigid import horizontal_axes
 from funnelkit.errors import ConfigError
 from funnelkit.limits import MAX_TREES
 from funnelkit.online.settings import Forest3DSettings
@@ -41,6 +42,8 @@ from funnelkit.online.world.walls import bound_halfspaces
 
 #: z is up.
 VERTICAL_AXIS = 2
+#: The axes of the floor, which the obstacles' grid indexes (the position axes but the vertical).
+HORIZONTAL_AXES = horizontal_axes(3, VERTICAL_AXIS)
 #: Largest relative jitter of a trunk vertex's angle around the regular polygon's.
 ANGLE_JITTER = 0.3
 
@@ -104,7 +107,7 @@ class Forest3D:
                             ("box_hi", box_hi), ("walls", self._walls())):
             value.setflags(write=False)
             set_(self, name, value)
-        set_(self, "grid", TreeGrid.build(centers[:, :2].copy(), radii.copy()))
+        set_(self, "grid", TreeGrid.build(centers[:, list(HORIZONTAL_AXES)].copy(), radii.copy()))
 
     def _walls(self) -> np.ndarray:
         lateral = self.lateral_axis
@@ -132,13 +135,14 @@ class Forest3D:
         """Signed distance (m) of ``points (..., 3)`` to the nearest wall: ``> 0``
         inside, ``<= 0`` on or beyond one."""
         points = np.asarray(points, dtype=float)
-        return np.min(points @ self.walls[:, :3].T - self.walls[:, 3], axis=-1)
+        d = self.dimension
+        return np.min(points @ self.walls[:, :d].T - self.walls[:, d], axis=-1)
 
     def within(self, position, radius: float) -> np.ndarray:
         """Sorted indices of the obstacles whose bounding sphere comes within
         ``radius`` of ``position (3,)``: ``|c - p| - r <= radius``."""
         position = np.asarray(position, dtype=float)
-        index = self.grid.within(position[:2], radius)
+        index = self.grid.within(position[list(HORIZONTAL_AXES)], radius)
         if not len(index):
             return index
         gap = np.linalg.norm(self.centers[index] - position, axis=1) - self.radii[index]

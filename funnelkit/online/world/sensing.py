@@ -52,7 +52,7 @@ class Sensor:
         """Sense from state ``x``; return the indices of newly seen trees."""
         if not len(self.forest):
             return np.zeros(0, dtype=int)
-        position = np.asarray(x[:2], dtype=float)
+        position = np.asarray(x, dtype=float)[list(self.model.position)]
         near = self.forest.grid.within(position, self.range)  # the trees in range, not all
         forward = self.model.sensor_direction(x)
         fresh = [

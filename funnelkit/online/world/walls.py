@@ -82,7 +82,8 @@ def wall_distance(walls: np.ndarray, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if not len(walls):
         return np.full(points.shape[:-1], np.inf)
-    signed = points @ walls[:, :2].T - walls[:, 2]
+    d = walls.shape[1] - 1  # rows (n, b): the normal has the position's dimension
+    signed = points @ walls[:, :d].T - walls[:, d]
     return np.min(signed, axis=-1)
 
 
