@@ -68,7 +68,7 @@ class Wind:
         rng = np.random.default_rng(seed)
         self.signals = [SmoothSignal(rng, correlation_s) for _ in range(self.set.dim)]
         if self.set.disturbance_dim == 3:  # a 3-D vector: right of progress, seen from above
-            side = right_of(model.progress_axis, 3, getattr(model, "vertical_axis", 2))
+            side = right_of(model.progress_axis, 3, model.vertical_axis)
         else:
             side = right_of(model.progress_axis)
         self.push = side if mode == "right" else -side if mode == "left" else None
