@@ -1,4 +1,4 @@
-"""The derived-funnel object (funnelkit.library.derived): each quantity against an
+"""The derived-funnel object (funnelkit.library.types.derived): each quantity against an
 independent computation from the stored arrays, and one copy shared by every
 consumer."""
 

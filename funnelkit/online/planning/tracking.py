@@ -1,7 +1,7 @@
 """One placed funnel evaluated along a flight, fast: the simulation asks for
 ``V/rho``, the control and ``dV/dx`` thousands of times per second of flight.
 The interpolation weights are the funnel's own
-(:meth:`~funnelkit.library.derived.DerivedFunnel.weights`, as
+(:meth:`~funnelkit.library.types.derived.DerivedFunnel.weights`, as
 :meth:`Funnel.interpolate` uses them; heading difference wrapped), one lookup
 per call."""
 
