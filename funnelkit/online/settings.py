@@ -61,6 +61,9 @@ class FlightSettings:
     #: The 3-D sensor's half field of view about the model's sensor direction (deg;
     #: 90: the half-ball, the 2-D sensor's half-disc one dimension up).
     sensor_half_angle_deg: float = 90.0
+    #: Shift a colliding first funnel in position until it clears, the state
+    #: kept in its inlet (sec. 6.2; funnel planner, 2-D workspaces).
+    shift: bool = False
 
 
 def _range(section: Section, name: str, default, *, integer=False, positive=True):
@@ -188,6 +191,7 @@ def parse_flight_settings(data) -> FlightSettings:
         sensor_half_angle_deg=section.number(
             "sensor_half_angle_deg", d.sensor_half_angle_deg, positive=True
         ),
+        shift=section.boolean("shift", d.shift),
     )
     section.finish()
     if settings.sensor_half_angle_deg > 90.0:

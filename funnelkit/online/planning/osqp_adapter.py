@@ -70,3 +70,35 @@ class OsqpSectionSolver:
         info = result.info
         # OSQP minimises 1/2 z'Pz, P = 2 [[I, -d], [-d', |d|^2]]: the objective is |w - s d|^2.
         return np.array(result.y, copy=True), float(info.obj_val), str(info.status), int(info.iter)
+
+
+#: Iterations of a small dense QP (:func:`solve_small_qp`); one that stops short
+#: is reported as not solved.
+SMALL_QP_MAX_ITER = 2000
+
+
+def solve_small_qp(P: np.ndarray, q: np.ndarray, A: np.ndarray, lower: np.ndarray,
+                   upper: np.ndarray):
+    """``min 1/2 z'Pz + q'z`` s.t. ``lower <= A z <= upper`` for a few variables
+    (dense data, a fresh set-up): ``(z, solved)``.  Used by :mod:`shift`, whose
+    answers are re-checked exactly, so a loose or failed solve costs a candidate,
+    never soundness."""
+    import osqp
+    from scipy import sparse
+
+    solver = osqp.OSQP()
+    solver.setup(
+        sparse.csc_matrix(np.triu(P)),
+        np.asarray(q, dtype=float),
+        sparse.csc_matrix(A),
+        np.asarray(lower, dtype=float),
+        np.asarray(upper, dtype=float),
+        verbose=False,
+        polishing=False,
+        eps_abs=OSQP_EPS,
+        eps_rel=OSQP_EPS,
+        max_iter=SMALL_QP_MAX_ITER,
+    )
+    result = solver.solve(raise_error=False)
+    solved = str(result.info.status) == "solved" and result.x is not None
+    return (np.array(result.x, copy=True) if solved else np.zeros(len(q))), solved

@@ -50,11 +50,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
+from funnelkit.errors import ConfigError
 from funnelkit.library import FunnelLibrary
 from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.sections import LibrarySections
+from funnelkit.online.planning.shift import shift_first_level, shift_reach
 
 #: Plan leaves whose preview subtrees are checked per batch.
 PREVIEW_CHUNK = 8
@@ -170,6 +172,7 @@ class FunnelPlanner:
         look_ahead: str = "prefer-outlet",
         preview: int = 0,
         preview_chain: str = "composable",
+        shift: bool = False,
     ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
@@ -197,6 +200,13 @@ class FunnelPlanner:
         # From the state: the sequence's reach from its first start, and how far
         # that start may lie from the state.
         self.reach = sequence_reach(sections, horizon + preview, d) + geometry.start_offset
+        #: Shift colliding first funnels (sec. 6.2, :mod:`shift`); off: bit-identical.
+        self.shift = shift
+        if shift and d != 2:
+            raise ConfigError("flight.shift", "shifted funnels need a 2-D workspace; "
+                              f"found the {geometry.model.name} model's {d}-D one")
+        if shift:
+            self.reach += shift_reach(geometry)
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)
@@ -284,6 +294,8 @@ class FunnelPlanner:
                 lv["margin"] = np.full(n, np.inf)
             for k in range(H):
                 self._check_level(levels, k, np.arange(len(levels[k]["funnel"])), trees, cap)
+                if k == 0 and self.shift:
+                    shift_first_level(self, levels, x, trees, cap)
                 if k > 0:
                     lv = levels[k]
                     lv["margin"] = np.minimum(lv["margin"], levels[k - 1]["margin"][lv["parent"]])

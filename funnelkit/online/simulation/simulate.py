@@ -185,6 +185,7 @@ class Flight:
                 settings.look_ahead,
                 settings.preview,
                 settings.preview_chain,
+                shift=settings.shift,
             )
         else:
             self.planner = NominalPlanner(

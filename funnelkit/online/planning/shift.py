@@ -1,0 +1,338 @@
+"""Shifted funnels (sec. 6.2; the IJRR code's ``shiftFunnel``): move a colliding
+first funnel along its position coordinates until it clears, keeping the state
+in its inlet.
+
+A first funnel is placed for the state ``x`` (:meth:`FunnelGeometry.place`).
+Translating that placement by ``t`` (world, m) is another placement of the same
+funnel; write ``u = R t`` for the same shift in the funnel's own frame (``R``
+the placement's rotation into the own frame).  The search is one small convex
+program in ``u`` (2 variables), solved with OSQP:
+
+    minimise |u|^2
+    s.t.  m_j . u >= beta_j - min_sec_j(m_j . p) + SEPARATION_MARGIN   (every pair j)
+          G u <= h                                                     (inlet polygon)
+
+*Pairs.*  For every swept section (:mod:`sections`) and every known tree, wall
+and the start edge, a direction ``m`` (unit) such that the obstacle lies in
+``{m . p <= beta}`` and the shifted section in ``{m . p >= beta}`` separates
+them; ``min_sec(m . p) = min(m . o, m . (o + delta)) - sqrt(m' W m)`` is the
+section's exact support (the shadow ``W`` swept along the centre segment).  A
+wall gives its own normal; a tree (its edges pushed out by the section's
+``grow``, as the checker sees it) gets the direction of largest slack among
+its edge normals and ``DIRECTIONS`` sampled ones, re-chosen at the last
+solution in each of ``ROUNDS`` rounds (sequential linearisation).  Each row is
+a sufficient condition, not an approximation, but the directions are a guess.
+
+*Inlet.*  The state is in the shifted inlet when ``value(u) = (dev0 - E u)'
+A (dev0 - E u) <= 1`` (``A = S(0)/rho(0)``, ``dev0`` the state's own-frame
+deviation at the unshifted placement, ``E`` the position rows): an ellipse in
+``u``.  The program uses a regular polygon inscribed in it (shrunk by
+``INLET_SHRINK``), so every solution is inside.
+
+*Re-check.*  Whatever the program returns is only a candidate.  It is accepted
+only if the exact collision checker the planner uses (sound between samples)
+finds the shifted funnel clear of every tree, wall and the start edge, and the
+flight's own inlet test (:class:`PlacedTrack`, ``V/rho <= 1`` at time 0)
+admits the state.  So a shifted funnel carries exactly the guarantee of any
+other placement: a state inside the inlet stays in the funnel.
+
+Successors are placed at the shifted funnel's nominal end, i.e. translated
+with it (:func:`shift_first_level`); composability is a relation between
+funnels' own frames, which a common translation leaves alone.  The shift is
+a translation only, in 2-D workspaces (the heading of a turning placement is
+not shifted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from funnelkit.arrays import wrap_angle
+from funnelkit.online.planning.collision import PlacedBatch, PlacedFunnel, TreeSet
+from funnelkit.online.planning.osqp_adapter import solve_small_qp
+from funnelkit.online.planning.placement import Placement
+from funnelkit.online.world.geometry import rotation
+from funnelkit.online.world.walls import walls_to_own
+
+#: Sampled separating directions per tree (besides its edge normals).
+DIRECTIONS = 64
+#: Rounds of re-chosen directions (each one convex program and one exact re-check).
+ROUNDS = 2
+#: Sides of the polygon inscribed in the inlet ellipse.
+INLET_SIDES = 16
+#: The polygon is inscribed in the ellipse shrunk by this factor (rounding room
+#: for the exact inlet test, which has no slack).
+INLET_SHRINK = 1e-3
+#: Extra separation (m) asked of every pair, room for the solver's tolerance;
+#: soundness rests on the exact re-check, not on this.
+SEPARATION_MARGIN = 1e-3
+
+
+@dataclass(frozen=True)
+class ShiftResult:
+    """``found``: the shifted ``placement`` passed the exact checker and the exact
+    inlet test (``inlet``: its ``V/rho`` at the state).  ``shift``: the world
+    translation (m), ``turn``: the added turn (rad); ``rounds``: convex programs solved; ``status``: why not."""
+
+    found: bool
+    placement: Placement | None = None
+    shift: tuple[float, ...] = (0.0, 0.0)
+    inlet: float = np.inf
+    margin: float = 0.0
+    rounds: int = 0
+    status: str = ""
+    turn: float = 0.0
+
+
+def shifted(placement: Placement, shift, turn: float = 0.0) -> Placement:
+    """``placement`` turned by ``turn`` (rad) about its world start and translated
+    by ``shift`` (world, m)."""
+    position = tuple(float(p + s) for p, s in zip(placement.position, shift))
+    return Placement(placement.turn + float(turn), placement.start, position, placement.heading)
+
+
+def inlet_value(funnel, placement: Placement, x: np.ndarray) -> float:
+    """``V/rho`` at time 0 of ``funnel`` placed by ``placement``, at world state ``x``."""
+    dev = placement.to_own(np.asarray(x, dtype=float)) - funnel.x0[0]
+    angular = np.asarray(funnel.angular, dtype=bool)
+    dev[angular] = wrap_angle(dev[angular])
+    return float(dev @ funnel.S[0] @ dev / funnel.rho[0])
+
+
+def _unit_polytope(k: int):
+    """``(N, b)``: a polytope ``N z <= b`` inscribed in the unit ball of ``R^k``."""
+    if k == 2:
+        angles = 2.0 * np.pi * (np.arange(INLET_SIDES) + 0.5) / INLET_SIDES
+        return (np.stack([np.cos(angles), np.sin(angles)], axis=1),
+                np.full(INLET_SIDES, np.cos(np.pi / INLET_SIDES)))
+    from scipy.spatial import ConvexHull  # the hull of points on the sphere lies inside it
+
+    i = np.arange(INLET_SIDES * 3) + 0.5
+    polar, azimuth = np.arccos(1.0 - 2.0 * i / len(i)), np.pi * (1.0 + 5.0**0.5) * i
+    pts = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
+                    np.cos(polar)], axis=1)
+    eq = ConvexHull(pts).equations
+    return eq[:, :3], -eq[:, 3]
+
+
+def inlet_polytope(funnel, placement: Placement, x: np.ndarray, rotate: bool):
+    """``(G, h, bounds)``: a polytope ``G v <= h`` of shifts ``v = (u, turn)`` (own
+    frame; the turn only with ``rotate``) inside the inlet ellipsoid, linearised in
+    the turn (:func:`search_shift` re-checks exactly), and the largest ``|u|``
+    and ``|turn|`` in it; ``None`` when even the inlet's projection misses ``x``."""
+    d = placement.dimension
+    dev0 = placement.to_own(np.asarray(x, dtype=float)) - funnel.x0[0]
+    angular = np.asarray(funnel.angular, dtype=bool)
+    dev0[angular] = wrap_angle(dev0[angular])
+    A = funnel.S[0] / funnel.rho[0]
+    B = np.zeros((len(dev0), d + bool(rotate)))  # dev(v) = dev0 - B v
+    B[np.arange(d), np.arange(d)] = 1.0
+    if rotate:
+        B[placement.heading, d] = 1.0
+    Q = B.T @ A @ B
+    centre = np.linalg.solve(Q, B.T @ A @ dev0)  # value(v) = least + (v - c)' Q (v - c)
+    rest = dev0 - B @ centre
+    room = (1.0 - float(rest @ A @ rest)) * (1.0 - INLET_SHRINK) ** 2
+    if room <= 0.0:
+        return None
+    M = np.linalg.cholesky(Q).T  # Q = M' M; z = M (v - c) lies in the ball |z| <= sqrt(room)
+    N, b = _unit_polytope(len(centre))
+    G = N @ M
+    h = np.sqrt(room) * b + G @ centre
+    semi = np.sqrt(room * np.diag(np.linalg.inv(Q)))
+    u_max = float(np.linalg.norm(centre[:d]) + np.linalg.norm(semi[:d]))
+    turn_max = float(abs(centre[d]) + semi[d]) if rotate else 0.0
+    return G, h, (u_max, turn_max)
+
+
+def section_support(sections, row: int):
+    """The valid swept sections of check ``row``: ``least(m)``, their least ``m . p``
+    for directions ``m (..., 2)`` (as ``(M, ...)``), ``lowest(m, k)``, the point of
+    section ``k (P,)`` where direction ``m (P, 2)`` is least, and their ``grow``."""
+    valid = sections.valid[row]
+    o = sections.origin[row][valid]
+    b = o + sections.delta[row][valid][:, :2]
+    W = sections.W[row][valid]
+    grow = sections.grow[row][valid]
+
+    def least(m):
+        m = np.asarray(m, dtype=float)
+        lo = np.minimum(m @ o.T, m @ b.T)  # (..., M)
+        spread = np.einsum("...i,mij,...j->...m", m, W, m)
+        return np.moveaxis(lo - np.sqrt(np.maximum(spread, 0.0)), -1, 0)
+
+    def lowest(m, k):
+        end = np.where((np.sum(m * o[k], axis=1) <= np.sum(m * b[k], axis=1))[:, None],
+                       o[k], b[k])
+        Wm = np.einsum("pij,pj->pi", W[k], m)
+        return end - Wm / np.sqrt(np.maximum(np.sum(m * Wm, axis=1), 1e-300))[:, None]
+
+    return least, lowest, grow
+
+
+def tree_pairs(least, grow, own_corners, own_push, mask, normals, radius):
+    """Per (section, tree) pair that a shift within ``radius`` could make meet:
+    its section, the candidate directions ``m (P, D, 2)`` and ``need (P, D)``
+    (``beta - min_sec``), so that ``m . u >= need`` keeps the pair apart."""
+    T = len(own_corners)
+    if not T:
+        return np.zeros(0, dtype=int), np.zeros((0, 1, 2)), np.zeros((0, 1))
+    angles = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
+    sampled = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    edge = np.where(mask[..., None], normals, normals[:, :1])  # pad with a real normal
+    dirs = np.concatenate([np.broadcast_to(sampled, (T, DIRECTIONS, 2)), edge], axis=1)
+    pv = np.einsum("tdi,tki->tdk", dirs, own_corners)
+    pb = np.einsum("tdi,tki->tdk", dirs, own_push)
+    pushed = pv[None] + grow[:, None, None, None] * pb[None]  # (M, T, D, K)
+    beta = np.max(np.where(mask[None, :, None, :], pushed, -np.inf), axis=-1)
+    need = beta - least(dirs)  # (M, T, D)
+    # A pair with a direction of need <= -radius stays apart for every shift.
+    near = np.min(need, axis=-1) + SEPARATION_MARGIN > -radius
+    m_idx, t_idx = np.nonzero(near)
+    return m_idx, dirs[t_idx], need[m_idx, t_idx]
+
+
+def wall_rows(least, grow, walls, placement: Placement, radius):
+    """``(section, m, need)`` rows for the walls (and the pushed-back start edge)."""
+    if not len(walls):
+        return np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros(0)
+    nx, ny, b = walls_to_own(walls, np.array([placement.turn]),
+                             np.array([placement.start]), np.array([placement.position]))
+    m = np.stack([nx[0], ny[0]], axis=1)  # (W, 2)
+    need = b[0][None, :] + grow[:, None] - least(m)  # (M, W)
+    k, w = np.nonzero(need + SEPARATION_MARGIN > -radius)
+    return k, m[w], need[k, w]
+
+
+def trees_in_frame(trees: TreeSet, placement: Placement):
+    """The trees' corners and push directions (``v_k + eps b_k``) and edge normals
+    in the placement's own frame."""
+    R = rotation(placement.turn)
+    corners = (trees.pack[..., 3:5] - np.asarray(placement.position)) @ R.T
+    corners = corners + np.asarray(placement.start)
+    return corners, trees.pack[..., 5:7] @ R.T, trees.pack[..., 0:2] @ R.T
+
+
+def solve_shift(rows, need, G, h):
+    """The least ``|v|`` with ``rows @ v >= need + margin`` and ``G v <= h``, or None."""
+    k = G.shape[1]
+    A = np.vstack([rows, G])
+    lower = np.concatenate([need + SEPARATION_MARGIN, np.full(len(h), -np.inf)])
+    upper = np.concatenate([np.full(len(need), np.inf), h])
+    v, ok = solve_small_qp(2.0 * np.eye(k), np.zeros(k), A, lower, upper)
+    return v if ok else None
+
+
+def shift_rows(lowest, start, k, m, need, rotate: bool):
+    """Rows ``a . v >= need`` of the shift ``v = (u, turn)``: ``m . u`` plus, with a
+    turn, ``m`` against the motion of the section's least point ``p*``, turned
+    about the start, linearised: ``p* -> p* - turn J (p* - start)``."""
+    if not rotate:
+        return m, need
+    q = lowest(m, k) - start
+    return np.column_stack([m, m[:, 0] * q[:, 1] - m[:, 1] * q[:, 0]]), need
+
+
+def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.ndarray,
+                 trees: TreeSet, margin_cap: float | None = None) -> ShiftResult:
+    """A translation (and turn, where the placement turns) of ``funnel`` placed at
+    ``placement`` for state ``x`` that the exact checker finds clear of ``trees``
+    and walls, with ``x`` in the shifted inlet (module docstring); or not found."""
+    f = geometry.library.funnels[funnel]
+    rotate = bool(geometry.rotate)
+    inlet = inlet_polytope(f, placement, x, rotate)
+    if inlet is None:
+        return ShiftResult(False, status="state outside the inlet's projection")
+    G, h, (u_max, turn_max) = inlet
+    sec = geometry.sections
+    radius = u_max + turn_max * float(np.max(np.where(sec.valid[funnel], sec.reach[funnel], 0)))
+    edge = np.array(trees.start_edge, dtype=float).reshape(-1, 3)
+    edge[:, 2] -= checker.start_overhang
+    walls = np.vstack([np.asarray(trees.walls, dtype=float).reshape(-1, 3), edge])
+    least, lowest, grow = section_support(sec, funnel)
+    corners, push, normals = trees_in_frame(trees, placement)
+    tk, dirs, need = tree_pairs(least, grow, corners, push, trees.edge_mask, normals, radius)
+    wk, wall_m, wall_need = wall_rows(least, grow, walls, placement, radius)
+    start = np.asarray(placement.start)
+    walls_a, walls_b = shift_rows(lowest, start, wk, wall_m, wall_need, rotate)
+    v = np.zeros(G.shape[1])
+    for r in range(ROUNDS):
+        pick = np.argmin(need - dirs @ v[:2], axis=1)  # the largest slack at v
+        at = np.arange(len(pick))
+        trees_a, trees_b = shift_rows(lowest, start, tk, dirs[at, pick], need[at, pick], rotate)
+        v = solve_shift(np.vstack([trees_a, walls_a]), np.concatenate([trees_b, walls_b]), G, h)
+        if v is None:
+            return ShiftResult(False, rounds=r + 1, status="no shift satisfies the rows")
+        t = rotation(-placement.turn) @ v[:2]  # own frame -> world
+        moved = shifted(placement, t, v[2] if rotate else 0.0)
+        value = inlet_value(f, moved, x)
+        track = geometry.track(funnel, moved).evaluate(x, 0.0)[0]
+        result = checker.check([PlacedFunnel(funnel, moved)], trees, margin_cap)[0]
+        if result.clear and max(value, track) <= 1.0:
+            return ShiftResult(True, moved, tuple(float(c) for c in t), value, result.margin,
+                               r + 1, turn=float(v[2]) if rotate else 0.0)
+    return ShiftResult(False, rounds=ROUNDS, status="the exact re-check refused every shift")
+
+
+def shift_reach(geometry) -> float:
+    """A bound (m) on how far a shift moves any point of a first funnel: twice the
+    inlet's position half-width, plus twice its heading half-width times the
+    funnel's reach (the state's deviation bounds each part of the shift)."""
+    pos, h = list(geometry.model.position), geometry.heading
+    sec, out = geometry.sections, 0.0
+    for k, f in enumerate(geometry.library.funnels):
+        W = f.rho[0] * np.linalg.inv(f.S[0])
+        r = 2.0 * float(np.sqrt(np.linalg.eigvalsh(W[np.ix_(pos, pos)])[-1]))
+        if geometry.rotate:
+            r += 2.0 * float(np.sqrt(W[h, h])) * float(np.max(np.where(sec.valid[k], sec.reach[k], 0)))
+        out = max(out, r)
+    return out
+
+
+def move_nodes(nodes, sel, pivot, shift, turn) -> None:
+    """Move the placements of ``nodes[sel]`` rigidly: turn by ``turn[sel]`` about
+    ``pivot[sel]`` (world), then translate by ``shift[sel]``."""
+    c, s = np.cos(turn[sel]), np.sin(turn[sel])
+
+    def motion(p):  # R(-turn) (p - pivot) + pivot + shift: the placement's own sense
+        rel = p - pivot[sel]
+        return np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]]) \
+            + pivot[sel] + shift[sel]
+
+    for key in ("position", "end", "turn"):
+        nodes[key] = np.array(nodes[key], dtype=float, copy=True)
+    nodes["position"][sel] = motion(nodes["position"][sel])
+    nodes["end"][sel, :2] = motion(nodes["end"][sel, :2])
+    if nodes["end"].shape[1] > 2:
+        nodes["end"][sel, -1] += turn[sel]
+    nodes["turn"][sel] = wrap_angle(nodes["turn"][sel] + turn[sel])
+
+
+def shift_first_level(planner, levels, x: np.ndarray, trees: TreeSet, margin_cap) -> int:
+    """The planner's hook: every first funnel that collides is searched for a
+    shift (:func:`search_shift`); a found one replaces its placement, and its
+    descendants in the sequence tree move with it (placed, as before, at their
+    parent's nominal end).  Returns the number of first funnels shifted."""
+    lv = levels[0]
+    n = len(lv["funnel"])
+    shift, turn, pivot = np.zeros((n, 2)), np.zeros(n), np.array(lv["position"], dtype=float)
+    found = np.zeros(n, dtype=bool)
+    for k in np.flatnonzero(lv["state"] == -1):
+        placement = Placement(float(lv["turn"][k]), tuple(lv["start"][k]),
+                              tuple(lv["position"][k]), planner.geometry.heading)
+        result = search_shift(planner.geometry, planner.checker, int(lv["funnel"][k]),
+                              placement, x, trees, margin_cap)
+        if result.found:
+            found[k], shift[k], turn[k] = True, result.shift, result.turn
+            lv["state"][k], lv["margin"][k] = 1, result.margin
+    if not found.any():
+        return 0
+    owner = np.arange(n)
+    for nodes in levels:
+        if nodes is not lv:
+            owner = owner[nodes["parent"]]
+        sel = np.flatnonzero(found[owner])
+        move_nodes(nodes, sel, pivot[owner], shift[owner], turn[owner])
+    return int(found.sum())
