@@ -72,33 +72,55 @@ class OsqpSectionSolver:
         return np.array(result.y, copy=True), float(info.obj_val), str(info.status), int(info.iter)
 
 
-#: Iterations of a small dense QP (:func:`solve_small_qp`); one that stops short
+#: Iterations of a small dense QP (:class:`DenseQpSolver`); one that stops short
 #: is reported as not solved.
 SMALL_QP_MAX_ITER = 2000
 
 
-def solve_small_qp(P: np.ndarray, q: np.ndarray, A: np.ndarray, lower: np.ndarray,
-                   upper: np.ndarray):
-    """``min 1/2 z'Pz + q'z`` s.t. ``lower <= A z <= upper`` for a few variables
-    (dense data, a fresh set-up): ``(z, solved)``.  Used by :mod:`shift`, whose
+class DenseQpSolver:
+    """``min 1/2 z'Pz + q'z`` s.t. ``lower <= A z <= upper`` for ``k`` variables and
+    at most ``rows`` constraints, dense: one OSQP set-up per ``(k, rows)`` (unused
+    rows are free), then ``update`` and ``solve`` (cold, with a fixed ``rho``: a
+    solve does not depend on the ones before it).  Used by :mod:`shift`, whose
     answers are re-checked exactly, so a loose or failed solve costs a candidate,
     never soundness."""
-    import osqp
-    from scipy import sparse
 
-    solver = osqp.OSQP()
-    solver.setup(
-        sparse.csc_matrix(np.triu(P)),
-        np.asarray(q, dtype=float),
-        sparse.csc_matrix(A),
-        np.asarray(lower, dtype=float),
-        np.asarray(upper, dtype=float),
-        verbose=False,
-        polishing=False,
-        eps_abs=OSQP_EPS,
-        eps_rel=OSQP_EPS,
-        max_iter=SMALL_QP_MAX_ITER,
-    )
-    result = solver.solve(raise_error=False)
-    solved = str(result.info.status) == "solved" and result.x is not None
-    return (np.array(result.x, copy=True) if solved else np.zeros(len(q))), solved
+    def __init__(self, rows: int):
+        self.rows = rows
+        self._solvers = {}
+
+    def _solver(self, k: int):
+        solver = self._solvers.get(k)
+        if solver is None:
+            import osqp
+            from scipy import sparse
+
+            solver = osqp.OSQP()
+            solver.setup(
+                sparse.csc_matrix(np.triu(np.ones((k, k)))), np.zeros(k),
+                sparse.csc_matrix(np.ones((self.rows, k))),
+                np.full(self.rows, -np.inf), np.full(self.rows, np.inf),
+                verbose=False, polishing=False, warm_starting=False, adaptive_rho=False,
+                rho=OSQP_RHO,
+                eps_abs=OSQP_EPS, eps_rel=OSQP_EPS, max_iter=SMALL_QP_MAX_ITER,
+            )
+            self._solvers[k] = solver
+        return solver
+
+    def solve(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray):
+        """``(z, solved)``; ``A`` may have at most ``rows`` rows."""
+        k, m = len(q), len(A)
+        if m > self.rows:
+            raise ValueError(f"expected at most {self.rows} rows, found {m}")
+        full = np.zeros((self.rows, k))
+        full[:m] = A
+        lo, hi = np.full(self.rows, -np.inf), np.full(self.rows, np.inf)
+        lo[:m], hi[:m] = lower, upper
+        solver = self._solver(k)
+        Pu = np.triu(P)
+        solver.update(Px=Pu.T[np.triu(np.ones((k, k), bool)).T], q=np.asarray(q, float),
+                      Ax=full.flatten(order="F"), l=lo, u=hi)
+        result = solver.solve(raise_error=False)
+        solved = str(result.info.status) == "solved" and result.x is not None
+        return (np.array(result.x, copy=True) if solved else np.zeros(k)), solved

@@ -6,11 +6,17 @@ A first funnel is placed for the state ``x`` (:meth:`FunnelGeometry.place`).
 Translating that placement by ``t`` (world, m) is another placement of the same
 funnel; write ``u = R t`` for the same shift in the funnel's own frame (``R``
 the placement's rotation into the own frame).  The search is one small convex
-program in ``u`` (2 variables), solved with OSQP:
+program, solved with OSQP:
 
-    minimise |u|^2
-    s.t.  m_j . u >= beta_j - min_sec_j(m_j . p) + SEPARATION_MARGIN   (every pair j)
-          G u <= h                                                     (inlet polygon)
+    minimise value(v) (how deep the state sits in the shifted inlet)
+    s.t.  a_j . v >= beta_j - min_sec_j(m_j . p) + SEPARATION_MARGIN   (every pair j)
+          v in the polytope inscribed in {value(v) <= 1}               (the inlet)
+
+over ``v = (u, turn)``: the own-frame translation ``u`` and, where the
+placement turns (the plane's ``shift-xy-heading``), an added turn about the
+funnel's start (3 variables; 2 without a turn).  ``a_j = m_j`` for ``u``; the
+turn's entry is the linearised motion of the section point where ``m_j`` is
+least (:func:`shift_rows`).
 
 *Pairs.*  For every swept section (:mod:`sections`) and every known tree, wall
 and the start edge, a direction ``m`` (unit) such that the obstacle lies in
@@ -23,11 +29,12 @@ its edge normals and ``DIRECTIONS`` sampled ones, re-chosen at the last
 solution in each of ``ROUNDS`` rounds (sequential linearisation).  Each row is
 a sufficient condition, not an approximation, but the directions are a guess.
 
-*Inlet.*  The state is in the shifted inlet when ``value(u) = (dev0 - E u)'
-A (dev0 - E u) <= 1`` (``A = S(0)/rho(0)``, ``dev0`` the state's own-frame
-deviation at the unshifted placement, ``E`` the position rows): an ellipse in
-``u``.  The program uses a regular polygon inscribed in it (shrunk by
-``INLET_SHRINK``), so every solution is inside.
+*Inlet.*  The state is in the shifted inlet when ``value(v) = (dev0 - B v)'
+A (dev0 - B v) <= 1`` (``A = S(0)/rho(0)``, ``dev0`` the state's own-frame
+deviation at the unshifted placement, ``B`` the position rows and the
+heading's; exact for ``u``, linearised in the turn): an ellipsoid in ``v``.
+The program uses a polytope inscribed in it (shrunk by ``INLET_SHRINK``) and
+works in the ellipsoid's own coordinates, where it is a ball.
 
 *Re-check.*  Whatever the program returns is only a candidate.  It is accepted
 only if the exact collision checker the planner uses (sound between samples)
@@ -38,20 +45,20 @@ other placement: a state inside the inlet stays in the funnel.
 
 Successors are placed at the shifted funnel's nominal end, i.e. translated
 with it (:func:`shift_first_level`); composability is a relation between
-funnels' own frames, which a common translation leaves alone.  The shift is
-a translation only, in 2-D workspaces (the heading of a turning placement is
-not shifted).
+funnels' own frames, which a common rigid motion leaves alone.  2-D
+workspaces only (the planner refuses ``shift`` in 3-D).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
 from funnelkit.online.planning.collision import PlacedBatch, PlacedFunnel, TreeSet
-from funnelkit.online.planning.osqp_adapter import solve_small_qp
+from funnelkit.online.planning.osqp_adapter import DenseQpSolver
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.world.geometry import rotation
 from funnelkit.online.world.walls import walls_to_own
@@ -68,6 +75,10 @@ INLET_SHRINK = 1e-3
 #: Extra separation (m) asked of every pair, room for the solver's tolerance;
 #: soundness rests on the exact re-check, not on this.
 SEPARATION_MARGIN = 1e-3
+#: Rows of one program; beyond it, the most demanding rows are kept (the
+#: exact re-check has the last word either way).
+MAX_ROWS = 128
+_SOLVER = DenseQpSolver(MAX_ROWS)
 
 
 @dataclass(frozen=True)
@@ -101,6 +112,7 @@ def inlet_value(funnel, placement: Placement, x: np.ndarray) -> float:
     return float(dev @ funnel.S[0] @ dev / funnel.rho[0])
 
 
+@functools.lru_cache(maxsize=None)
 def _unit_polytope(k: int):
     """``(N, b)``: a polytope ``N z <= b`` inscribed in the unit ball of ``R^k``."""
     if k == 2:
@@ -109,7 +121,7 @@ def _unit_polytope(k: int):
                 np.full(INLET_SIDES, np.cos(np.pi / INLET_SIDES)))
     from scipy.spatial import ConvexHull  # the hull of points on the sphere lies inside it
 
-    i = np.arange(INLET_SIDES * 3) + 0.5
+    i = np.arange(INLET_SIDES * 3 // 2) + 0.5
     polar, azimuth = np.arccos(1.0 - 2.0 * i / len(i)), np.pi * (1.0 + 5.0**0.5) * i
     pts = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
                     np.cos(polar)], axis=1)
@@ -117,11 +129,22 @@ def _unit_polytope(k: int):
     return eq[:, :3], -eq[:, 3]
 
 
-def inlet_polytope(funnel, placement: Placement, x: np.ndarray, rotate: bool):
-    """``(G, h, bounds)``: a polytope ``G v <= h`` of shifts ``v = (u, turn)`` (own
-    frame; the turn only with ``rotate``) inside the inlet ellipsoid, linearised in
-    the turn (:func:`search_shift` re-checks exactly), and the largest ``|u|``
-    and ``|turn|`` in it; ``None`` when even the inlet's projection misses ``x``."""
+@dataclass(frozen=True)
+class InletBall:
+    """Shifts ``v = centre + L z`` with ``|z| <= radius`` keep the state in the inlet
+    (``value(v) = least + |z|^2``)."""
+
+    centre: np.ndarray
+    L: np.ndarray
+    radius: float
+
+
+def inlet_ball(funnel, placement: Placement, x: np.ndarray, rotate: bool):
+    """``(ball, bounds)``: the shifts ``v = (u, turn)`` (own frame; the turn only
+    with ``rotate``) that keep the state in the inlet, linearised in the turn
+    (:func:`search_shift` re-checks exactly), as an :class:`InletBall`, and the
+    largest ``|u|`` and ``|turn|`` in it; ``None`` when even the inlet's
+    projection misses ``x``."""
     d = placement.dimension
     dev0 = placement.to_own(np.asarray(x, dtype=float)) - funnel.x0[0]
     angular = np.asarray(funnel.angular, dtype=bool)
@@ -138,13 +161,10 @@ def inlet_polytope(funnel, placement: Placement, x: np.ndarray, rotate: bool):
     if room <= 0.0:
         return None
     M = np.linalg.cholesky(Q).T  # Q = M' M; z = M (v - c) lies in the ball |z| <= sqrt(room)
-    N, b = _unit_polytope(len(centre))
-    G = N @ M
-    h = np.sqrt(room) * b + G @ centre
     semi = np.sqrt(room * np.diag(np.linalg.inv(Q)))
     u_max = float(np.linalg.norm(centre[:d]) + np.linalg.norm(semi[:d]))
     turn_max = float(abs(centre[d]) + semi[d]) if rotate else 0.0
-    return G, h, (u_max, turn_max)
+    return InletBall(centre, np.linalg.inv(M), float(np.sqrt(room))), (u_max, turn_max)
 
 
 def section_support(sections, row: int):
@@ -215,14 +235,25 @@ def trees_in_frame(trees: TreeSet, placement: Placement):
     return corners, trees.pack[..., 5:7] @ R.T, trees.pack[..., 0:2] @ R.T
 
 
-def solve_shift(rows, need, G, h):
-    """The least ``|v|`` with ``rows @ v >= need + margin`` and ``G v <= h``, or None."""
-    k = G.shape[1]
-    A = np.vstack([rows, G])
-    lower = np.concatenate([need + SEPARATION_MARGIN, np.full(len(h), -np.inf)])
-    upper = np.concatenate([np.full(len(need), np.inf), h])
-    v, ok = solve_small_qp(2.0 * np.eye(k), np.zeros(k), A, lower, upper)
-    return v if ok else None
+def solve_shift(rows, need, ball: InletBall):
+    """The shift ``v`` deepest in the inlet (least ``|z|``, ``v = centre + L z``)
+    with ``rows @ v >= need + margin`` and ``z`` in the polytope inscribed in the
+    inlet ball, or None.  Solved in ``z``, whose scale is the inlet's: rows in
+    metres and radians alike are normalised there."""
+    N, b = _unit_polytope(len(ball.centre))
+    room = MAX_ROWS - len(b)
+    if len(need) > room:
+        keep = np.argsort(-need, kind="stable")[:room]
+        rows, need = rows[keep], need[keep]
+    Az = rows @ ball.L
+    rhs = need + SEPARATION_MARGIN - rows @ ball.centre
+    scale = np.maximum(np.linalg.norm(Az, axis=1), 1e-12)
+    k = len(ball.centre)
+    A = np.vstack([Az / scale[:, None], N])
+    lower = np.concatenate([rhs / scale, np.full(len(b), -np.inf)])
+    upper = np.concatenate([np.full(len(need), np.inf), ball.radius * b])
+    z, ok = _SOLVER.solve(2.0 * np.eye(k), np.zeros(k), A, lower, upper)
+    return ball.centre + ball.L @ z if ok else None
 
 
 def shift_rows(lowest, start, k, m, need, rotate: bool):
@@ -242,10 +273,10 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     and walls, with ``x`` in the shifted inlet (module docstring); or not found."""
     f = geometry.library.funnels[funnel]
     rotate = bool(geometry.rotate)
-    inlet = inlet_polytope(f, placement, x, rotate)
+    inlet = inlet_ball(f, placement, x, rotate)
     if inlet is None:
         return ShiftResult(False, status="state outside the inlet's projection")
-    G, h, (u_max, turn_max) = inlet
+    ball, (u_max, turn_max) = inlet
     sec = geometry.sections
     radius = u_max + turn_max * float(np.max(np.where(sec.valid[funnel], sec.reach[funnel], 0)))
     edge = np.array(trees.start_edge, dtype=float).reshape(-1, 3)
@@ -257,12 +288,16 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     wk, wall_m, wall_need = wall_rows(least, grow, walls, placement, radius)
     start = np.asarray(placement.start)
     walls_a, walls_b = shift_rows(lowest, start, wk, wall_m, wall_need, rotate)
-    v = np.zeros(G.shape[1])
+    if len(need) and float(np.max(np.min(need, axis=1))) > radius:
+        # Some pair needs a longer move than the inlet allows in every sampled
+        # direction: not worth a program (declining a shift is always safe).
+        return ShiftResult(False, status="a pair needs more than the inlet allows")
+    v = np.zeros(len(ball.centre))
     for r in range(ROUNDS):
         pick = np.argmin(need - dirs @ v[:2], axis=1)  # the largest slack at v
         at = np.arange(len(pick))
         trees_a, trees_b = shift_rows(lowest, start, tk, dirs[at, pick], need[at, pick], rotate)
-        v = solve_shift(np.vstack([trees_a, walls_a]), np.concatenate([trees_b, walls_b]), G, h)
+        v = solve_shift(np.vstack([trees_a, walls_a]), np.concatenate([trees_b, walls_b]), ball)
         if v is None:
             return ShiftResult(False, rounds=r + 1, status="no shift satisfies the rows")
         t = rotation(-placement.turn) @ v[:2]  # own frame -> world
