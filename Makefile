@@ -40,6 +40,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_online.py
 	$(BIN)/python benchmarks/bench_evaluate.py
 	$(BIN)/python benchmarks/bench_capacity.py
+	$(BIN)/python benchmarks/bench_shift.py
 	$(BIN)/python benchmarks/bench_tightness.py
 	$(BIN)/python benchmarks/bench_forest_size.py
 	$(BIN)/python benchmarks/bench_quad2d.py

@@ -89,7 +89,9 @@ def clipping_tree(geometry, funnel, placement, overlap, half=0.5):
     m = int(np.flatnonzero(sec.valid[funnel])[-1])
     o = sec.origin[funnel, m] + sec.delta[funnel, m, :2]
     own = np.zeros(4)
-    own[:2] = o + np.array([math.sqrt(sec.W[funnel, m, 0, 0]) + half - overlap, 0.0])
+    W = sec.W[funnel, m]
+    extreme = W[:, 0] / math.sqrt(W[0, 0])  # the shadow's point of largest own x
+    own[:2] = o + extreme + np.array([half - overlap, 0.0])
     return square(placement.to_world(own)[:2], half)
 
 
@@ -146,9 +148,8 @@ def test_the_planner_flies_a_shifted_plan_only_when_it_is_clear_and_admits_the_s
     assert independent_inlet(f, step.placement, x) <= 1.0
     qp_only = CollisionChecker(geometry.sections, mode="qp")
     assert qp_only.check([step.placed()], tree_set)[0].clear
-    # Shifting only adds acceptable first funnels, so the choice is at least as good.
-    assert shifted.acceptable > plain.acceptable
-    assert plain.plan is None or shifted.plan.progress >= plain.plan.progress
+    # Unshifted, nothing may be flown.
+    assert plain.plan is None
 
 
 def test_shift_is_off_by_default_and_validated():

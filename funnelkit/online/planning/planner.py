@@ -44,6 +44,7 @@ remaining candidate can beat the best found (:meth:`FunnelPlanner.replan`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -266,6 +267,16 @@ class FunnelPlanner:
         return levels
 
     def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
+        """ReplanFunnels (:meth:`_replan`); with ``shift``, a replan that finds no
+        acceptable sequence is done again with colliding first funnels shifted
+        (:mod:`shift`), so shifting costs time only where it is needed."""
+        result = self._replan(x, trees)
+        if not self.shift or result.plan is not None:
+            return result
+        again = self._replan(x, trees, shift=True)
+        return dataclasses.replace(again, seconds=result.seconds + again.seconds)
+
+    def _replan(self, x: np.ndarray, trees: TreeSet, shift: bool = False) -> ReplanResult:
         """ReplanFunnels: the preferred acceptable sequence from ``x``, or none.
 
         The plan's levels are checked level by level (one batched check per
@@ -294,7 +305,7 @@ class FunnelPlanner:
                 lv["margin"] = np.full(n, np.inf)
             for k in range(H):
                 self._check_level(levels, k, np.arange(len(levels[k]["funnel"])), trees, cap)
-                if k == 0 and self.shift:
+                if k == 0 and shift:
                     shift_first_level(self, levels, x, trees, cap)
                 if k > 0:
                     lv = levels[k]
