@@ -1,6 +1,7 @@
 """Write a copy of a funnel library whose stored flight settings turn shifted
-funnels on (``flight: {shift: true}``), (the stored config is re-hashed; nothing else changes), so that ``funnelkit evaluate`` can fly
-the same library with and without shifting on the same forests.
+funnels on (``flight: {shift: true}``; the stored config is re-hashed, nothing
+else changes), so that ``funnelkit evaluate`` can fly the same library with and
+without shifting on the same forests.
 
     python benchmarks/shift_library.py libraries/plane2d.h5 /tmp/plane2d_shift.h5
 """

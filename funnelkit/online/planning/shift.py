@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from funnelkit.arrays import wrap_angle
-from funnelkit.online.planning.collision import PlacedBatch, PlacedFunnel, TreeSet
+from funnelkit.online.planning.collision import PlacedFunnel, TreeSet
 from funnelkit.online.planning.osqp_adapter import DenseQpSolver
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.world.geometry import rotation
@@ -85,7 +85,8 @@ _SOLVER = DenseQpSolver(MAX_ROWS)
 class ShiftResult:
     """``found``: the shifted ``placement`` passed the exact checker and the exact
     inlet test (``inlet``: its ``V/rho`` at the state).  ``shift``: the world
-    translation (m), ``turn``: the added turn (rad); ``rounds``: convex programs solved; ``status``: why not."""
+    translation (m), ``turn``: the added turn (rad); ``rounds``: convex programs
+    solved; ``status``: why not."""
 
     found: bool
     placement: Placement | None = None
@@ -321,7 +322,8 @@ def shift_reach(geometry) -> float:
         W = f.rho[0] * np.linalg.inv(f.S[0])
         r = 2.0 * float(np.sqrt(np.linalg.eigvalsh(W[np.ix_(pos, pos)])[-1]))
         if geometry.rotate:
-            r += 2.0 * float(np.sqrt(W[h, h])) * float(np.max(np.where(sec.valid[k], sec.reach[k], 0)))
+            reach = float(np.max(np.where(sec.valid[k], sec.reach[k], 0.0)))
+            r += 2.0 * float(np.sqrt(W[h, h])) * reach
         out = max(out, r)
     return out
 
