@@ -207,7 +207,7 @@ class FunnelPlanner:
             raise ConfigError("flight.shift", "shifted funnels need a 2-D workspace; "
                               f"found the {geometry.model.name} model's {d}-D one")
         if shift:
-            self.reach += shift_reach(geometry)
+            self.reach += shift_reach(geometry, self.reach)
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)

@@ -312,17 +312,17 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     return ShiftResult(False, rounds=ROUNDS, status="the exact re-check refused every shift")
 
 
-def shift_reach(geometry) -> float:
-    """A bound (m) on how far a shift moves any point of a first funnel: twice the
-    inlet's position half-width, plus twice its heading half-width times the
-    funnel's reach (the state's deviation bounds each part of the shift)."""
+def shift_reach(geometry, reach: float) -> float:
+    """A bound (m) on how far a shift moves any point within ``reach`` (m) of a
+    first funnel's start (its descendants move with it): twice the inlet's
+    position half-width, plus twice its heading half-width times ``reach`` (the
+    state's deviation in the inlet bounds each part of the shift)."""
     pos, h = list(geometry.model.position), geometry.heading
-    sec, out = geometry.sections, 0.0
-    for k, f in enumerate(geometry.library.funnels):
+    out = 0.0
+    for f in geometry.library.funnels:
         W = f.rho[0] * np.linalg.inv(f.S[0])
         r = 2.0 * float(np.sqrt(np.linalg.eigvalsh(W[np.ix_(pos, pos)])[-1]))
         if geometry.rotate:
-            reach = float(np.max(np.where(sec.valid[k], sec.reach[k], 0.0)))
             r += 2.0 * float(np.sqrt(W[h, h])) * reach
         out = max(out, r)
     return out
