@@ -457,7 +457,7 @@ class Planner:
         self.checker = library.geometry.checker(s.collision_check)
         self._planner = FunnelPlanner(
             library.geometry, self.checker, s.horizon, s.objective,
-            s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
+            s.margin_cap, s.look_ahead, s.preview, s.preview_chain, shift=s.shift,
         )
 
     def replan(self, state, obstacles, walls=None, start_edge=None) -> Plan | None:

@@ -61,8 +61,9 @@ class FlightSettings:
     #: The 3-D sensor's half field of view about the model's sensor direction (deg;
     #: 90: the half-ball, the 2-D sensor's half-disc one dimension up).
     sensor_half_angle_deg: float = 90.0
-    #: Shift a colliding first funnel in position until it clears, the state
-    #: kept in its inlet (sec. 6.2; funnel planner, 2-D workspaces).
+    #: Shift a colliding first funnel (position, and heading where the placement
+    #: turns) until it clears, the state kept in its inlet (sec. 6.2; funnel
+    #: planner, 2-D workspaces; :mod:`funnelkit.online.planning.shift`).
     shift: bool = False
 
 
