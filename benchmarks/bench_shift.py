@@ -35,6 +35,13 @@ def shift_of(row: dict) -> str:
     return "shift" if row["library_path"].endswith("_shift.h5") else "-"
 
 
+def replan_ms(value) -> np.ndarray:
+    """A row's replan times (ms): a list (in memory) or ``a;b;c`` (results.csv)."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return np.asarray(value, dtype=float)
+    return np.array([float(v) for v in str(value).split(";") if v])
+
+
 def table(rows) -> list[str]:
     """One line per library, density, planner and shift setting."""
     groups = {}
@@ -47,7 +54,7 @@ def table(rows) -> list[str]:
     for key in sorted(groups):
         g = groups[key]
         outcomes = [r["outcome"] for r in g]
-        ms = np.array([float(v) for r in g for v in str(r["replan_ms"]).split(";") if v])
+        ms = np.concatenate([replan_ms(r["replan_ms"]) for r in g])
         med, p99 = (np.median(ms), np.percentile(ms, 99)) if len(ms) else (np.nan, np.nan)
         out.append(f"| {key[0]} | {key[1]:g} | {key[2]} | {key[3]} | "
                    f"{outcomes.count('goal')}/{len(g)} | {outcomes.count('collision')}/{len(g)} | "
