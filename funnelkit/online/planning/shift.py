@@ -168,72 +168,95 @@ def inlet_ball(funnel, placement: Placement, x: np.ndarray, rotate: bool):
     return InletBall(centre, np.linalg.inv(M), float(np.sqrt(room))), (u_max, turn_max)
 
 
-def section_support(sections, row: int):
-    """The valid swept sections of check ``row``: ``least(m)``, their least ``m . p``
-    for directions ``m (..., 2)`` (as ``(M, ...)``), ``lowest(m, k)``, the point of
-    section ``k (P,)`` where direction ``m (P, 2)`` is least, and their ``grow``."""
-    valid = sections.valid[row]
-    o = sections.origin[row][valid]
-    b = o + sections.delta[row][valid][:, :2]
-    W = sections.W[row][valid]
-    grow = sections.grow[row][valid]
+@dataclass(frozen=True)
+class Sections:
+    """The valid swept sections of one check row, own frame: segment ends ``o``,
+    ``b`` ``(M, 2)``, shadows ``W (M, 2, 2)``, ``grow (M,)`` and bounding boxes."""
 
-    def least(m):
+    o: np.ndarray
+    b: np.ndarray
+    W: np.ndarray
+    grow: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @classmethod
+    def of(cls, sections, row: int) -> Sections:
+        valid = sections.valid[row]
+        o = sections.origin[row][valid]
+        half = sections.half[row][valid]
+        return cls(o, o + sections.delta[row][valid][:, :2], sections.W[row][valid],
+                   sections.grow[row][valid], sections.seg_lo[row][valid] - half,
+                   sections.seg_hi[row][valid] + half)
+
+    def least(self, m, k=None):
+        """Least ``m . p`` over the sections (``k``: one section per leading row of
+        ``m (P, ..., 2)``); without ``k``, ``m (..., 2)`` -> ``(M, ...)``."""
         m = np.asarray(m, dtype=float)
-        lo = np.minimum(m @ o.T, m @ b.T)  # (..., M)
-        spread = np.einsum("...i,mij,...j->...m", m, W, m)
-        return np.moveaxis(lo - np.sqrt(np.maximum(spread, 0.0)), -1, 0)
+        if k is None:
+            lo = np.minimum(m @ self.o.T, m @ self.b.T)  # (..., M)
+            spread = np.einsum("...i,mij,...j->...m", m, self.W, m)
+            return np.moveaxis(lo - np.sqrt(np.maximum(spread, 0.0)), -1, 0)
+        lo = np.minimum(np.einsum("pdi,pi->pd", m, self.o[k]),
+                        np.einsum("pdi,pi->pd", m, self.b[k]))
+        spread = np.einsum("pdi,pij,pdj->pd", m, self.W[k], m)
+        return lo - np.sqrt(np.maximum(spread, 0.0))
 
-    def lowest(m, k):
-        end = np.where((np.sum(m * o[k], axis=1) <= np.sum(m * b[k], axis=1))[:, None],
-                       o[k], b[k])
-        Wm = np.einsum("pij,pj->pi", W[k], m)
+    def lowest(self, m, k):
+        """The point of section ``k (P,)`` where direction ``m (P, 2)`` is least."""
+        o, b = self.o[k], self.b[k]
+        end = np.where((np.sum(m * o, axis=1) <= np.sum(m * b, axis=1))[:, None], o, b)
+        Wm = np.einsum("pij,pj->pi", self.W[k], m)
         return end - Wm / np.sqrt(np.maximum(np.sum(m * Wm, axis=1), 1e-300))[:, None]
 
-    return least, lowest, grow
 
-
-def tree_pairs(least, grow, own_corners, own_push, mask, normals, radius):
+def tree_pairs(sec: Sections, own, trees: TreeSet, radius):
     """Per (section, tree) pair that a shift within ``radius`` could make meet:
     its section, the candidate directions ``m (P, D, 2)`` and ``need (P, D)``
-    (``beta - min_sec``), so that ``m . u >= need`` keeps the pair apart."""
-    T = len(own_corners)
-    if not T:
+    (``beta - min_sec``), so that ``m . u >= need`` keeps the pair apart.
+    ``own``: :func:`trees_in_frame`."""
+    corners, push, normals, centres = own
+    if not len(corners):
         return np.zeros(0, dtype=int), np.zeros((0, 1, 2)), np.zeros((0, 1))
+    # Boxes first: a tree's pushed polygon lies in its disc grown by grow * stretch.
+    gap = np.linalg.norm(np.maximum(np.maximum(sec.lo[:, None] - centres[None],
+                                               centres[None] - sec.hi[:, None]), 0.0), axis=-1)
+    reach = trees.radii[None] + sec.grow[:, None] * trees.stretch[None] + radius
+    k, t = np.nonzero(gap <= reach + SEPARATION_MARGIN)
     angles = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
     sampled = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    edge = np.where(mask[..., None], normals, normals[:, :1])  # pad with a real normal
-    dirs = np.concatenate([np.broadcast_to(sampled, (T, DIRECTIONS, 2)), edge], axis=1)
-    pv = np.einsum("tdi,tki->tdk", dirs, own_corners)
-    pb = np.einsum("tdi,tki->tdk", dirs, own_push)
-    pushed = pv[None] + grow[:, None, None, None] * pb[None]  # (M, T, D, K)
-    beta = np.max(np.where(mask[None, :, None, :], pushed, -np.inf), axis=-1)
-    need = beta - least(dirs)  # (M, T, D)
+    mask = trees.edge_mask[t]
+    edge = np.where(mask[..., None], normals[t], normals[t][:, :1])  # pad with a real normal
+    dirs = np.concatenate([np.broadcast_to(sampled, (len(t), DIRECTIONS, 2)), edge], axis=1)
+    pushed = np.einsum("pdi,pki->pdk", dirs, corners[t] + sec.grow[k, None, None] * push[t])
+    beta = np.max(np.where(mask[:, None, :], pushed, -np.inf), axis=-1)
+    need = beta - sec.least(dirs, k)  # (P, D)
     # A pair with a direction of need <= -radius stays apart for every shift.
     near = np.min(need, axis=-1) + SEPARATION_MARGIN > -radius
-    m_idx, t_idx = np.nonzero(near)
-    return m_idx, dirs[t_idx], need[m_idx, t_idx]
+    return k[near], dirs[near], need[near]
 
 
-def wall_rows(least, grow, walls, placement: Placement, radius):
+def wall_rows(sec: Sections, walls, placement: Placement, radius):
     """``(section, m, need)`` rows for the walls (and the pushed-back start edge)."""
     if not len(walls):
         return np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros(0)
     nx, ny, b = walls_to_own(walls, np.array([placement.turn]),
                              np.array([placement.start]), np.array([placement.position]))
     m = np.stack([nx[0], ny[0]], axis=1)  # (W, 2)
-    need = b[0][None, :] + grow[:, None] - least(m)  # (M, W)
+    need = b[0][None, :] + sec.grow[:, None] - sec.least(m)  # (M, W)
     k, w = np.nonzero(need + SEPARATION_MARGIN > -radius)
     return k, m[w], need[k, w]
 
 
 def trees_in_frame(trees: TreeSet, placement: Placement):
-    """The trees' corners and push directions (``v_k + eps b_k``) and edge normals
-    in the placement's own frame."""
+    """The trees' corners and push directions (``v_k + eps b_k``), edge normals and
+    bounding-disc centres in the placement's own frame."""
     R = rotation(placement.turn)
     corners = (trees.pack[..., 3:5] - np.asarray(placement.position)) @ R.T
     corners = corners + np.asarray(placement.start)
-    return corners, trees.pack[..., 5:7] @ R.T, trees.pack[..., 0:2] @ R.T
+    centres = (np.asarray(trees.centers) - np.asarray(placement.position)) @ R.T
+    return (corners, trees.pack[..., 5:7] @ R.T, trees.pack[..., 0:2] @ R.T,
+            centres + np.asarray(placement.start))
 
 
 def solve_shift(rows, need, ball: InletBall):
@@ -283,12 +306,11 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     edge = np.array(trees.start_edge, dtype=float).reshape(-1, 3)
     edge[:, 2] -= checker.start_overhang
     walls = np.vstack([np.asarray(trees.walls, dtype=float).reshape(-1, 3), edge])
-    least, lowest, grow = section_support(sec, funnel)
-    corners, push, normals = trees_in_frame(trees, placement)
-    tk, dirs, need = tree_pairs(least, grow, corners, push, trees.edge_mask, normals, radius)
-    wk, wall_m, wall_need = wall_rows(least, grow, walls, placement, radius)
+    own = Sections.of(sec, funnel)
+    tk, dirs, need = tree_pairs(own, trees_in_frame(trees, placement), trees, radius)
+    wk, wall_m, wall_need = wall_rows(own, walls, placement, radius)
     start = np.asarray(placement.start)
-    walls_a, walls_b = shift_rows(lowest, start, wk, wall_m, wall_need, rotate)
+    walls_a, walls_b = shift_rows(own.lowest, start, wk, wall_m, wall_need, rotate)
     if len(need) and float(np.max(np.min(need, axis=1))) > radius:
         # Some pair needs a longer move than the inlet allows in every sampled
         # direction: not worth a program (declining a shift is always safe).
@@ -297,7 +319,8 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     for r in range(ROUNDS):
         pick = np.argmin(need - dirs @ v[:2], axis=1)  # the largest slack at v
         at = np.arange(len(pick))
-        trees_a, trees_b = shift_rows(lowest, start, tk, dirs[at, pick], need[at, pick], rotate)
+        trees_a, trees_b = shift_rows(own.lowest, start, tk, dirs[at, pick], need[at, pick],
+                                      rotate)
         v = solve_shift(np.vstack([trees_a, walls_a]), np.concatenate([trees_b, walls_b]), ball)
         if v is None:
             return ShiftResult(False, rounds=r + 1, status="no shift satisfies the rows")
