@@ -17,6 +17,7 @@ import pytest
 
 from funnelkit.errors import ConfigError
 from funnelkit.libio import read_library
+from funnelkit.online.planning import shift as shift_module
 from funnelkit.online.planning.collision import CollisionChecker, PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.planner import FunnelPlanner
@@ -133,8 +134,10 @@ def test_no_shift_when_the_overlap_exceeds_what_the_inlet_allows(plane):
     assert not search_shift(geometry, checker, funnel, placement, x, trees).found
 
 
-def test_the_planner_flies_a_shifted_plan_only_when_it_is_clear_and_admits_the_state(plane):
+def test_the_planner_flies_a_shifted_plan_only_when_it_is_clear_and_admits_the_state(
+        plane, monkeypatch):
     geometry, checker = plane
+    monkeypatch.setattr(shift_module, "MAX_TRIES", geometry.count)  # search every funnel
     x = state()
     # Every funnel's last section is clipped by a small tree on its own right.
     trees = [clipping_tree(geometry, f, geometry.place(f, x), 0.03, 0.1)

@@ -57,6 +57,7 @@ from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, P
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.sections import LibrarySections
+from funnelkit.online.planning.shift import prepare as prepare_shift
 from funnelkit.online.planning.shift import shift_first_level, shift_reach
 
 #: Plan leaves whose preview subtrees are checked per batch.
@@ -208,6 +209,7 @@ class FunnelPlanner:
                               f"found the {geometry.model.name} model's {d}-D one")
         if shift:
             self.reach += shift_reach(geometry, self.reach)
+            prepare_shift()
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)

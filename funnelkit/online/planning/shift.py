@@ -64,7 +64,10 @@ from funnelkit.online.world.geometry import rotation
 from funnelkit.online.world.walls import walls_to_own
 
 #: Sampled separating directions per tree (besides its edge normals).
-DIRECTIONS = 64
+DIRECTIONS = 32
+#: First funnels searched per replan at most, those of most progress first
+#: (declining to search one is always safe: it stays unplaced).
+MAX_TRIES = 4
 #: Rounds of re-chosen directions (each one convex program and one exact re-check).
 ROUNDS = 2
 #: Sides of the polygon inscribed in the inlet ellipse.
@@ -335,6 +338,14 @@ def search_shift(geometry, checker, funnel: int, placement: Placement, x: np.nda
     return ShiftResult(False, rounds=ROUNDS, status="the exact re-check refused every shift")
 
 
+def prepare() -> None:
+    """The one-time set-up (the inscribed polytopes, the OSQP set-ups) before a
+    flight, not in its first shifted replan."""
+    for k in (2, 3):
+        N, b = _unit_polytope(k)
+        _SOLVER.solve(2.0 * np.eye(k), np.zeros(k), N, np.full(len(b), -np.inf), b)
+
+
 def shift_reach(geometry, reach: float) -> float:
     """A bound (m) on how far a shift moves any point within ``reach`` (m) of a
     first funnel's start (its descendants move with it): twice the inlet's
@@ -371,15 +382,18 @@ def move_nodes(nodes, sel, pivot, shift, turn) -> None:
 
 
 def shift_first_level(planner, levels, x: np.ndarray, trees: TreeSet, margin_cap) -> int:
-    """The planner's hook: every first funnel that collides is searched for a
-    shift (:func:`search_shift`); a found one replaces its placement, and its
-    descendants in the sequence tree move with it (placed, as before, at their
-    parent's nominal end).  Returns the number of first funnels shifted."""
+    """The planner's hook: the first funnels that collide (the ``MAX_TRIES`` of
+    most nominal progress) are searched for a shift (:func:`search_shift`); a
+    found one replaces its placement, and its descendants in the sequence tree
+    move with it (placed, as before, at their parent's nominal end).  Returns
+    the number of first funnels shifted."""
     lv = levels[0]
     n = len(lv["funnel"])
     shift, turn, pivot = np.zeros((n, 2)), np.zeros(n), np.array(lv["position"], dtype=float)
     found = np.zeros(n, dtype=bool)
-    for k in np.flatnonzero(lv["state"] == -1):
+    hit = np.flatnonzero(lv["state"] == -1)
+    progress = lv["end"][hit, planner.geometry.axis]
+    for k in hit[np.argsort(-progress, kind="stable")][:MAX_TRIES]:
         placement = Placement(float(lv["turn"][k]), tuple(lv["start"][k]),
                               tuple(lv["position"][k]), planner.geometry.heading)
         result = search_shift(planner.geometry, planner.checker, int(lv["funnel"][k]),
