@@ -521,7 +521,8 @@ def _funnel_planner(library: Library, s: FlightSettings):
     settings ``s``."""
     checker = library.geometry.checker(s.collision_check)
     planner = FunnelPlanner(library.geometry, checker, s.horizon, s.objective,
-                            s.margin_cap, s.look_ahead, s.preview, s.preview_chain)
+                            s.margin_cap, s.look_ahead, s.preview, s.preview_chain,
+                            shift=s.shift)
     return checker, planner
 
 

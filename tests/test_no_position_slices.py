@@ -22,6 +22,9 @@ EXEMPT = ("models/", "online/world/workspace.py")
 #: Slice ends that would read a 2-D or a 3-D position as the leading coordinates.
 POSITION_DIMENSIONS = (2, 3)
 
+#: shift.py is planar: ``flight.shift`` is refused for a 3-D library.
+PLANAR_SHIFT = "shift.py is planar only (no 3-D shift): "
+
 #: (file name, source line) -> why this slice is not a position.
 ALLOWED = {
     ("quadratic.py", "l_in, l_out, mu = multipliers[:3]"):
@@ -40,6 +43,18 @@ ALLOWED = {
         "as above: Placement.vector_to_own's turn block",
     ("placement.py", "R[:2, :2] = rotation(sense * turn)"):
         "as above: motion_of's turn block (the RigidMotion it makes carries the axis)",
+    ("shift.py", 'return eq[:, :3], -eq[:, 3]'):
+        PLANAR_SHIFT + "the planar shift's half-planes (a, b, c) in (dx, dy, turn)",
+    ("shift.py", 'return cls(o, o + sections.delta[row][valid][:, :2], sections.W[row][valid],'):
+        PLANAR_SHIFT + "the 2-D sections' planar chord",
+    ("shift.py", 'return (corners, trees.pack[..., 5:7] @ R.T, trees.pack[..., 0:2] @ R.T,'):
+        PLANAR_SHIFT + "the 2-D tree pack's planar centres",
+    ("shift.py", 'pick = np.argmin(need - dirs @ v[:2], axis=1)  # the largest slack at v'):
+        PLANAR_SHIFT + "the planar shift's translation part",
+    ("shift.py", 't = rotation(-placement.turn) @ v[:2]  # own frame -> world'):
+        PLANAR_SHIFT + "the planar shift's translation part",
+    ("shift.py", 'nodes["end"][sel, :2] = motion(nodes["end"][sel, :2])'):
+        PLANAR_SHIFT + "the planar poses (x, y) of the shifted successors",
 }
 
 

@@ -44,17 +44,21 @@ remaining candidate can beat the best found (:meth:`FunnelPlanner.replan`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from funnelkit.core.choices import LOOK_AHEAD  # how later funnels are checked (module docstring)
+from funnelkit.core.errors import ConfigError
 from funnelkit.library.types import FunnelLibrary
 from funnelkit.online.planning.collision import CollisionChecker, PlacedBatch, PlacedFunnel, TreeSet
 from funnelkit.online.planning.funnels import FunnelGeometry
 from funnelkit.online.planning.placement import Placement
 from funnelkit.online.planning.sections import LibrarySections
+from funnelkit.online.planning.shift import prepare as prepare_shift
+from funnelkit.online.planning.shift import shift_first_level, shift_reach
 
 #: Plan leaves whose preview subtrees are checked per batch.
 PREVIEW_CHUNK = 8
@@ -174,6 +178,7 @@ class FunnelPlanner:
         look_ahead: str = "prefer-outlet",
         preview: int = 0,
         preview_chain: str = "composable",
+        shift: bool = False,
     ):
         if look_ahead not in LOOK_AHEAD:
             raise ValueError(f"unknown look-ahead {look_ahead!r}")
@@ -201,6 +206,14 @@ class FunnelPlanner:
         # From the state: the sequence's reach from its first start, and how far
         # that start may lie from the state.
         self.reach = sequence_reach(sections, horizon + preview, d) + geometry.start_offset
+        #: Shift colliding first funnels (sec. 6.2, :mod:`shift`); off: bit-identical.
+        self.shift = shift
+        if shift and d != 2:
+            raise ConfigError("flight.shift", "shifted funnels need a 2-D workspace; "
+                              f"found the {geometry.model.name} model's {d}-D one")
+        if shift:
+            self.reach += shift_reach(geometry, self.reach)
+            prepare_shift()
 
     def inlet_values(self, x: np.ndarray) -> np.ndarray:
         return self.geometry.inlet(x)
@@ -260,6 +273,16 @@ class FunnelPlanner:
         return levels
 
     def replan(self, x: np.ndarray, trees: TreeSet) -> ReplanResult:
+        """ReplanFunnels (:meth:`_replan`); with ``shift``, a replan that finds no
+        acceptable sequence is done again with colliding first funnels shifted
+        (:mod:`shift`), so shifting costs time only where it is needed."""
+        result = self._replan(x, trees)
+        if not self.shift or result.plan is not None:
+            return result
+        again = self._replan(x, trees, shift=True)
+        return dataclasses.replace(again, seconds=result.seconds + again.seconds)
+
+    def _replan(self, x: np.ndarray, trees: TreeSet, shift: bool = False) -> ReplanResult:
         """ReplanFunnels: the preferred acceptable sequence from ``x``, or none.
 
         The plan's levels are checked level by level (one batched check per
@@ -288,6 +311,8 @@ class FunnelPlanner:
                 lv["margin"] = np.full(n, np.inf)
             for k in range(H):
                 self._check_level(levels, k, np.arange(len(levels[k]["funnel"])), trees, cap)
+                if k == 0 and shift:
+                    shift_first_level(self, levels, x, trees, cap)
                 if k > 0:
                     lv = levels[k]
                     lv["margin"] = np.minimum(lv["margin"], levels[k - 1]["margin"][lv["parent"]])
