@@ -155,6 +155,10 @@ class SweptLibrary:
         return self._shadows[key]
 
 
+#: Turned shadows kept per checker (a first funnel turns to every state's yaw).
+TURNED_CACHE_SIZE = 2048
+
+
 class SweptCollisionChecker:
     """Placed funnels against an :class:`ObstacleSet` (see the module docstring)."""
 
@@ -163,6 +167,7 @@ class SweptCollisionChecker:
         self.vertical_axis = vertical_axis
         self._swept = SweptShadowChecker()
         self._batch = BatchSweptChecker(self._swept.solver, self._swept.stats)
+        self._turned: dict = {}  # (funnel, growth, turn) -> turned SweptShadows
         self.start_overhang = 0.0
 
     @property
@@ -195,10 +200,13 @@ class SweptCollisionChecker:
         if np.any(batch.spin != 0.0):
             raise ValueError("the swept-shadow check takes no turn error (spin)")
         if np.any(batch.turn != 0.0):
-            return self._check_turned(batch, trees, margin_cap)
-        keys = [self.sections.row_key(int(r), float(sh)) for r, sh in zip(batch.row, batch.shift)]
-        shadows = [self.sections.shadows(*key) for key in keys]
-        verdicts = self._batch.check(shadows, batch.position - batch.start, batch.first_interval,
+            keys, shadows, translation = self._turned_rows(batch)
+        else:
+            keys = [self.sections.row_key(int(r), float(sh))
+                    for r, sh in zip(batch.row, batch.shift)]
+            shadows = [self.sections.shadows(*key) for key in keys]
+            translation = batch.position - batch.start
+        verdicts = self._batch.check(shadows, translation, batch.first_interval,
                                      trees.obstacles, trees.arrays, trees.walls, margin_cap,
                                      keys, trees.index)
         clear, margin = verdicts.clear, verdicts.margin
@@ -209,26 +217,23 @@ class SweptCollisionChecker:
             margin = np.where(clear, np.inf, 0.0)
         return clear, margin, tree, section, wall
 
-    def _check_turned(self, batch: PlacedBatch, trees: ObstacleSet,
-                      margin_cap: float | None = None):
-        """:meth:`check_batch` for placements that turn about the vertical axis:
-        one exact swept check per placement (the batch path translates only)."""
-        Q = len(batch.row)
-        clear = np.zeros(Q, dtype=bool)
-        margin = np.zeros(Q)
-        tree, section, wall = np.full(Q, -1), np.full(Q, -1), np.full(Q, -1)
+    def _turned_rows(self, batch: PlacedBatch):
+        """Keys, shadows and translations of placements that turn about the vertical
+        axis: each funnel's shadows turned into the world's orientation (cached per
+        funnel, growth and turn), so that the batch only translates them."""
         vertical = self.vertical_axis if batch.start.shape[1] == 3 else None
-        for q in range(Q):
-            funnel, grow = self.sections.row_funnel(int(batch.row[q]))
-            shadows = self.sections.shadows(funnel, grow + float(batch.shift[q]))
+        keys, shadows = [], []
+        translation = np.empty_like(batch.position, dtype=float)
+        for q in range(len(batch.row)):
+            funnel, grow = self.sections.row_key(int(batch.row[q]), float(batch.shift[q]))
             motion = motion_of(float(batch.turn[q]), batch.start[q], batch.position[q],
                                self.sections.sense, vertical)
-            verdict = self._swept.check(shadows, motion, trees.obstacles, trees.walls,
-                                        margin_cap, int(batch.first_interval[q]))
-            clear[q], margin[q] = verdict.clear, verdict.margin
-            if verdict.obstacle >= 0:
-                tree[q] = trees.index[verdict.obstacle]
-            section[q], wall[q] = verdict.section, verdict.wall
-        if margin_cap is None:
-            margin = np.where(clear, np.inf, 0.0)
-        return clear, margin, tree, section, wall
+            key = (funnel, grow, round(float(batch.turn[q]), 12))
+            if key not in self._turned:
+                if len(self._turned) >= TURNED_CACHE_SIZE:  # first in, first out
+                    del self._turned[next(iter(self._turned))]
+                self._turned[key] = self.sections.shadows(funnel, grow).turned(motion.rotation)
+            keys.append(key)
+            shadows.append(self._turned[key])
+            translation[q] = motion.translation
+        return keys, shadows, translation

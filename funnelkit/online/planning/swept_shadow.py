@@ -112,6 +112,19 @@ class SweptShadows:
         return cls.from_shadows(funnel.x0, funnel.derived.shadow(position), position,
                                 body_radius)
 
+    def turned(self, R: np.ndarray) -> SweptShadows:
+        """These shadows turned by the rotation ``R (d, d)`` about the own origin
+        (exact: segments and ellipsoids turn with the frame, and the body ball's
+        inflation is a function of ``W`` and ``I``, so it turns with them too)."""
+        R = np.asarray(R, dtype=float)
+        origin, delta = self.origin @ R.T, self.delta @ R.T
+        W = R @ self.W @ R.T
+        W = 0.5 * (W + np.swapaxes(W, 1, 2))
+        half = np.sqrt(np.diagonal(W, axis1=1, axis2=2))
+        lo = np.minimum(origin, origin + delta) - half
+        hi = np.maximum(origin, origin + delta) + half
+        return SweptShadows(self.interval.copy(), origin, delta, W, lo, hi, self.body_radius)
+
     @property
     def dimension(self) -> int:
         return self.origin.shape[1]
