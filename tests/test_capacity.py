@@ -247,7 +247,7 @@ def test_the_start_edge_and_walls_count(search, lib):
 @pytest.mark.parametrize("name", ["quad2d", "quad3d"])
 def test_shipped_libraries_of_other_models_search_and_recheck(name):
     """quad2d: a projection inlet, so every start is offset (c*); quad3d: 3-D,
-    and funnels that do not compose (chains of one)."""
+    successors turned by their predecessor's nominal yaw change (shift-xyz-yaw)."""
     from funnelkit.config.flight import settings_from_config_text
     from funnelkit.library.io import read_library
     from funnelkit.library.shipped import resolve_library
@@ -263,10 +263,7 @@ def test_shipped_libraries_of_other_models_search_and_recheck(name):
     for seed in range(3):
         forest = generate_any_forest(settings, seed, MODELS[library.model].progress_axis)
         result = search.search(forest, x)
-        if name == "quad3d":
-            assert result.deepest <= 1 and not result.traversable
-            continue
         if result.traversable:
             found += 1
             assert validate_chain(geometry, forest, result.chain, x).ok
-    assert name == "quad3d" or found
+    assert found

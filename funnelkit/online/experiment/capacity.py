@@ -193,7 +193,8 @@ class _Nodes:
         while k >= 0:
             f = self.funnel[k]
             placement = Placement(self.turn[k], tuple(float(v) for v in self.start[k]),
-                                  tuple(float(v) for v in self.position[k]), geometry.heading)
+                                  tuple(float(v) for v in self.position[k]), geometry.heading,
+                                  geometry.sense, geometry.vectors)
             links.append(ChainLink(f, geometry.library.funnels[f].name, placement))
             k = self.parent[k]
         return tuple(reversed(links))
@@ -349,7 +350,9 @@ def _same_placement(a: Placement, b: Placement) -> bool:
 def validate_chain(geometry, forest, chain, x: np.ndarray, checker=None) -> ChainCheck:
     """Check ``chain`` again by another route than the search's: each placement
     recomputed one at a time (:meth:`FunnelGeometry.place` for the state at the
-    predecessor's nominal end, moved to the world by its :class:`Placement`),
+    predecessor's nominal end, moved to the world by its :class:`Placement`;
+    ``shift-xyz-yaw``: :meth:`FunnelGeometry.place_after`, turned by the
+    predecessor's nominal yaw change),
     each funnel checked alone against the whole forest, and the goal from the
     world-frame outlet shadow."""
     if not chain:
@@ -358,8 +361,11 @@ def validate_chain(geometry, forest, chain, x: np.ndarray, checker=None) -> Chai
     trees = known_obstacles(geometry, forest)
     funnels = geometry.library.funnels
     state, placed = np.asarray(x, dtype=float), True
-    for link in chain:
-        placed &= _same_placement(geometry.place(link.funnel, state), link.placement)
+    for k, link in enumerate(chain):
+        prev = chain[k - 1] if k else None
+        again = (geometry.place_after(prev.placement, prev.funnel, link.funnel, state)
+                 if prev is not None and geometry.yaw else geometry.place(link.funnel, state))
+        placed &= _same_placement(again, link.placement)
         state = link.placement.to_world(funnels[link.funnel].x0[-1])
     pairs = zip(chain[:-1], chain[1:])
     composable = all(bool(geometry.composable[a.funnel, b.funnel]) for a, b in pairs)
