@@ -58,24 +58,21 @@ class SweptPaths:
     def clearance(self, funnel, turn, start, position, trees, cap: float,
                   first_interval: int = 0) -> np.ndarray:
         """Clearances (m, capped at ``cap``; 0: the ball meets an obstacle or a wall),
-        translated placements in one batch (:mod:`swept_batch`), turned ones one by one."""
+        all placements in one batch (:mod:`swept_batch`; turned ones with their
+        shadows turned into the world)."""
         r = self.radius
         value_cap = ((cap + r) / r) ** 2
-        if np.any(np.asarray(turn, float) != 0.0):  # turned: one placement at a time
-            out = np.zeros(len(funnel))
-            for q in range(len(funnel)):
-                motion = motion_of(float(turn[q]), start[q], position[q], self.sense,
-                                   self.vertical_axis)
-                verdict = self.checker.check(self.shadows[int(funnel[q])], motion, trees.obstacles,
-                                             trees.walls, value_cap, first_interval)
-                if verdict.clear:
-                    out[q] = min(cap, r * (np.sqrt(verdict.margin) - 1.0))
-            return out
         Q = len(funnel)
         if not Q:
             return np.zeros(0)
-        shadows = [self.shadows[int(f)] for f in funnel]
-        translation = np.asarray(position, float) - np.asarray(start, float)
+        if np.any(np.asarray(turn, float) != 0.0):  # turned: shadows turned into the world
+            motions = [motion_of(float(turn[q]), start[q], position[q], self.sense,
+                                 self.vertical_axis) for q in range(Q)]
+            shadows = [self.shadows[int(f)].turned(m.rotation) for f, m in zip(funnel, motions)]
+            translation = np.array([m.translation for m in motions])
+        else:
+            shadows = [self.shadows[int(f)] for f in funnel]
+            translation = np.asarray(position, float) - np.asarray(start, float)
         verdicts = self._batch.check(shadows, translation.reshape(Q, -1),
                                      np.full(Q, int(first_interval)), trees.obstacles,
                                      trees.arrays, trees.walls, value_cap)
